@@ -1,0 +1,43 @@
+"""The paper's experiment (Sec. V): the SRC robot from x0 = (0, 0, π/8) to y_d = (0, 0.6, 0)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from planner.basis import FourierBasis
+from planner.problem import PlanningProblem
+
+from .src_params import SRCParameters
+from .src_robot import src_system
+
+X0 = (0.0, 0.0, math.pi / 8)
+Y_D = (0.0, 0.6, 0.0)
+T = 20.0
+A3 = 0.02
+GAMMA = 0.02
+HARMONICS = 2
+
+
+def paper_lambda0(harmonics: int = HARMONICS) -> np.ndarray:
+    """λ0 of Sec. V: u1 = u2 = 0.04 sin ωt, i.e. (0, 0.04, 0, 0, 0, 0, 0.04, 0, 0, 0)."""
+    size = 2 * harmonics + 1
+    lam = np.zeros(2 * size)
+    if harmonics >= 1:
+        lam[1] = lam[size + 1] = 0.04
+    return lam
+
+
+def paper_problem(*, params: SRCParameters | None = None, a3: float = A3, T: float = T,
+                  x0=X0, y_d=Y_D, harmonics: int = HARMONICS, orthonormal: bool = False,
+                  lambda0=None) -> PlanningProblem:
+    """The paper's planning problem; every quantity can be overridden.
+
+    With ``orthonormal=True`` the default λ0 is mapped so that u(t) is the paper's.
+    """
+    basis = FourierBasis(T=T, harmonics=harmonics, orthonormal=orthonormal)
+    if lambda0 is None:
+        lambda0 = paper_lambda0(harmonics) / np.tile(basis.scale, 2)
+    return PlanningProblem(system=src_system(params, a3), x0=x0, y_d=y_d, basis=basis,
+                           lambda0=lambda0, name="paper: SRC robot, Sec. V")

@@ -1,0 +1,149 @@
+"""The SRC space robot's reduced model, system (17) of the paper, with analytic Jacobians.
+
+State x = (φ, θ1, θ2): base orientation and arm joint angles. Controls u = (u1, u2). Output
+y = k(x) = (φ, x_e, y_e): base orientation and the end effector in the base frame. With
+``F = I + B + C + 2D cos θ2``, ``G = B + C + 2D cos θ2``, ``H = C + D cos θ2`` and
+``N = F² + G² + H²`` (eq. (16)–(17))::
+
+    φ'  = F a3 / N − (G/F) u1 − (H/F) u2
+    θ1' = G a3 / N + u1                                                         (17)
+    θ2' = H a3 / N + u2
+
+Along every trajectory F φ' + G θ1' + H θ2' = a3 (the angular momentum about the centre of mass,
+NOTES.md point 4).
+
+The compiled functions take the parameter vector ``p = (I, B, C, D, a3, l1, l2)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from planner.system import ControlAffineSystem
+
+from .src_params import SRCParameters
+
+STATE_LABELS = ("phi", "theta1", "theta2")
+INPUT_LABELS = ("u1", "u2")
+OUTPUT_LABELS = ("phi", "x_e", "y_e")
+
+
+@numba.njit(cache=True)
+def _FGH(theta2, p):
+    I, B, C, D = p[0], p[1], p[2], p[3]
+    c2 = math.cos(theta2)
+    G = B + C + 2.0 * D * c2
+    return I + G, G, C + D * c2
+
+
+@numba.njit(cache=True)
+def drift(x, p):
+    """f(x) = a3 (F, G, H) / N, (3,)."""
+    F, G, H = _FGH(x[2], p)
+    k = p[4] / (F * F + G * G + H * H)
+    return np.array([F * k, G * k, H * k])
+
+
+@numba.njit(cache=True)
+def input_matrix(x, p):
+    """g(x), (3, 2)."""
+    F, G, H = _FGH(x[2], p)
+    out = np.zeros((3, 2))
+    out[0, 0] = -G / F
+    out[0, 1] = -H / F
+    out[1, 0] = 1.0
+    out[2, 1] = 1.0
+    return out
+
+
+@numba.njit(cache=True)
+def state_jacobian(x, u, p):
+    """A = ∂(f + g u)/∂x, (3, 3): only the θ2 column is non-zero (eq. (3))."""
+    D, a3 = p[3], p[4]
+    F, G, H = _FGH(x[2], p)
+    s2 = math.sin(x[2])
+    dF = -2.0 * D * s2  # dF/dθ2 = dG/dθ2
+    dH = -D * s2
+    N = F * F + G * G + H * H
+    dN = 2.0 * (F * dF + G * dF + H * dH)
+    out = np.zeros((3, 3))
+    # d/dθ2 of a3 (F, G, H)/N
+    out[0, 2] = a3 * (dF * N - F * dN) / (N * N)
+    out[1, 2] = a3 * (dF * N - G * dN) / (N * N)
+    out[2, 2] = a3 * (dH * N - H * dN) / (N * N)
+    # d/dθ2 of −(G u1 + H u2)/F, with dG = dF
+    num = G * u[0] + H * u[1]
+    dnum = dF * u[0] + dH * u[1]
+    out[0, 2] -= (dnum * F - num * dF) / (F * F)
+    return out
+
+
+@numba.njit(cache=True)
+def output(x, p):
+    """k(x) = (φ, l1 c1 + l2 c12, l1 s1 + l2 s12), (3,)."""
+    l1, l2 = p[5], p[6]
+    t12 = x[1] + x[2]
+    return np.array([x[0], l1 * math.cos(x[1]) + l2 * math.cos(t12),
+                     l1 * math.sin(x[1]) + l2 * math.sin(t12)])
+
+
+@numba.njit(cache=True)
+def output_jacobian(x, p):
+    """C = ∂k/∂x, (3, 3)."""
+    l1, l2 = p[5], p[6]
+    t12 = x[1] + x[2]
+    s1, c1 = math.sin(x[1]), math.cos(x[1])
+    s12, c12 = math.sin(t12), math.cos(t12)
+    out = np.zeros((3, 3))
+    out[0, 0] = 1.0
+    out[1, 1] = -l1 * s1 - l2 * s12
+    out[1, 2] = -l2 * s12
+    out[2, 1] = l1 * c1 + l2 * c12
+    out[2, 2] = l2 * c12
+    return out
+
+
+def FGHN(theta2, params: SRCParameters) -> tuple[float, float, float, float]:
+    """F(θ2), G(θ2), H(θ2), N(θ2) of eqs. (16)–(17); θ2 scalar or array."""
+    c2 = np.cos(theta2)
+    G = params.B + params.C + 2.0 * params.D * c2
+    F = params.I + G
+    H = params.C + params.D * c2
+    return F, G, H, F**2 + G**2 + H**2
+
+
+def angular_momentum(x: np.ndarray, xdot: np.ndarray, params: SRCParameters) -> np.ndarray:
+    """F φ' + G θ1' + H θ2' (eq. (16)) for states and velocities (…, 3)."""
+    x, xdot = np.asarray(x, dtype=float), np.asarray(xdot, dtype=float)
+    F, G, H, _ = FGHN(x[..., 2], params)
+    return F * xdot[..., 0] + G * xdot[..., 1] + H * xdot[..., 2]
+
+
+def _reach_check(params: SRCParameters):
+    inner, outer = params.reach
+
+    def check(y_d: np.ndarray) -> None:
+        radius = math.hypot(y_d[1], y_d[2])
+        if not inner <= radius <= outer:
+            raise ValueError(
+                f"target end effector ({y_d[1]:g}, {y_d[2]:g}) is at distance {radius:.6g} m from "
+                f"the joint θ1, outside the arm's reach [|l1 - l2|, l1 + l2] = "
+                f"[{inner:.6g}, {outer:.6g}] m")
+
+    return check
+
+
+def src_system(params: SRCParameters | None = None, a3: float = 0.02) -> ControlAffineSystem:
+    """System (17) of the SRC robot with angular momentum ``a3`` [kg m²/s]."""
+    params = params or SRCParameters()
+    if not (isinstance(a3, int | float) and math.isfinite(a3)):
+        raise ValueError(f"a3 must be a finite number, got {a3!r}")
+    p = np.array([params.I, params.B, params.C, params.D, float(a3), params.l1, params.l2])
+    return ControlAffineSystem(
+        n=3, m=2, r=3, drift=drift, input_matrix=input_matrix, output=output,
+        state_jacobian=state_jacobian, output_jacobian=output_jacobian, params=p,
+        state_labels=STATE_LABELS, input_labels=INPUT_LABELS, output_labels=OUTPUT_LABELS,
+        name="SRC space robot (17)", target_check=_reach_check(params))

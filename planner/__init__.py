@@ -1,0 +1,25 @@
+"""GLJMPA: the General Lagrangian Jacobian Motion Planning Algorithm (Tchoń & Ratajczak)."""
+
+from .basis import FourierBasis
+from .glji import GLJIStep, SingularStepError, glji_step
+from .iteration import plan
+from .options import PlanOptions
+from .problem import PlanningProblem
+from .result import History, PlanResult, Status, Trajectory
+from .sweep import SweepResult, run_sweep
+from .system import ControlAffineSystem
+from .weights import (
+    TABLE_I,
+    LagrangianWeights,
+    check_admissible,
+    constant_weights,
+    function_weights,
+    named_weights,
+)
+
+__all__ = [
+    "ControlAffineSystem", "FourierBasis", "PlanningProblem", "PlanOptions", "plan",
+    "PlanResult", "Status", "History", "Trajectory", "LagrangianWeights", "TABLE_I",
+    "named_weights", "constant_weights", "function_weights", "check_admissible",
+    "glji_step", "GLJIStep", "SingularStepError", "run_sweep", "SweepResult",
+]

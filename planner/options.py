@@ -1,0 +1,58 @@
+"""Options of the GLJMPA iteration (13)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .tableau import TABLEAUS
+
+
+def _positive(name: str, value, *, upper: float | None = None, closed: bool = True) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    if value <= 0:
+        raise ValueError(f"{name} must be > 0, got {value!r}")
+    if upper is not None and (value > upper if closed else value >= upper):
+        raise ValueError(f"{name} must be <= {upper}, got {value!r}")
+
+
+def _count(name: str, value, minimum: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlanOptions:
+    """Options of :func:`planner.plan`; keyword-only, validated on construction.
+
+    Unknown options are a ``TypeError`` (dataclass constructor).
+    """
+
+    gamma: float = 0.02  # γ of (13), the error decay rate per iteration; in (0, 1]
+    tol: float = 1e-6  # stop, converged, when ‖e‖₂ <= tol; > 0 (NOTES.md point 5)
+    max_iter: int = 10_000  # iteration cap; >= 0 (0: evaluate λ0 only)
+    method: str = "dop853"  # fixed-step RK scheme of the sweep: "dop853" (order 8) or "rk4"
+    steps: int | None = None  # fixed steps N on [0, T]; None: chosen to meet sweep_tol
+    sweep_tol: float = 1e-10  # target absolute error of x(T), Z(T) when steps is None; > 0
+    singular_tol: float = 1e-9  # singular when σ_min/σ_max of J W^(-1/2) < this; in (0, 1)
+    divergence: float = 1e3  # diverged when ‖e‖ > divergence · max(‖e0‖, tol); > 1
+    samples: int = 201  # points of the returned trajectory grid; >= 2
+
+    def __post_init__(self) -> None:
+        _positive("gamma", self.gamma, upper=1.0)
+        _positive("tol", self.tol)
+        _count("max_iter", self.max_iter, 0)
+        if self.method not in TABLEAUS:
+            raise ValueError(f"method must be one of {', '.join(TABLEAUS)}, got {self.method!r}")
+        if self.steps is not None:
+            _count("steps", self.steps, 1)
+        _positive("sweep_tol", self.sweep_tol)
+        _positive("singular_tol", self.singular_tol, upper=1.0, closed=False)
+        _positive("divergence", self.divergence)
+        if self.divergence <= 1:
+            raise ValueError(f"divergence must be > 1, got {self.divergence!r}")
+        _count("samples", self.samples, 2)
+        if self.sweep_tol >= self.tol:
+            raise ValueError(f"sweep_tol ({self.sweep_tol:g}) must be below tol ({self.tol:g}): "
+                             "the integration error would hide the planning error")

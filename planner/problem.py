@@ -1,0 +1,83 @@
+"""A motion planning problem: drive the output of system (1) from x0 to y_d at time T."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .basis import FourierBasis
+from .system import ControlAffineSystem
+
+
+def _vector(value, size: int, what: str) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{what} must be a vector of {size} numbers: {exc}") from None
+    if arr.shape != (size,):
+        raise ValueError(f"{what} must have shape ({size},), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{what} must be finite, got {arr.tolist()}")
+    arr.flags.writeable = False
+    return arr
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class PlanningProblem:
+    """Find λ with k(x_λ(T)) = y_d, u = P(t) λ (Sec. II, eq. (2)).
+
+    Parameters
+    ----------
+    system : ControlAffineSystem
+    x0 : (n,) array_like          initial state
+    y_d : (r,) array_like         desired output at T
+    basis : FourierBasis          control basis; its horizon is T
+    lambda0 : (s,) array_like     initial guess λ0 (default: zeros), s = m · basis.size
+    name : str                    a short name for reports
+
+    Raises
+    ------
+    ValueError
+        Wrong shapes, non-finite values, or a target the system rejects (``target_check``).
+    """
+
+    system: ControlAffineSystem
+    x0: np.ndarray
+    y_d: np.ndarray
+    basis: FourierBasis
+    lambda0: np.ndarray | None = None
+    name: str = "problem"
+    s: int = field(init=False)
+
+    def __post_init__(self) -> None:
+        sys_ = self.system
+        if not isinstance(sys_, ControlAffineSystem):
+            raise TypeError(f"system must be a ControlAffineSystem, got {type(sys_).__name__}")
+        set_ = object.__setattr__
+        set_(self, "s", sys_.m * self.basis.size)
+        set_(self, "x0", _vector(self.x0, sys_.n, "x0"))
+        set_(self, "y_d", _vector(self.y_d, sys_.r, "target y_d"))
+        lam0 = np.zeros(self.s) if self.lambda0 is None else self.lambda0
+        set_(self, "lambda0", _vector(lam0, self.s, f"lambda0 (s = m * {self.basis.size})"))
+        if sys_.target_check is not None:
+            sys_.target_check(self.y_d)
+        sys_.check_functions(self.x0)
+
+    @property
+    def T(self) -> float:
+        """Control horizon T."""
+        return self.basis.T
+
+    def to_dict(self) -> dict:
+        return {
+            "name": self.name,
+            "system": self.system.name,
+            "n": self.system.n, "m": self.system.m, "r": self.system.r,
+            "params": self.system.params.tolist(),
+            "x0": self.x0.tolist(),
+            "y_d": self.y_d.tolist(),
+            "T": self.T,
+            "basis": self.basis.to_dict(),
+            "lambda0": self.lambda0.tolist(),
+        }

@@ -1,0 +1,127 @@
+"""Results of a GLJMPA run: status, answer, per-iteration history and the final trajectory."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class Status(enum.Enum):
+    CONVERGED = "converged"
+    MAX_ITER = "max_iter"
+    SINGULAR = "singular"
+    DIVERGED = "diverged"
+
+
+STATUS_MESSAGE = {
+    Status.CONVERGED: "converged: ‖e‖ <= tol",
+    Status.MAX_ITER: "iteration cap reached before ‖e‖ <= tol",
+    Status.SINGULAR: "singular Jacobian: M = J W^-1 J^T cannot be inverted",
+    Status.DIVERGED: "diverged: the error grew without bound or became non-finite",
+}
+
+
+@dataclass(frozen=True)
+class History:
+    """Per-iteration log; entry θ belongs to iterate λ_θ, θ = 0 … K.
+
+    Attributes
+    ----------
+    error_norm : (K+1,) array   ‖e_θ‖₂, e_θ = k(x_θ(T)) − y_d
+    length : (K+1,) array       trajectory length l_θ = ∫‖x'_θ‖ dt (Fig. 5)
+    energy : (K+1,) array       control energy ∫‖u_θ‖² dt
+    sigma_min : (K+1,) array    smallest singular value of J_θ
+    step_norm : (K,) array      ‖λ_{θ+1} − λ_θ‖₂
+    """
+
+    error_norm: np.ndarray
+    length: np.ndarray
+    energy: np.ndarray
+    sigma_min: np.ndarray
+    step_norm: np.ndarray
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """The final plan sampled on a uniform grid (time-major).
+
+    t : (N,)   x : (N, n)   u : (N, m)   y : (N, r)
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    y: np.ndarray
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """What :func:`planner.plan` returns.
+
+    Attributes
+    ----------
+    inverse : str            name of the weights (Table I name or the user's)
+    status : Status
+    message : str            human-readable, names the iteration and σ_min when singular
+    lam : (s,) array         the last evaluated iterate λ (the plan when converged)
+    error : (r,) array       e = k(x_λ(T)) − y_d at ``lam``
+    iterations : int         number of updates (13) made
+    sweeps : int             number of sweeps integrated (iterations, step selection, checks)
+    length : float           ∫‖x'‖ dt of the final trajectory
+    energy : float           ∫‖u‖² dt of the final trajectory
+    history : History
+    trajectory : Trajectory
+    steps : int              fixed integration steps N used by the sweep
+    integration_error : float  estimated error of x(T), Z(T) at ``lam`` (N vs 2N)
+    method : str             "euler" for iteration (13)
+    gamma : float
+    wall_time : float        seconds
+    """
+
+    inverse: str
+    status: Status
+    message: str
+    lam: np.ndarray
+    error: np.ndarray
+    iterations: int
+    sweeps: int
+    length: float
+    energy: float
+    history: History
+    trajectory: Trajectory
+    steps: int
+    integration_error: float
+    method: str
+    gamma: float
+    wall_time: float
+
+    @property
+    def converged(self) -> bool:
+        return self.status is Status.CONVERGED
+
+    @property
+    def error_norm(self) -> float:
+        return float(np.linalg.norm(self.error))
+
+    def to_dict(self) -> dict:
+        """The JSON summary entry of this result."""
+        return {
+            "inverse": self.inverse,
+            "status": self.status.value,
+            "message": self.message,
+            "method": self.method,
+            "gamma": self.gamma,
+            "iterations": self.iterations,
+            "sweeps": self.sweeps,
+            "error": self.error_norm,
+            "error_vector": self.error.tolist(),
+            "length": self.length,
+            "energy": self.energy,
+            "lambda": self.lam.tolist(),
+            "x_T": self.trajectory.x[-1].tolist(),
+            "steps": self.steps,
+            "integration_error": self.integration_error,
+            "wall_time": self.wall_time,
+        }

@@ -1,0 +1,218 @@
+"""Lagrangian weights (Q, S, R) of the optimal control problem (8), and the inverses of Table I.
+
+The integrand of (8) is ``[ξ; v]ᵀ Ω [ξ; v]`` with ``Ω = [[Q, S], [Sᵀ, R]]``, (n+m) × (n+m).
+Admissible weights (Sec. III): ``Q = Qᵀ ≥ 0``, ``R = Rᵀ > 0``, ``Q − S R⁻¹ Sᵀ ≥ 0``.
+
+Three kinds:
+
+- constant matrices, checked once on construction;
+- GLJI(AB): ``Q = AᵀA, S = AᵀB, R = BᵀB`` with A, B of the linearisation (3), admissible by
+  construction whenever B has full column rank (then ``Q − S R⁻¹ Sᵀ = Aᵀ(I − Π_B)A ≥ 0``);
+- a function ``(t, x, u, A, B) -> (Q, S, R)`` compiled with numba, checked along the sweep.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+#: Names of the six inverses of Table I, in the paper's order.
+TABLE_I = ("JP", "LJI", "GLJI1", "GLJI2", "GLJI3", "GLJI_AB")
+
+#: Plot labels in the paper's notation.
+_LABELS = {
+    "JP": r"$J^{JP\#}$",
+    "LJI": r"$J^{LJI\#}$",
+    "GLJI1": r"$J_1^{GLJI\#}$",
+    "GLJI2": r"$J_2^{GLJI\#}$",
+    "GLJI3": r"$J_3^{GLJI\#}$",
+    "GLJI_AB": r"$J_4^{GLJI\#}$ (AB)",
+}
+
+#: Relative slack of the eigenvalue tests (round-off in Q − S R⁻¹ Sᵀ, exactly 0 for GLJI2/3).
+ADMISSIBILITY_RTOL = 1e-10
+
+
+class WeightKind(enum.IntEnum):
+    CONSTANT = 0
+    AB = 1
+    FUNCTION = 2
+
+
+def check_admissible(Q: np.ndarray, S: np.ndarray, R: np.ndarray, where: str = "") -> None:
+    """Raise ``ValueError`` unless Q = Qᵀ ≥ 0, R = Rᵀ > 0 and Q − S R⁻¹ Sᵀ ≥ 0.
+
+    The message names the violated condition and the offending eigenvalue.
+    """
+    at = f" {where}" if where else ""
+    scale = max(1.0, float(np.max(np.abs(np.block([[Q, S], [S.T, R]])))))
+    slack = ADMISSIBILITY_RTOL * scale
+    for name, mat in (("Q", Q), ("R", R)):
+        if not np.all(np.isfinite(mat)):
+            raise ValueError(f"inadmissible weights{at}: {name} is not finite")
+        asym = float(np.max(np.abs(mat - mat.T))) if mat.size else 0.0
+        if asym > slack:
+            raise ValueError(f"inadmissible weights{at}: {name} is not symmetric "
+                             f"(max |{name} - {name}ᵀ| = {asym:.3g})")
+    if not np.all(np.isfinite(S)):
+        raise ValueError(f"inadmissible weights{at}: S is not finite")
+    q_min = float(np.linalg.eigvalsh(Q)[0])
+    if q_min < -slack:
+        raise ValueError(f"inadmissible weights{at}: Q >= 0 fails, smallest eigenvalue of Q "
+                         f"is {q_min:.6g}")
+    r_min = float(np.linalg.eigvalsh(R)[0])
+    if r_min <= slack:
+        raise ValueError(f"inadmissible weights{at}: R > 0 fails, smallest eigenvalue of R "
+                         f"is {r_min:.6g}")
+    schur = Q - S @ np.linalg.solve(R, S.T)
+    s_min = float(np.linalg.eigvalsh(0.5 * (schur + schur.T))[0])
+    if s_min < -slack:
+        raise ValueError(f"inadmissible weights{at}: Q - S R^-1 S^T >= 0 fails, smallest "
+                         f"eigenvalue is {s_min:.6g}")
+
+
+@numba.njit(cache=True)
+def _no_weight_function(t, x, u, A, B):  # placeholder passed to the kernel for kinds 0 and 1
+    return np.zeros((x.size, x.size)), np.zeros((x.size, u.size)), np.zeros((u.size, u.size))
+
+
+@dataclass(frozen=True, eq=False)
+class LagrangianWeights:
+    """One choice of (Q, S, R), i.e. one Jacobian inverse of the GLJI family.
+
+    Build with :func:`named_weights`, :func:`constant_weights` or :func:`function_weights`.
+    """
+
+    name: str
+    kind: WeightKind
+    Q: np.ndarray | None = None  # (n, n), constant kind only
+    S: np.ndarray | None = None  # (n, m)
+    R: np.ndarray | None = None  # (m, m)
+    function: Callable = _no_weight_function  # (t, x, u, A, B) -> (Q, S, R), function kind only
+    label: str = ""
+
+    @property
+    def omega(self) -> np.ndarray:
+        """Ω = [[Q, S], [Sᵀ, R]], (n+m, n+m), for constant weights (zeros(0, 0) otherwise)."""
+        if self.kind != WeightKind.CONSTANT:
+            return np.zeros((0, 0))
+        return np.ascontiguousarray(np.block([[self.Q, self.S], [self.S.T, self.R]]))
+
+    def check_dimensions(self, n: int, m: int) -> None:
+        """Raise ``ValueError`` if constant weights do not fit a system with these n, m."""
+        if self.kind != WeightKind.CONSTANT:
+            return
+        want = {"Q": (n, n), "S": (n, m), "R": (m, m)}
+        for key, shape in want.items():
+            got = getattr(self, key).shape
+            if got != shape:
+                raise ValueError(f"weights {self.name!r}: {key} has shape {got}, the system "
+                                 f"needs {shape} (n = {n}, m = {m})")
+
+    def to_dict(self) -> dict:
+        out: dict = {"name": self.name, "kind": self.kind.name.lower()}
+        if self.kind == WeightKind.CONSTANT:
+            out.update(Q=self.Q.tolist(), S=self.S.tolist(), R=self.R.tolist())
+        return out
+
+
+def _as_matrix(value, name: str) -> np.ndarray:
+    mat = np.array(value, dtype=float, ndmin=2)
+    if mat.ndim != 2:
+        raise ValueError(f"weights: {name} must be a 2-D matrix, got {mat.ndim} dimensions")
+    return mat
+
+
+def constant_weights(Q, S, R, *, name: str = "custom", label: str | None = None
+                     ) -> LagrangianWeights:
+    """Constant weights, checked for admissibility now.
+
+    Parameters
+    ----------
+    Q : (n, n) array_like
+    S : (n, m) array_like
+    R : (m, m) array_like
+
+    Raises
+    ------
+    ValueError
+        Inconsistent shapes, or an admissibility condition fails (named in the message).
+    """
+    Q, S, R = _as_matrix(Q, "Q"), _as_matrix(S, "S"), _as_matrix(R, "R")
+    n, m = Q.shape[0], R.shape[0]
+    if Q.shape != (n, n) or R.shape != (m, m):
+        raise ValueError(f"weights {name!r}: Q and R must be square, got {Q.shape} and {R.shape}")
+    if S.shape != (n, m):
+        raise ValueError(f"weights {name!r}: S must be {n} x {m} to match Q {Q.shape} and "
+                         f"R {R.shape}, got {S.shape}")
+    check_admissible(Q, S, R, where=f"{name!r}")
+    for mat in (Q, S, R):
+        mat.flags.writeable = False
+    return LagrangianWeights(name=name, kind=WeightKind.CONSTANT, Q=Q, S=S, R=R,
+                             label=label if label is not None else name)
+
+
+def function_weights(function: Callable, *, name: str = "custom",
+                     label: str | None = None) -> LagrangianWeights:
+    """Weights that depend on (t, x, u, A, B); admissibility is checked along every sweep.
+
+    ``function(t, x, u, A, B) -> (Q, S, R)`` must be numba-compilable (plain numpy code);
+    it is compiled here if it is not a numba dispatcher already.
+    """
+    if not callable(function):
+        raise TypeError(f"weights {name!r}: function must be callable")
+    if not isinstance(function, numba.core.registry.CPUDispatcher):
+        function = numba.njit(function)
+    return LagrangianWeights(name=name, kind=WeightKind.FUNCTION, function=function,
+                             label=label if label is not None else name)
+
+
+def ab_weights() -> LagrangianWeights:
+    """GLJI(AB): Q = AᵀA, S = AᵀB, R = BᵀB (Table I, J_4), so W' = Z'ᵀ Z'."""
+    return LagrangianWeights(name="GLJI_AB", kind=WeightKind.AB, label=_LABELS["GLJI_AB"])
+
+
+def named_weights(name: str, n: int = 3, m: int = 2) -> LagrangianWeights:
+    """One of the inverses of Table I by name, for a system with n states and m inputs.
+
+    ``JP``, ``LJI``, ``GLJI_AB`` fit any (n, m); ``GLJI1`` needs n ≥ m (S = [I_m; 0]);
+    ``GLJI2`` and ``GLJI3`` are defined by the paper for n = 3, m = 2 only.
+    """
+    key = name.upper()
+    if key not in TABLE_I:
+        raise ValueError(f"unknown inverse {name!r}; choose one of {', '.join(TABLE_I)}")
+    label = _LABELS[key]
+    eye_n, eye_m = np.eye(n), np.eye(m)
+    if key == "GLJI_AB":
+        return ab_weights()
+    if key == "JP":
+        return constant_weights(np.zeros((n, n)), np.zeros((n, m)), eye_m, name=key, label=label)
+    if key == "LJI":
+        return constant_weights(eye_n, np.zeros((n, m)), eye_m, name=key, label=label)
+    if key == "GLJI1":
+        if n < m:
+            raise ValueError(f"GLJI1 needs n >= m (S = [I_m; 0]), got n = {n}, m = {m}")
+        return constant_weights(eye_n, np.eye(n, m), eye_m, name=key, label=label)
+    if (n, m) != (3, 2):
+        raise ValueError(f"{key} is defined in Table I for n = 3, m = 2 only, got n = {n}, m = {m}")
+    if key == "GLJI2":
+        Q = np.array([[1.0, 0, 1], [0, 1, 0], [1, 0, 1]])
+        S = np.array([[1.0, 0], [0, 1], [1, 0]])
+    else:  # GLJI3
+        Q = np.array([[1.0, 0, 0], [0, 1, 1], [0, 1, 1]])
+        S = np.array([[1.0, 0], [0, 1], [0, 1]])
+    return constant_weights(Q, S, eye_m, name=key, label=label)
+
+
+def resolve_weights(inverse: str | LagrangianWeights, n: int, m: int) -> LagrangianWeights:
+    """Accept a Table I name or a :class:`LagrangianWeights`, and check it fits (n, m)."""
+    weights = named_weights(inverse, n, m) if isinstance(inverse, str) else inverse
+    if not isinstance(weights, LagrangianWeights):
+        raise TypeError(f"inverse must be a Table I name or LagrangianWeights, got "
+                        f"{type(inverse).__name__}")
+    weights.check_dimensions(n, m)
+    return weights
