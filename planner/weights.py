@@ -208,6 +208,11 @@ def named_weights(name: str, n: int = 3, m: int = 2) -> LagrangianWeights:
     return constant_weights(Q, S, eye_m, name=key, label=label)
 
 
+def label_of(name: str) -> str:
+    """Plot label of an inverse: the paper's notation for Table I names, else the name."""
+    return _LABELS.get(name, name)
+
+
 def resolve_weights(inverse: str | LagrangianWeights, n: int, m: int) -> LagrangianWeights:
     """Accept a Table I name or a :class:`LagrangianWeights`, and check it fits (n, m)."""
     weights = named_weights(inverse, n, m) if isinstance(inverse, str) else inverse

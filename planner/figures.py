@@ -1,0 +1,115 @@
+"""The paper's figures for a set of plans, all inverses overlaid (Figs. 3–6).
+
+Matplotlib's object API with the Agg canvas: no display needed, no global state.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from .io import atomic_write
+from .result import PlanResult
+from .weights import label_of
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    FigureCanvasAgg(fig)
+
+    def write(tmp: str) -> None:
+        fig.savefig(tmp, format=path.suffix.lstrip(".") or "png", dpi=130)
+
+    return atomic_write(path, write)
+
+
+def _stacked(rows: int, title: str) -> tuple[Figure, np.ndarray]:
+    fig = Figure(figsize=(8, 2.2 * rows + 0.8), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(rows, 1, sharex=True))
+    fig.suptitle(title)
+    return fig, axes
+
+
+def controls_figure(results: list[PlanResult], problem) -> Figure:
+    """Fig. 3: the controls u(t) of every plan."""
+    labels = problem.system.input_labels
+    fig, axes = _stacked(len(labels), f"Controls — {problem.name}")
+    for res in results:
+        for i, ax in enumerate(axes):
+            ax.plot(res.trajectory.t, res.trajectory.u[:, i], label=label_of(res.inverse))
+    for ax, label in zip(axes, labels, strict=True):
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("t [s]")
+    axes[0].legend(fontsize=8, ncol=3)
+    return fig
+
+
+def states_figure(results: list[PlanResult], problem) -> Figure:
+    """Fig. 4: the state trajectories x(t) of every plan."""
+    labels = problem.system.state_labels
+    fig, axes = _stacked(len(labels), f"State trajectories — {problem.name}")
+    for res in results:
+        for i, ax in enumerate(axes):
+            ax.plot(res.trajectory.t, res.trajectory.x[:, i], label=label_of(res.inverse))
+    for ax, label in zip(axes, labels, strict=True):
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("t [s]")
+    axes[0].legend(fontsize=8, ncol=3)
+    return fig
+
+
+def length_figure(results: list[PlanResult], problem) -> Figure:
+    """Fig. 5: trajectory length l_θ = ∫‖x'_θ‖ dt against iteration θ."""
+    fig = Figure(figsize=(8, 4.5), layout="constrained")
+    ax = fig.subplots()
+    for res in results:
+        theta = np.arange(res.history.length.size)
+        ax.plot(theta, res.history.length,
+                label=f"{label_of(res.inverse)}: {res.length:.4f}")
+    ax.set_xlabel(r"iteration $\theta$")
+    ax.set_ylabel(r"$l_\theta = \int_0^T \|\dot x_\theta\|\,dt$")
+    ax.set_title(f"Euclidean length of the solutions — {problem.name}")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def output_path_figure(results: list[PlanResult], problem, axes_idx=(1, 2)) -> Figure:
+    """Fig. 6: the path of two outputs (the end effector in the base frame for SRC)."""
+    i, j = axes_idx
+    labels = problem.system.output_labels
+    fig = Figure(figsize=(6.5, 6), layout="constrained")
+    ax = fig.subplots()
+    for res in results:
+        y = res.trajectory.y
+        ax.plot(y[:, i], y[:, j], label=label_of(res.inverse))
+    if results:
+        y0 = results[0].trajectory.y[0]
+        ax.plot(y0[i], y0[j], "ko", label="start")
+    ax.plot(problem.y_d[i], problem.y_d[j], "r*", markersize=14, label="target $y_d$")
+    ax.set_xlabel(f"{labels[i]} [m]")
+    ax.set_ylabel(f"{labels[j]} [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title("End-effector paths (base frame)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+FIGURES = {
+    "fig3_controls.png": controls_figure,
+    "fig4_states.png": states_figure,
+    "fig5_length.png": length_figure,
+    "fig6_end_effector.png": output_path_figure,
+}
+
+
+def write_figures(results: list[PlanResult], problem, folder: str | os.PathLike) -> list[Path]:
+    """Write Figs. 3–6 as PNG files into ``folder``; returns their paths."""
+    folder = Path(folder)
+    return [_save(make(results, problem), folder / name) for name, make in FIGURES.items()]
