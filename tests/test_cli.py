@@ -11,8 +11,6 @@ from planner.cli import main
 from planner.io import load_plan
 
 
-
-
 def test_plan_json_summary_and_files(tmp_path, capsys):
     out = tmp_path / "run"
     code = main(["plan", "--inverse", "GLJI_AB,JP", "--out", str(out), "--json", "--quiet"])
