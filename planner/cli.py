@@ -78,6 +78,16 @@ def options_from_args(args: argparse.Namespace) -> PlanOptions:
                        method=args.integrator, steps=args.steps)
 
 
+def warm_up(problem) -> None:
+    """Compile the sweep kernel for ``problem`` now, so plan timings exclude compilation."""
+    from .sweep import run_sweep
+    from .tableau import RK4
+    from .weights import named_weights
+
+    run_sweep(problem, named_weights("JP", problem.system.n, problem.system.m),
+              problem.lambda0, steps=1, tableau=RK4)
+
+
 def run_plans(args: argparse.Namespace, *, show_progress: bool):
     """Plan every requested inverse; returns (problem, options, results)."""
     from .iteration import plan
@@ -85,6 +95,10 @@ def run_plans(args: argparse.Namespace, *, show_progress: bool):
 
     problem = problem_from_args(args)
     options = options_from_args(args)
+    if show_progress:
+        print("compiling the sweep kernel (numba, once per process) ...", file=sys.stderr,
+              flush=True)
+    warm_up(problem)
     results = []
     for name in args.inverse:
         bar = ErrorProgress(name, options.tol, enabled=show_progress)
@@ -121,6 +135,18 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0 if all(r.converged for r in results) else 1
 
 
+def cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import bench, format_bench
+
+    result = bench(problem_from_args(args), options_from_args(args), repeats=args.repeats)
+    if args.json:
+        json.dump(result, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        print(format_bench(result))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="gljmpa",
@@ -134,6 +160,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--no-figures", action="store_true", help="skip Figs. 3-6")
     p.set_defaults(func=cmd_plan)
+    b = sub.add_parser("bench", help="time per sweep and of the six-inverse experiment")
+    add_problem_arguments(b)
+    b.add_argument("--repeats", type=int, default=5, help="timed repeats (default: 5)")
+    b.add_argument("--json", action="store_true", help="print the figures as JSON")
+    b.set_defaults(func=cmd_bench)
     return parser
 
 

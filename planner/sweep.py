@@ -223,7 +223,7 @@ def run_sweep(problem, weights: LagrangianWeights, lam: np.ndarray, *, steps: in
     """
     system = problem.system
     basis = problem.basis
-    lam = np.ascontiguousarray(lam, dtype=float)
+    lam = np.array(lam, dtype=float)  # a writable copy: read-only arrays are another numba type
     xs = np.empty((steps + 1 if record else 1, system.n))
     x_T, Z_T, W, length, energy, adm = _sweep_kernel(
         system.drift, system.input_matrix, system.state_jacobian, system.params,

@@ -14,6 +14,7 @@ Three kinds:
 from __future__ import annotations
 
 import enum
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -95,7 +96,7 @@ class LagrangianWeights:
     function: Callable = _no_weight_function  # (t, x, u, A, B) -> (Q, S, R), function kind only
     label: str = ""
 
-    @property
+    @functools.cached_property
     def omega(self) -> np.ndarray:
         """Ω = [[Q, S], [Sᵀ, R]], (n+m, n+m), for constant weights (zeros(0, 0) otherwise)."""
         if self.kind != WeightKind.CONSTANT:

@@ -1,0 +1,75 @@
+"""`gljmpa bench`: time per sweep and wall time of the paper experiment, in one process.
+
+Medians over repeats with min and max; the first (compiling) run is reported separately.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import numpy as np
+
+from .iteration import plan
+from .options import PlanOptions
+from .steps import choose_steps
+from .sweep import run_sweep
+from .tableau import get_tableau
+from .weights import TABLE_I, named_weights
+
+
+def _stats(samples: list[float]) -> dict:
+    return {"median": statistics.median(samples), "min": min(samples), "max": max(samples),
+            "runs": len(samples)}
+
+
+def time_sweep(problem, inverse: str = "GLJI_AB", *, repeats: int = 7, calls: int = 200,
+               method: str = "dop853") -> dict:
+    """Seconds per sweep at λ0 (step count chosen for 1e-10), median of ``repeats`` batches."""
+    weights = named_weights(inverse, problem.system.n, problem.system.m)
+    tableau = get_tableau(method)
+    lam = problem.lambda0
+    steps, estimate, _ = choose_steps(problem, weights, lam, tableau, 1e-10)
+    run_sweep(problem, weights, lam, steps=steps, tableau=tableau)  # compile
+    batches = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(calls):
+            run_sweep(problem, weights, lam, steps=steps, tableau=tableau)
+        batches.append((time.perf_counter() - start) / calls)
+    return {"inverse": inverse, "method": method, "steps": steps,
+            "estimated_error": estimate, "seconds": _stats(batches)}
+
+
+def time_experiment(problem, options: PlanOptions, *, repeats: int = 5) -> dict:
+    """Wall time of planning all six Table I inverses; first run (with compilation) apart."""
+    def once() -> tuple[float, int]:
+        start = time.perf_counter()
+        sweeps = sum(plan(problem, name, options).sweeps for name in TABLE_I)
+        return time.perf_counter() - start, sweeps
+
+    first, sweeps = once()
+    warm = [once()[0] for _ in range(repeats)]
+    return {"first_run_seconds": first, "warm_seconds": _stats(warm), "sweeps": sweeps,
+            "seconds_per_sweep_in_plan": statistics.median(warm) / sweeps}
+
+
+def bench(problem, options: PlanOptions, *, repeats: int = 5) -> dict:
+    experiment = time_experiment(problem, options, repeats=repeats)
+    sweep = time_sweep(problem, repeats=max(repeats, 3))
+    return {"experiment": experiment, "sweep": sweep,
+            "numpy": np.__version__}
+
+
+def format_bench(result: dict) -> str:
+    e, s = result["experiment"], result["sweep"]
+    w, t = e["warm_seconds"], s["seconds"]
+    return "\n".join([
+        f"paper experiment, six inverses: first run (JIT compile included) {e['first_run_seconds']:.2f} s",
+        f"  warm: median {w['median']:.3f} s (min {w['min']:.3f}, max {w['max']:.3f}, "
+        f"{w['runs']} runs), {e['sweeps']} sweeps, "
+        f"{e['seconds_per_sweep_in_plan'] * 1e3:.3f} ms per sweep inside plan()",
+        f"one sweep ({s['inverse']}, {s['method']}, N = {s['steps']}, est. error "
+        f"{s['estimated_error']:.1e}): median {t['median'] * 1e3:.4f} ms "
+        f"(min {t['min'] * 1e3:.4f}, max {t['max'] * 1e3:.4f}, {t['runs']} batches)",
+    ])
