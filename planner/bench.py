@@ -65,7 +65,8 @@ def format_bench(result: dict) -> str:
     e, s = result["experiment"], result["sweep"]
     w, t = e["warm_seconds"], s["seconds"]
     return "\n".join([
-        f"paper experiment, six inverses: first run (JIT compile included) {e['first_run_seconds']:.2f} s",
+        "paper experiment, six inverses: first run (JIT compile included) "
+        f"{e['first_run_seconds']:.2f} s",
         f"  warm: median {w['median']:.3f} s (min {w['min']:.3f}, max {w['max']:.3f}, "
         f"{w['runs']} runs), {e['sweeps']} sweeps, "
         f"{e['seconds_per_sweep_in_plan'] * 1e3:.3f} ms per sweep inside plan()",
