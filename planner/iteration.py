@@ -13,13 +13,17 @@ from .glji import SingularStepError, glji_step, sigma_min
 from .options import PlanOptions
 from .problem import PlanningProblem
 from .result import STATUS_MESSAGE, History, PlanResult, Status, Trajectory
-from .steps import choose_steps, richardson_error
+from .steps import N_MIN, choose_steps, refine_steps, richardson_error
 from .sweep import SweepResult, run_sweep
 from .tableau import Tableau, get_tableau
 from .weights import LagrangianWeights, resolve_weights
 
-#: How often the step count may be doubled when the accuracy check at convergence fails.
-MAX_REFINEMENTS = 4
+#: The step count is re-verified whenever λ has moved by this fraction of (1 + ‖λ‖) since the
+#: last check, every RECHECK_EVERY iterations, and at convergence; it is refined when the
+#: estimated sweep error exceeds REFINE_FACTOR × sweep_tol, and halved when half suffices.
+RECHECK_DISTANCE = 0.05
+RECHECK_EVERY = 50
+REFINE_FACTOR = 10.0
 
 #: Called as progress(iteration, error_norm) after every evaluated iterate.
 ProgressCallback = Callable[[int, float], None]
@@ -80,13 +84,15 @@ def plan(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI_AB",
     if lam.shape != (problem.s,) or not np.all(np.isfinite(lam)):
         raise ValueError(f"lambda0 must be a finite vector of shape ({problem.s},), got "
                          f"shape {lam.shape}")
+    auto_steps = options.steps is None
     sweeps = 0
-    if options.steps is None:
+    if auto_steps:
         steps, _, sweeps = choose_steps(problem, weights, lam, tableau, options.sweep_tol)
     else:
         steps = options.steps
 
     def accuracy_at(lam_: np.ndarray, sw_: SweepResult) -> float:
+        """Step-doubling estimate of the sweep error at λ (one extra sweep with 2N steps)."""
         nonlocal sweeps
         sweeps += 1
         fine = run_sweep(problem, weights, lam_, steps=2 * steps, tableau=tableau)
@@ -99,9 +105,10 @@ def plan(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI_AB",
     sigmas: list[float] = []
     step_norms: list[float] = []
     last: tuple[np.ndarray, SweepResult, np.ndarray] | None = None  # last finite iterate
-    refinements = 0
     iteration = 0
     accuracy = math.inf
+    checked_at, checked_iteration = lam.copy(), 0  # where the step count was last verified
+    travelled = 0.0  # ‖Δλ‖ summed since then
     while True:
         sw = run_sweep(problem, weights, lam, steps=steps, tableau=tableau)
         sweeps += 1
@@ -114,6 +121,23 @@ def plan(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI_AB",
         if not (math.isfinite(e_norm) and np.all(np.isfinite(J))):
             status, detail = Status.DIVERGED, f"non-finite output at iteration {iteration}"
             break
+        converged = e_norm <= options.tol
+        if auto_steps and (converged or iteration - checked_iteration >= RECHECK_EVERY
+                           or travelled > RECHECK_DISTANCE * (1.0 + np.linalg.norm(checked_at))):
+            # Keep every sweep accurate as λ moves: verify N, refine it when needed.
+            accuracy = accuracy_at(lam, sw)
+            checked_at, checked_iteration, travelled = lam.copy(), iteration, 0.0
+            if accuracy > REFINE_FACTOR * options.sweep_tol:
+                steps, accuracy, used = refine_steps(problem, weights, lam, tableau,
+                                                     options.sweep_tol, 2 * steps)
+                sweeps += used
+                continue  # re-evaluate this iterate with the finer grid
+            if not converged and steps > N_MIN:
+                # λ may have left a region that needed many steps: try half as many.
+                coarse = run_sweep(problem, weights, lam, steps=steps // 2, tableau=tableau)
+                sweeps += 1
+                if richardson_error(coarse, sw, tableau.order) <= options.sweep_tol:
+                    steps //= 2
         last = (lam, sw, e)
         errors.append(e_norm)
         lengths.append(sw.length)
@@ -126,16 +150,7 @@ def plan(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI_AB",
             detail = (f"‖e‖ = {e_norm:.3g} at iteration {iteration} exceeds "
                       f"{options.divergence:g} × the initial {errors[0]:.3g}")
             break
-        if e_norm <= options.tol:
-            accuracy = accuracy_at(lam, sw)
-            if (options.steps is None and accuracy > 10 * options.sweep_tol
-                    and refinements < MAX_REFINEMENTS):
-                # The plan moved where N is too coarse: refine, re-evaluate this iterate.
-                steps *= 2
-                refinements += 1
-                for log in (errors, lengths, energies, sigmas):
-                    log.pop()
-                continue
+        if converged:
             status = Status.CONVERGED
             detail = f"‖e‖ = {e_norm:.3g} <= {options.tol:g} after {iteration} iterations"
             break
@@ -149,7 +164,9 @@ def plan(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI_AB",
             status, detail = Status.SINGULAR, f"at iteration {iteration}: {exc}"
             break
         lam = lam + step.delta  # (13): λ ← λ − γ W⁻¹ Jᵀ M⁻¹ e
-        step_norms.append(float(np.linalg.norm(step.delta)))
+        step_norm = float(np.linalg.norm(step.delta))
+        step_norms.append(step_norm)
+        travelled += step_norm
         iteration += 1
 
     if last is None:
@@ -157,7 +174,7 @@ def plan(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI_AB",
                          "and the system's functions")
     lam_final, sw_final, e_final = last
     iterations = len(errors) - 1
-    if status is not Status.CONVERGED:
+    if not (status is Status.CONVERGED and auto_steps):
         accuracy = accuracy_at(lam_final, sw_final)
     if accuracy > options.tol:
         warnings.warn(f"{weights.name}: estimated sweep error {accuracy:.3g} at the final λ "

@@ -14,7 +14,7 @@ def _positive(name: str, value, *, upper: float | None = None, closed: bool = Tr
     if value <= 0:
         raise ValueError(f"{name} must be > 0, got {value!r}")
     if upper is not None and (value > upper if closed else value >= upper):
-        raise ValueError(f"{name} must be <= {upper}, got {value!r}")
+        raise ValueError(f"{name} must be {'<=' if closed else '<'} {upper}, got {value!r}")
 
 
 def _count(name: str, value, minimum: int) -> None:

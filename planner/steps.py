@@ -2,7 +2,8 @@
 
 Step doubling: for a scheme of order p, the error of the N-step end values is about
 ``‖y_N − y_2N‖ · 2^p / (2^p − 1)``. N is doubled from ``N_MIN`` until that estimate for the
-N-step solution is below the target, in the max-norm over x(T) and Z(T).
+N-step solution is below the target. The measure is the largest of: the absolute errors of
+x(T) and Z(T), and the errors of W and of the length ℓ relative to max(1, their size).
 """
 
 from __future__ import annotations
@@ -14,11 +15,15 @@ from .tableau import Tableau
 
 N_MIN = 8
 N_MAX = 2**16
+N_GIVE_UP = 2**10  # a sweep still non-finite at this many steps is not an accuracy problem
 
 
 def end_value_difference(a: SweepResult, b: SweepResult) -> float:
-    """max |Δx(T)|, |ΔZ(T)| between two sweeps at the same λ."""
-    return float(max(np.max(np.abs(a.x_T - b.x_T)), np.max(np.abs(a.Z_T - b.Z_T))))
+    """Largest of |Δx(T)|, |ΔZ(T)|, |ΔW|/max(1, |W|), |Δℓ|/max(1, ℓ) between two sweeps."""
+    w_scale = max(1.0, float(np.max(np.abs(b.W))))
+    return float(max(np.max(np.abs(a.x_T - b.x_T)), np.max(np.abs(a.Z_T - b.Z_T)),
+                     np.max(np.abs(a.W - b.W)) / w_scale,
+                     abs(a.length - b.length) / max(1.0, abs(b.length))))
 
 
 def richardson_error(coarse: SweepResult, fine: SweepResult, order: int) -> float:
@@ -38,9 +43,15 @@ def choose_steps(problem, weights, lam: np.ndarray, tableau: Tableau, target: fl
     Raises
     ------
     ValueError
-        ``target`` cannot be reached with N ≤ N_MAX (the message gives the best estimate).
+        The sweep is not finite at λ even with N_MAX steps (e.g. a finite escape time before
+        T), or ``target`` cannot be reached with N ≤ N_MAX (the message gives the estimate).
     """
-    steps = N_MIN
+    return refine_steps(problem, weights, lam, tableau, target, N_MIN)
+
+
+def refine_steps(problem, weights, lam: np.ndarray, tableau: Tableau, target: float,
+                 steps: int) -> tuple[int, float, int]:
+    """Like :func:`choose_steps`, starting from ``steps`` (the result is never smaller)."""
     coarse = run_sweep(problem, weights, lam, steps=steps, tableau=tableau)
     sweeps = 1
     estimate = np.inf
@@ -50,7 +61,12 @@ def choose_steps(problem, weights, lam: np.ndarray, tableau: Tableau, target: fl
         estimate = richardson_error(coarse, fine, tableau.order)
         if np.isfinite(estimate) and estimate <= target:
             return steps, estimate, sweeps
+        if not np.isfinite(estimate) and steps >= N_GIVE_UP:
+            break  # still not finite with many steps: the solution itself blows up
         steps, coarse = 2 * steps, fine
+    if not np.isfinite(estimate):
+        raise ValueError(f"the sweep is not finite at this λ even with N = {2 * steps} steps "
+                         "(does the state escape before T?); check x0, lambda0, T and the system")
+    advice = "raise sweep_tol" + (" or use method='dop853'" if tableau.name != "dop853" else "")
     raise ValueError(f"the sweep cannot reach an accuracy of {target:g} with {tableau.name} and "
-                     f"N <= {N_MAX} steps (estimated error {estimate:.3g}); raise sweep_tol or "
-                     "use method='dop853'")
+                     f"N <= {N_MAX} steps (estimated error {estimate:.3g}); {advice}")

@@ -35,7 +35,9 @@ from .weights import LagrangianWeights, WeightKind
 _ADMISSIBILITY_FIELDS = 7  # min eig Q, its t; min eig R, its t; min eig of Schur, its t; asym
 
 
-@numba.njit(cache=True)
+# Not cache=True: the kernel takes compiled functions as arguments, whose numba types are not
+# stable across processes, so disk-cache entries never match and only accumulate.
+@numba.njit
 def _sweep_kernel(f, g, dfgu, p, basis, basis_params, nb, lam, x0, T, N, a, b, c,
                   wkind, omega, wfun, with_sens, record, xs):
     n = x0.size
