@@ -35,16 +35,21 @@ def _finite(sw: SweepResult) -> bool:
 
 
 def sample_trajectory(problem: PlanningProblem, weights: LagrangianWeights, lam: np.ndarray,
-                      steps: int, tableau: Tableau, samples: int) -> Trajectory:
-    """The trajectory at λ on a uniform grid of ``samples`` points (t, x, u, y)."""
-    stride = max(1, math.ceil(steps / (samples - 1)))
+                      steps: int, tableau: Tableau, samples: int
+                      ) -> tuple[Trajectory, SweepResult]:
+    """The trajectory at λ on a uniform grid of ``samples`` points (t, x, u, y).
+
+    Integrated with at least 2·``steps`` steps (a multiple of samples − 1); the sweep is
+    returned too, for its (more accurate) length and energy.
+    """
+    stride = max(1, math.ceil(2 * steps / (samples - 1)))
     sw = run_sweep(problem, weights, lam, steps=stride * (samples - 1), tableau=tableau,
                    sensitivities=False, record=True)
     x = sw.xs[::stride].copy()
     t = np.linspace(0.0, problem.T, samples)
     u = problem.basis.controls(lam, t, problem.system.m)
     y = np.array([problem.system.k(xi) for xi in x])
-    return Trajectory(t=t, x=x, u=u, y=y)
+    return Trajectory(t=t, x=x, u=u, y=y), sw
 
 
 def plan(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI_AB",
@@ -180,7 +185,8 @@ def plan(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI_AB",
         warnings.warn(f"{weights.name}: estimated sweep error {accuracy:.3g} at the final λ "
                       f"exceeds tol = {options.tol:g}; use more steps", RuntimeWarning,
                       stacklevel=2)
-    trajectory = sample_trajectory(problem, weights, lam_final, steps, tableau, options.samples)
+    trajectory, fine = sample_trajectory(problem, weights, lam_final, steps, tableau,
+                                         options.samples)
     sweeps += 1
     history = History(error_norm=np.array(errors), length=np.array(lengths),
                       energy=np.array(energies), sigma_min=np.array(sigmas),
@@ -188,6 +194,6 @@ def plan(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI_AB",
     return PlanResult(
         inverse=weights.name, status=status, message=f"{STATUS_MESSAGE[status]} ({detail})",
         lam=lam_final.copy(), error=e_final, iterations=iterations, sweeps=sweeps,
-        length=sw_final.length, energy=sw_final.energy, history=history, trajectory=trajectory,
+        length=fine.length, energy=fine.energy, history=history, trajectory=trajectory,
         steps=steps, integration_error=accuracy, method="euler", gamma=options.gamma,
         wall_time=time.perf_counter() - started)

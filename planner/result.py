@@ -69,8 +69,9 @@ class PlanResult:
     error : (r,) array       e = k(x_λ(T)) − y_d at ``lam``
     iterations : int         number of updates (13) made
     sweeps : int             number of sweeps integrated (iterations, step selection, checks)
-    length : float           ∫‖x'‖ dt of the final trajectory
-    energy : float           ∫‖u‖² dt of the final trajectory
+    length : float           ∫‖x'‖ dt of the final trajectory (from the sampling sweep, which
+                             uses at least twice the iteration's steps)
+    energy : float           ∫‖u‖² dt of the final trajectory (likewise)
     history : History
     trajectory : Trajectory
     steps : int              fixed integration steps N used by the sweep

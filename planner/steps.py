@@ -3,7 +3,10 @@
 Step doubling: for a scheme of order p, the error of the N-step end values is about
 ``‖y_N − y_2N‖ · 2^p / (2^p − 1)``. N is doubled from ``N_MIN`` until that estimate for the
 N-step solution is below the target. The measure is the largest of: the absolute errors of
-x(T) and Z(T), and the errors of W and of the length ℓ relative to max(1, their size).
+x(T) and Z(T), the error of W relative to max(1, max|W|), and the error of the length ℓ relative
+to max(1, ℓ) divided by ``LENGTH_SLACK``. The length is a reported figure, not an input to the
+iteration, and converges more slowly (‖x'‖ is not smooth where x' nears 0): a relative 1e-8 is
+far below the precision it is printed with.
 """
 
 from __future__ import annotations
@@ -15,15 +18,16 @@ from .tableau import Tableau
 
 N_MIN = 8
 N_MAX = 2**16
+LENGTH_SLACK = 100.0
 N_GIVE_UP = 2**10  # a sweep still non-finite at this many steps is not an accuracy problem
 
 
 def end_value_difference(a: SweepResult, b: SweepResult) -> float:
-    """Largest of |Δx(T)|, |ΔZ(T)|, |ΔW|/max(1, |W|), |Δℓ|/max(1, ℓ) between two sweeps."""
+    """Largest of |Δx(T)|, |ΔZ(T)|, |ΔW|/max(1, |W|), |Δℓ|/(100 max(1, ℓ)) of two sweeps."""
     w_scale = max(1.0, float(np.max(np.abs(b.W))))
     return float(max(np.max(np.abs(a.x_T - b.x_T)), np.max(np.abs(a.Z_T - b.Z_T)),
                      np.max(np.abs(a.W - b.W)) / w_scale,
-                     abs(a.length - b.length) / max(1.0, abs(b.length))))
+                     abs(a.length - b.length) / (LENGTH_SLACK * max(1.0, abs(b.length)))))
 
 
 def richardson_error(coarse: SweepResult, fine: SweepResult, order: int) -> float:

@@ -97,7 +97,9 @@ def test_history_is_consistent(experiment, name):
     assert h.step_norm.shape == (K,)
     assert h.error_norm[-1] == pytest.approx(result.error_norm, rel=1e-12)
     assert np.all(h.error_norm[:-1] > 1e-6)  # stopped at the first iterate with ‖e‖ <= tol
-    assert h.length[-1] == pytest.approx(result.length, rel=1e-12)
+    # result.length comes from the finer sampling sweep; the iteration's sweeps hold the
+    # length to 1e-8 relative (planner.steps.LENGTH_SLACK × sweep_tol).
+    assert h.length[-1] == pytest.approx(result.length, rel=2e-8)
     assert result.sweeps >= K + 1
 
 
