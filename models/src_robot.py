@@ -26,6 +26,7 @@ from planner.system import ControlAffineSystem
 
 from .src_params import SRCParameters
 
+MODEL_NAME = "src"
 STATE_LABELS = ("phi", "theta1", "theta2")
 INPUT_LABELS = ("u1", "u2")
 OUTPUT_LABELS = ("phi", "x_e", "y_e")
@@ -146,4 +147,5 @@ def src_system(params: SRCParameters | None = None, a3: float = 0.02) -> Control
         n=3, m=2, r=3, drift=drift, input_matrix=input_matrix, output=output,
         state_jacobian=state_jacobian, output_jacobian=output_jacobian, params=p,
         state_labels=STATE_LABELS, input_labels=INPUT_LABELS, output_labels=OUTPUT_LABELS,
-        name="SRC space robot (17)", target_check=_reach_check(params))
+        name="SRC space robot (17)", target_check=_reach_check(params),
+        metadata={"model": MODEL_NAME, "parameters": params.to_dict(), "a3": float(a3)})

@@ -95,6 +95,17 @@ class FourierBasis:
         values *= self.scale
         return values[0] if t_arr.ndim == 0 else values
 
+    def derivative(self, t: float | np.ndarray) -> np.ndarray:
+        """dP_b/dt at time(s) t, same shapes as :meth:`evaluate`."""
+        t_arr = np.asarray(t, dtype=float)
+        tt = np.atleast_1d(t_arr)[:, None]
+        jw = np.arange(1, self.harmonics + 1)[None, :] * self.omega
+        values = np.zeros((tt.shape[0], self.size))
+        values[:, 1::2] = jw * np.cos(jw * tt)
+        values[:, 2::2] = -jw * np.sin(jw * tt)
+        values *= self.scale
+        return values[0] if t_arr.ndim == 0 else values
+
     def P(self, t: float, m: int) -> np.ndarray:
         """P(t) = blockdiag(P_b(t), …, P_b(t)), (m, m·size) — eq. (11)."""
         return np.kron(np.eye(m), self.evaluate(float(t))[None, :])
@@ -103,6 +114,11 @@ class FourierBasis:
         """u(t) = P(t) λ on a time grid: (len(t), m), time-major."""
         lam = np.asarray(lam, dtype=float).reshape(m, self.size)
         return self.evaluate(np.atleast_1d(t)) @ lam.T
+
+    def control_rates(self, lam: np.ndarray, t: np.ndarray, m: int) -> np.ndarray:
+        """u'(t) = P'(t) λ on a time grid: (len(t), m), time-major."""
+        lam = np.asarray(lam, dtype=float).reshape(m, self.size)
+        return self.derivative(np.atleast_1d(t)) @ lam.T
 
     def gram(self) -> np.ndarray:
         """∫_0^T P_bᵀ P_b dt, (size, size): diag(T, T/2, …) as listed, I when orthonormal."""

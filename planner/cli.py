@@ -1,4 +1,5 @@
-"""The ``gljmpa`` command line. With no arguments it runs the paper's experiment."""
+"""The ``gljmpa`` command line. With no arguments it runs the paper's experiment and replays it
+in MuJoCo (``gljmpa simulate``)."""
 
 from __future__ import annotations
 
@@ -112,17 +113,23 @@ def run_plans(args: argparse.Namespace, *, show_progress: bool):
     return problem, options, results
 
 
-def cmd_plan(args: argparse.Namespace) -> int:
+def write_plan_outputs(out: Path, problem, options, results, *, figures: bool) -> dict:
+    """summary.json, plan_<INVERSE>.npz and (optionally) Figs. 3–6 into ``out``."""
     from .figures import write_figures
 
-    out = Path(args.out)
-    problem, options, results = run_plans(args, show_progress=not args.quiet)
     data = summary(problem, options, results)
     write_json(out / "summary.json", data)
     for result in results:
         save_plan(out / f"plan_{result.inverse}.npz", problem, result)
-    if not args.no_figures:
+    if figures:
         write_figures(results, problem, out)
+    return data
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    problem, options, results = run_plans(args, show_progress=not args.quiet)
+    data = write_plan_outputs(out, problem, options, results, figures=not args.no_figures)
     if args.json:
         json.dump(data, sys.stdout, indent=2)
         sys.stdout.write("\n")
@@ -151,7 +158,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="gljmpa",
         description="GLJMPA motion planning (Tchoń & Ratajczak) for the SRC space robot. "
-                    "With no command, runs the paper's experiment (`gljmpa plan`).")
+                    "With no command, runs the paper's experiment and replays it in MuJoCo "
+                    "(`gljmpa simulate`).")
     sub = parser.add_subparsers(dest="command")
     p = sub.add_parser("plan", help="plan with the inverses of Table I; table, JSON, NPZ, figures")
     add_problem_arguments(p)
@@ -160,6 +168,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--no-figures", action="store_true", help="skip Figs. 3-6")
     p.set_defaults(func=cmd_plan)
+    from validation.commands import add_simulate_arguments, cmd_simulate
+
+    v = sub.add_parser("simulate", help="plan (or --plan FILE), then replay every plan in "
+                                        "MuJoCo; validation table, figures, replay NPZ")
+    add_problem_arguments(v)
+    add_simulate_arguments(v)
+    v.add_argument("--out", default="out", help="output folder (default: out/)")
+    v.add_argument("--json", action="store_true", help="print the validation JSON to stdout")
+    v.add_argument("--quiet", action="store_true", help="no progress bars")
+    v.set_defaults(func=cmd_simulate)
     b = sub.add_parser("bench", help="time per sweep and of the six-inverse experiment")
     add_problem_arguments(b)
     b.add_argument("--repeats", type=int, default=5, help="timed repeats (default: 5)")
@@ -172,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     parser = build_parser()
     if not argv:
-        argv = ["plan"]
+        argv = ["simulate"]
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()

@@ -17,7 +17,7 @@ from .result import PlanResult
 from .weights import label_of
 
 
-def _save(fig: Figure, path: Path) -> Path:
+def save_figure(fig: Figure, path: Path) -> Path:
     FigureCanvasAgg(fig)
 
     def write(tmp: str) -> None:
@@ -26,7 +26,7 @@ def _save(fig: Figure, path: Path) -> Path:
     return atomic_write(path, write)
 
 
-def _stacked(rows: int, title: str) -> tuple[Figure, np.ndarray]:
+def stacked_axes(rows: int, title: str) -> tuple[Figure, np.ndarray]:
     fig = Figure(figsize=(8, 2.2 * rows + 0.8), layout="constrained")
     axes = np.atleast_1d(fig.subplots(rows, 1, sharex=True))
     fig.suptitle(title)
@@ -36,7 +36,7 @@ def _stacked(rows: int, title: str) -> tuple[Figure, np.ndarray]:
 def controls_figure(results: list[PlanResult], problem) -> Figure:
     """Fig. 3: the controls u(t) of every plan."""
     labels = problem.system.input_labels
-    fig, axes = _stacked(len(labels), f"Controls — {problem.name}")
+    fig, axes = stacked_axes(len(labels), f"Controls — {problem.name}")
     for res in results:
         for i, ax in enumerate(axes):
             ax.plot(res.trajectory.t, res.trajectory.u[:, i], label=label_of(res.inverse))
@@ -51,7 +51,7 @@ def controls_figure(results: list[PlanResult], problem) -> Figure:
 def states_figure(results: list[PlanResult], problem) -> Figure:
     """Fig. 4: the state trajectories x(t) of every plan."""
     labels = problem.system.state_labels
-    fig, axes = _stacked(len(labels), f"State trajectories — {problem.name}")
+    fig, axes = stacked_axes(len(labels), f"State trajectories — {problem.name}")
     for res in results:
         for i, ax in enumerate(axes):
             ax.plot(res.trajectory.t, res.trajectory.x[:, i], label=label_of(res.inverse))
@@ -112,4 +112,4 @@ FIGURES = {
 def write_figures(results: list[PlanResult], problem, folder: str | os.PathLike) -> list[Path]:
     """Write Figs. 3–6 as PNG files into ``folder``; returns their paths."""
     folder = Path(folder)
-    return [_save(make(results, problem), folder / name) for name, make in FIGURES.items()]
+    return [save_figure(make(results, problem), folder / name) for name, make in FIGURES.items()]

@@ -75,6 +75,7 @@ class PlanningProblem:
             "system": self.system.name,
             "n": self.system.n, "m": self.system.m, "r": self.system.r,
             "params": self.system.params.tolist(),
+            "metadata": dict(self.system.metadata),
             "x0": self.x0.tolist(),
             "y_d": self.y_d.tolist(),
             "T": self.T,

@@ -31,3 +31,19 @@ class ErrorProgress:
     def close(self, status: str) -> None:
         self.bar.set_postfix_str(status, refresh=False)
         self.bar.close()
+
+
+class FractionProgress:
+    """A bar for work whose done fraction is known (a replay, a render)."""
+
+    def __init__(self, label: str, *, enabled: bool = True):
+        self.bar = tqdm(total=100, desc=label, unit="%", disable=None if enabled else True,
+                        leave=True, mininterval=0.2, bar_format="{desc} {bar} {n_fmt}% {elapsed}")
+
+    def __call__(self, fraction: float) -> None:
+        percent = int(100 * min(max(fraction, 0.0), 1.0))
+        if percent > self.bar.n:
+            self.bar.update(percent - self.bar.n)
+
+    def close(self) -> None:
+        self.bar.close()

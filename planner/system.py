@@ -159,6 +159,9 @@ class ControlAffineSystem:
     target_check : callable ``(y_d) -> None``, optional
         Raises ``ValueError`` for targets the system cannot reach (e.g. outside an arm's
         workspace); called before any iteration.
+    metadata : dict, optional
+        JSON-serialisable facts that let a saved plan rebuild the system (e.g. the physical
+        parameters of a model); stored in plan files.
     """
 
     n: int
@@ -175,6 +178,7 @@ class ControlAffineSystem:
     output_labels: Sequence[str] | None = None
     name: str = "system"
     target_check: Callable[[np.ndarray], None] | None = None
+    metadata: dict = field(default_factory=dict)
     jacobians_analytic: tuple[bool, bool] = field(init=False)
 
     def __post_init__(self) -> None:

@@ -1,0 +1,107 @@
+"""`gljmpa simulate`: plan (or load plans), replay each in MuJoCo, report and plot."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from planner.io import write_json
+
+_COLUMNS = ("inverse", "phi err T", "max |dphi|", "ee err T", "max |dee|", "joint err",
+            "|L - a3|", "|p - a|", "wall [s]")
+
+
+def validation_table(metrics: list[dict]) -> str:
+    rows = [(m["inverse"], *(f"{m[k]:.2e}" for k in (
+        "phi_error", "max_phi_deviation", "ee_error", "max_ee_deviation",
+        "joint_tracking_error", "angular_momentum_drift", "linear_momentum_drift")),
+        f"{m['wall_time']:.2f}") for m in metrics]
+    widths = [max(len(c), *(len(r[i]) for r in rows)) for i, c in enumerate(_COLUMNS)]
+    fmt = lambda cells: "  ".join(  # noqa: E731
+        c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(cells, widths,
+                                                                            strict=True)))
+    return "\n".join([fmt(_COLUMNS), "  ".join("-" * w for w in widths), *map(fmt, rows)])
+
+
+def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
+    from models.src_mjcf import INTEGRATORS
+
+    g = parser.add_argument_group("MuJoCo replay")
+    g.add_argument("--plan", nargs="+", metavar="FILE",
+                   help="replay plan files written by `gljmpa plan` instead of planning")
+    g.add_argument("--timestep", type=float, default=0.001, help="MuJoCo time step [s] (1e-3)")
+    g.add_argument("--mj-integrator", choices=INTEGRATORS, default="RK4",
+                   help="MuJoCo integrator (default: RK4)")
+    g.add_argument("--a1", type=float, default=0.0, help="linear momentum x [kg m/s] (0)")
+    g.add_argument("--a2", type=float, default=0.0, help="linear momentum y [kg m/s] (0)")
+    g.add_argument("--kp", type=float, default=100.0, help="joint tracking P gain (100)")
+    g.add_argument("--kd", type=float, default=20.0, help="joint tracking D gain (20)")
+
+
+def replay_options_from_args(args: argparse.Namespace):
+    from .replay import ReplayOptions
+
+    return ReplayOptions(timestep=args.timestep, integrator=args.mj_integrator, a1=args.a1,
+                         a2=args.a2, kp=args.kp, kd=args.kd)
+
+
+def plans_to_replay(args: argparse.Namespace, *, show_progress: bool):
+    """[(problem, λ, inverse)] from --plan files, or by planning (writing the plan outputs)."""
+    if args.plan:
+        from .plan_file import load_src_plan
+
+        return [load_src_plan(path) for path in args.plan]
+    from planner.cli import run_plans, write_plan_outputs
+    from planner.report import results_table
+
+    problem, options, results = run_plans(args, show_progress=show_progress)
+    write_plan_outputs(Path(args.out), problem, options, results, figures=True)
+    if not args.json:
+        print(f"{problem.name}: y_d = {problem.y_d.tolist()}, T = {problem.T:g} s, "
+              f"γ = {options.gamma:g}")
+        print(results_table(results))
+        print()
+    failed = [r for r in results if not r.converged]
+    for r in failed:
+        print(f"gljmpa: {r.inverse} did not converge ({r.message}); replaying its last iterate",
+              file=sys.stderr)
+    return [(problem, r.lam, r.inverse) for r in results]
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from planner.progress import FractionProgress
+
+    from .figures import write_validation_figures
+    from .replay import replay
+    from .replay_file import save_replay
+
+    out = Path(args.out)
+    show = not args.quiet
+    options = replay_options_from_args(args)  # bad options fail before any planning
+    plans = plans_to_replay(args, show_progress=show)
+    replays = []
+    for problem, lam, inverse in plans:
+        bar = FractionProgress(f"MuJoCo {inverse}", enabled=show)
+        try:
+            rp = replay(problem, lam, options, inverse=inverse, progress=bar)
+        finally:
+            bar.close()
+        save_replay(out / f"replay_{inverse}.npz", rp, problem)
+        replays.append(rp)
+    metrics = [rp.metrics() for rp in replays]
+    data = {"problem": plans[0][0].to_dict(), "replay": {
+        "timestep": options.timestep, "integrator": options.integrator, "a1": options.a1,
+        "a2": options.a2, "kp": options.kp, "kd": options.kd}, "results": metrics}
+    write_json(out / "validation.json", data)
+    write_validation_figures(replays, out, target=plans[0][0].y_d[1:])
+    if args.json:
+        json.dump(data, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        print(f"MuJoCo replay: {options.integrator}, time step {options.timestep:g} s, "
+              f"a3 = {replays[0].a3:g}, (a1, a2) = ({options.a1:g}, {options.a2:g})")
+        print(validation_table(metrics))
+        print(f"wrote {out}/validation.json, replay_*.npz, mujoco_*.png")
+    return 0

@@ -1,0 +1,52 @@
+"""Computed torque on the underactuated free-floating robot, from MuJoCo's own dynamics.
+
+With q = (q_b, q_a) (base: x, y, φ; arm: θ1, θ2), mass matrix M and bias forces c (MuJoCo's
+``qM`` via ``mj_fullM`` and ``qfrc_bias``), the equations are M q'' + c = (0, τ): the base is
+driven by nothing but the arm's reaction. For a desired arm acceleration
+
+    a* = θ''_d + K_d (θ'_d − θ') + K_p (θ_d − θ)
+
+the base rows give q_b'' = −M_bb⁻¹ (M_ba a* + c_b), and the arm rows the torque
+τ = M_ab q_b'' + M_aa a* + c_a. It runs as MuJoCo's control callback, so every RK4 stage gets
+the torque of its own time and state.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from models.src_mjcf import ARM_JOINTS, BASE_JOINTS
+
+from .momentum import dof_indices, qpos_indices
+from .reference import ReferenceMotion
+
+
+class ComputedTorque:
+    """``mjcb_control`` callback tracking the reference arm motion (states x = (φ, θ1, θ2))."""
+
+    def __init__(self, model, reference: ReferenceMotion, kp: float, kd: float):
+        self.reference = reference
+        self.kp, self.kd = float(kp), float(kd)
+        self.base = dof_indices(model, BASE_JOINTS)
+        self.arm = dof_indices(model, ARM_JOINTS)
+        self.arm_qpos = qpos_indices(model, ARM_JOINTS)
+        self.actuators = np.array([int(model.actuator(f"tau{i + 1}").id) for i in range(2)])
+        self.M = np.zeros((model.nv, model.nv))
+
+    def torque(self, model, data) -> np.ndarray:
+        k = self.reference.index(data.time)
+        theta_d = self.reference.x[k, 1:]
+        rate_d = self.reference.xdot[k, 1:]
+        acc_d = self.reference.xddot[k, 1:]
+        acc_a = (acc_d + self.kd * (rate_d - data.qvel[self.arm])
+                 + self.kp * (theta_d - data.qpos[self.arm_qpos]))
+        mujoco.mj_fullM(model, data, self.M)
+        c = data.qfrc_bias
+        b, a = self.base, self.arm
+        M_bb, M_ba = self.M[np.ix_(b, b)], self.M[np.ix_(b, a)]
+        acc_b = -np.linalg.solve(M_bb, M_ba @ acc_a + c[b])
+        return self.M[np.ix_(a, b)] @ acc_b + self.M[np.ix_(a, a)] @ acc_a + c[a]
+
+    def __call__(self, model, data) -> None:
+        data.ctrl[self.actuators] = self.torque(model, data)

@@ -1,0 +1,96 @@
+"""Figures overlaying planner and MuJoCo: base angle, joint angles, end-effector path, momentum."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from planner.figures import save_figure, stacked_axes
+from planner.weights import label_of
+
+from .replay import Replay
+
+
+def _colors(n: int):
+    from matplotlib import colormaps
+
+    cmap = colormaps["tab10"]
+    return [cmap(i % 10) for i in range(n)]
+
+
+def base_angle_figure(replays: list[Replay]) -> Figure:
+    fig, (ax, err) = stacked_axes(2, "Base angle φ: planner (dashed) and MuJoCo (solid)")
+    for rp, c in zip(replays, _colors(len(replays)), strict=True):
+        ax.plot(rp.t, rp.phi, color=c, label=label_of(rp.inverse))
+        ax.plot(rp.t, rp.plan_x[:, 0], "--", color=c, lw=1)
+        err.semilogy(rp.t, np.maximum(np.abs(rp.phi - rp.plan_x[:, 0]), 1e-17), color=c)
+    ax.set_ylabel("φ [rad]")
+    err.set_ylabel("|φ_MuJoCo − φ_plan| [rad]")
+    err.set_xlabel("t [s]")
+    for a in (ax, err):
+        a.grid(alpha=0.3)
+    ax.legend(fontsize=8, ncol=3)
+    return fig
+
+
+def joint_angles_figure(replays: list[Replay]) -> Figure:
+    fig, axes = stacked_axes(2, "Joint angles: planner (dashed) and MuJoCo (solid)")
+    for rp, c in zip(replays, _colors(len(replays)), strict=True):
+        for i, ax in enumerate(axes):
+            ax.plot(rp.t, rp.theta[:, i], color=c, label=label_of(rp.inverse))
+            ax.plot(rp.t, rp.plan_x[:, 1 + i], "--", color=c, lw=1)
+    for ax, name in zip(axes, ("θ1 [rad]", "θ2 [rad]"), strict=True):
+        ax.set_ylabel(name)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("t [s]")
+    axes[0].legend(fontsize=8, ncol=3)
+    return fig
+
+
+def end_effector_figure(replays: list[Replay], target=None) -> Figure:
+    fig = Figure(figsize=(6.5, 6), layout="constrained")
+    ax = fig.subplots()
+    for rp, c in zip(replays, _colors(len(replays)), strict=True):
+        ax.plot(rp.ee_base[:, 0], rp.ee_base[:, 1], color=c, label=label_of(rp.inverse))
+        ax.plot(rp.plan_ee[:, 0], rp.plan_ee[:, 1], "--", color=c, lw=1)
+    if target is not None:
+        ax.plot(target[0], target[1], "r*", markersize=14, label="target")
+    ax.set_xlabel("x_e [m] (base frame)")
+    ax.set_ylabel("y_e [m] (base frame)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title("End-effector path: planner (dashed) and MuJoCo (solid)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def momentum_figure(replays: list[Replay]) -> Figure:
+    fig, (ang, lin) = stacked_axes(2, "Momentum audit (MuJoCo mj_subtreeVel)")
+    for rp, c in zip(replays, _colors(len(replays)), strict=True):
+        ang.semilogy(rp.t, np.maximum(np.abs(rp.angular_momentum - rp.a3), 1e-18), color=c,
+                     label=label_of(rp.inverse))
+        p0 = np.array([rp.options.a1, rp.options.a2])
+        lin.semilogy(rp.t, np.maximum(np.linalg.norm(rp.linear_momentum - p0, axis=1), 1e-18),
+                     color=c)
+    ang.set_ylabel("|L(t) − a3| [kg m²/s]")
+    lin.set_ylabel("|p(t) − (a1, a2)| [kg m/s]")
+    lin.set_xlabel("t [s]")
+    for a in (ang, lin):
+        a.grid(alpha=0.3)
+    ang.legend(fontsize=8, ncol=3)
+    return fig
+
+
+def write_validation_figures(replays: list[Replay], folder: str | os.PathLike,
+                             target=None) -> list[Path]:
+    folder = Path(folder)
+    figures = {
+        "mujoco_base_angle.png": base_angle_figure(replays),
+        "mujoco_joint_angles.png": joint_angles_figure(replays),
+        "mujoco_end_effector.png": end_effector_figure(replays, target),
+        "mujoco_momentum.png": momentum_figure(replays),
+    }
+    return [save_figure(fig, folder / name) for name, fig in figures.items()]

@@ -1,0 +1,205 @@
+"""Replay a plan in MuJoCo and compare the physics with the planner.
+
+The robot starts at the plan's x0 with the plan's arm joint rates; the base's velocities are
+solved so that the linear momentum is (a1, a2) and the angular momentum about the centre of mass
+is a3. The arm joints are driven by computed torque (internal torques only); the base moves by
+physics alone. Recorded at a fixed rate: time, base pose, joint angles, end effector in the base
+frame, joint torques, linear and angular momentum (MuJoCo's ``mj_subtreeVel``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from models.src_mjcf import ARM_JOINTS, BASE_JOINTS, INTEGRATORS, load_model
+
+from .controller import ComputedTorque
+from .momentum import initial_velocities, momenta, qpos_indices
+from .reference import ReferenceMotion, reference_motion
+
+
+@dataclass(frozen=True, kw_only=True)
+class ReplayOptions:
+    """Options of :func:`replay`; keyword-only, validated on construction."""
+
+    timestep: float = 0.001  # MuJoCo time step [s]; T must be a whole number of steps
+    integrator: str = "RK4"  # MuJoCo integrator: RK4, Euler, implicit, implicitfast
+    a1: float = 0.0  # total linear momentum, x [kg m/s]
+    a2: float = 0.0  # total linear momentum, y [kg m/s]
+    kp: float = 100.0  # proportional gain of the joint tracking [1/s²], >= 0
+    kd: float = 20.0  # derivative gain [1/s], >= 0
+    record_interval: float = 0.01  # recording period [s]; a whole number of time steps
+
+    def __post_init__(self) -> None:
+        for name in ("timestep", "record_interval"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+        for name in ("a1", "a2", "kp", "kd"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value)):
+                raise ValueError(f"{name} must be a finite number, got {value!r}")
+        if self.kp < 0 or self.kd < 0:
+            raise ValueError(f"gains must be >= 0, got kp = {self.kp}, kd = {self.kd}")
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(f"unknown MuJoCo integrator {self.integrator!r}; choose one of "
+                             f"{', '.join(INTEGRATORS)}")
+        ratio = self.record_interval / self.timestep
+        if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+            raise ValueError(f"record_interval ({self.record_interval:g} s) must be a whole "
+                             f"number of time steps ({self.timestep:g} s)")
+
+
+@dataclass(frozen=True)
+class Replay:
+    """A recorded MuJoCo replay of one plan, and how it compares with the planner.
+
+    Arrays are time-major on the recording grid ``t`` (K,): ``qpos`` (K, 5) in the order
+    (base_x, base_y, phi, theta1, theta2); ``ee_base`` (K, 2) the end effector in the base
+    frame; ``torque`` (K, 2); ``linear_momentum`` (K, 2); ``angular_momentum`` (K,). The
+    planner's values on the same grid: ``plan_x`` (K, 3) = (φ, θ1, θ2) and ``plan_ee`` (K, 2).
+    """
+
+    inverse: str
+    options: ReplayOptions
+    a3: float
+    t: np.ndarray
+    qpos: np.ndarray
+    ee_base: np.ndarray
+    torque: np.ndarray
+    linear_momentum: np.ndarray
+    angular_momentum: np.ndarray
+    plan_x: np.ndarray
+    plan_ee: np.ndarray
+    wall_time: float
+
+    @property
+    def phi(self) -> np.ndarray:
+        return self.qpos[:, 2]
+
+    @property
+    def theta(self) -> np.ndarray:
+        return self.qpos[:, 3:]
+
+    def metrics(self) -> dict:
+        """Agreement with the planner and momentum audit (all non-negative numbers)."""
+        phi_dev = np.abs(self.phi - self.plan_x[:, 0])
+        ee_dev = np.linalg.norm(self.ee_base - self.plan_ee, axis=1)
+        p_target = np.array([self.options.a1, self.options.a2])
+        return {
+            "inverse": self.inverse,
+            "phi_error": float(phi_dev[-1]),
+            "max_phi_deviation": float(phi_dev.max()),
+            "ee_error": float(ee_dev[-1]),
+            "max_ee_deviation": float(ee_dev.max()),
+            "joint_tracking_error": float(np.abs(self.theta - self.plan_x[:, 1:]).max()),
+            "angular_momentum_drift": float(np.abs(self.angular_momentum - self.a3).max()),
+            "linear_momentum_drift": float(
+                np.linalg.norm(self.linear_momentum - p_target, axis=1).max()),
+            "timestep": self.options.timestep,
+            "integrator": self.options.integrator,
+            "wall_time": self.wall_time,
+        }
+
+
+def _ee_in_base_frame(model, data) -> np.ndarray:
+    base = model.body("base")
+    rel = data.site("end_effector").xpos - data.xpos[base.id]
+    R = data.xmat[base.id].reshape(3, 3)
+    return (R.T @ rel)[:2]
+
+
+def src_parameters_of(problem):
+    """The SRCParameters a plan was made with (from the system's metadata)."""
+    from models.src_params import SRCParameters
+
+    meta = problem.system.metadata
+    if meta.get("model") != "src":
+        raise ValueError(f"only SRC robot plans can be replayed in MuJoCo, this one is for "
+                         f"{problem.system.name!r}")
+    return SRCParameters(**meta["parameters"]), float(meta["a3"])
+
+
+def replay(problem, lam: np.ndarray, options: ReplayOptions | None = None, *,
+           inverse: str = "plan", progress=None) -> Replay:
+    """Replay the plan λ of ``problem`` (an SRC robot problem) in MuJoCo.
+
+    Parameters
+    ----------
+    progress : callable, optional
+        ``progress(fraction_done)`` called at every recording instant.
+
+    Raises
+    ------
+    ValueError
+        Bad options, a horizon that is not a whole number of steps, a non-SRC problem, or
+        parameters MuJoCo rejects.
+    """
+    options = options or ReplayOptions()
+    params, a3 = src_parameters_of(problem)
+    lam = np.asarray(lam, dtype=float)
+    if lam.shape != (problem.s,) or not np.all(np.isfinite(lam)):
+        raise ValueError(f"λ must be a finite vector of shape ({problem.s},), got {lam.shape}")
+    h = options.timestep
+    steps = round(problem.T / h)
+    if steps < 1 or not math.isclose(steps * h, problem.T, rel_tol=1e-9):
+        raise ValueError(f"the horizon T = {problem.T:g} s is not a whole number of MuJoCo "
+                         f"steps of {h:g} s")
+    every = round(options.record_interval / h)
+    if steps % every:
+        raise ValueError(f"the horizon T = {problem.T:g} s is not a whole number of recording "
+                         f"intervals of {options.record_interval:g} s")
+    model = load_model(params, timestep=h, integrator=options.integrator)
+    reference: ReferenceMotion = reference_motion(problem, lam, h / 2)  # RK4 stages at h/2
+    data = mujoco.MjData(model)
+    qpos0 = np.zeros(model.nq)
+    qi = qpos_indices(model, ("phi", *ARM_JOINTS))
+    qpos0[qi] = reference.x[0]
+    qvel0 = initial_velocities(model, qpos0, reference.xdot[0, 1:], options.a1, options.a2, a3)
+    data.qpos[:] = qpos0
+    data.qvel[:] = qvel0
+    data.time = 0.0
+    order = qpos_indices(model, (*BASE_JOINTS, *ARM_JOINTS))
+    actuators = [int(model.actuator(f"tau{i + 1}").id) for i in range(2)]
+    controller = ComputedTorque(model, reference, options.kp, options.kd)
+    count = steps // every + 1
+    rec = {"t": np.empty(count), "qpos": np.empty((count, 5)), "ee": np.empty((count, 2)),
+           "tau": np.empty((count, 2)), "p": np.empty((count, 2)), "L": np.empty(count)}
+    plan_idx = np.empty(count, dtype=int)
+
+    def record(j: int) -> None:
+        p, L = momenta(model, data)  # mj_forward: also refreshes ctrl through the callback
+        rec["t"][j] = data.time
+        rec["qpos"][j] = data.qpos[order]
+        rec["ee"][j] = _ee_in_base_frame(model, data)
+        rec["tau"][j] = data.ctrl[actuators]
+        rec["p"][j] = p
+        rec["L"][j] = L
+        plan_idx[j] = reference.index(data.time)
+
+    started = time.perf_counter()
+    previous = mujoco.get_mjcb_control()
+    mujoco.set_mjcb_control(controller)
+    try:
+        record(0)
+        for j in range(1, count):
+            for _ in range(every):
+                mujoco.mj_step(model, data)
+            record(j)
+            if progress is not None:
+                progress(j / (count - 1))
+    finally:
+        mujoco.set_mjcb_control(previous)
+    if not (np.all(np.isfinite(rec["qpos"])) and np.all(np.isfinite(rec["L"]))):
+        raise ValueError(f"{inverse}: the MuJoCo replay became non-finite; try a smaller "
+                         "time step or the RK4 integrator")
+    return Replay(
+        inverse=inverse, options=options, a3=a3, t=rec["t"], qpos=rec["qpos"],
+        ee_base=rec["ee"], torque=rec["tau"], linear_momentum=rec["p"],
+        angular_momentum=rec["L"], plan_x=reference.x[plan_idx],
+        plan_ee=reference.y[plan_idx, 1:], wall_time=time.perf_counter() - started)
