@@ -13,6 +13,7 @@ own (``python -m mujoco.viewer --mjcf models/src_robot.xml``).
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from .src_params import SRCParameters
@@ -34,8 +35,11 @@ def _inertia(value: float) -> float:
 
 
 def src_mjcf(params: SRCParameters | None = None, *, timestep: float = 0.001,
-             integrator: str = "RK4") -> str:
+             integrator: str = "RK4", target: tuple[float, float] = (0.6, 0.0)) -> str:
     """MJCF text of the SRC robot for ``params`` (default: the paper's).
+
+    ``target`` is the end-effector target (x_e, y_e) in the base frame, drawn as a red marker
+    attached to the base (default: the paper's y_d).
 
     Raises
     ------
@@ -48,6 +52,9 @@ def src_mjcf(params: SRCParameters | None = None, *, timestep: float = 0.001,
     if integrator not in INTEGRATORS:
         raise ValueError(f"unknown MuJoCo integrator {integrator!r}; choose one of "
                          f"{', '.join(INTEGRATORS)}")
+    target = tuple(float(v) for v in target)
+    if len(target) != 2 or not all(math.isfinite(v) for v in target):
+        raise ValueError(f"target must be two finite numbers (x_e, y_e), got {target!r}")
     i1, i2 = _inertia(p.I1), _inertia(p.I2)
     half = 0.25  # half-size of the drawn base box [m]
     r1, r2 = 0.03, 0.025  # drawn link radii [m]
@@ -82,7 +89,8 @@ def src_mjcf(params: SRCParameters | None = None, *, timestep: float = 0.001,
       <geom name="base" type="box" size="{half} {half} 0.04" rgba="0.80 0.72 0.35 1"/>
       <site name="base_axis" type="box" pos="{half * 0.6} 0 0.045" size="{half * 0.4} 0.01 0.004"
             rgba="0.2 0.2 0.2 1"/>
-      <site name="target" type="sphere" pos="0 0.6 0.1" size="0.03" rgba="1 0.15 0.15 0.9"/>
+      <site name="target" type="sphere" pos="{target[0]!r} {target[1]!r} 0.1" size="0.03"
+            rgba="1 0.15 0.15 0.9"/>
       <body name="link1" pos="0 0 0.08">
         <joint name="theta1" type="hinge" axis="0 0 1"/>
         <inertial pos="{p.d1!r} 0 0" mass="{p.m1!r}" diaginertia="{i1!r} {i1!r} {i1!r}"/>
@@ -108,7 +116,7 @@ def src_mjcf(params: SRCParameters | None = None, *, timestep: float = 0.001,
 
 
 def load_model(params: SRCParameters | None = None, *, timestep: float = 0.001,
-               integrator: str = "RK4"):
+               integrator: str = "RK4", target: tuple[float, float] = (0.6, 0.0)):
     """Compile the MJCF of ``params`` into a ``mujoco.MjModel``.
 
     Raises
@@ -118,7 +126,7 @@ def load_model(params: SRCParameters | None = None, *, timestep: float = 0.001,
     """
     import mujoco
 
-    xml = src_mjcf(params, timestep=timestep, integrator=integrator)
+    xml = src_mjcf(params, timestep=timestep, integrator=integrator, target=target)
     try:
         return mujoco.MjModel.from_xml_string(xml)
     except ValueError as exc:

@@ -29,7 +29,8 @@
       <geom name="base" type="box" size="0.25 0.25 0.04" rgba="0.80 0.72 0.35 1"/>
       <site name="base_axis" type="box" pos="0.15 0 0.045" size="0.1 0.01 0.004"
             rgba="0.2 0.2 0.2 1"/>
-      <site name="target" type="sphere" pos="0 0.6 0.1" size="0.03" rgba="1 0.15 0.15 0.9"/>
+      <site name="target" type="sphere" pos="0.6 0.0 0.1" size="0.03"
+            rgba="1 0.15 0.15 0.9"/>
       <body name="link1" pos="0 0 0.08">
         <joint name="theta1" type="hinge" axis="0 0 1"/>
         <inertial pos="0.313 0 0" mass="4.5" diaginertia="1e-09 1e-09 1e-09"/>

@@ -154,7 +154,8 @@ def replay(problem, lam: np.ndarray, options: ReplayOptions | None = None, *,
     if steps % every:
         raise ValueError(f"the horizon T = {problem.T:g} s is not a whole number of recording "
                          f"intervals of {options.record_interval:g} s")
-    model = load_model(params, timestep=h, integrator=options.integrator)
+    model = load_model(params, timestep=h, integrator=options.integrator,
+                       target=(float(problem.y_d[1]), float(problem.y_d[2])))
     reference: ReferenceMotion = reference_motion(problem, lam, h / 2)  # RK4 stages at h/2
     data = mujoco.MjData(model)
     qpos0 = np.zeros(model.nq)
