@@ -6,11 +6,12 @@
   </option>
   <visual>
     <global offwidth="1920" offheight="1080"/>
+    <headlight ambient="0.35 0.35 0.35" diffuse="0.55 0.55 0.55" specular="0.1 0.1 0.1"/>
     <quality shadowsize="2048"/>
   </visual>
   <asset>
-    <texture name="grid" type="2d" builtin="checker" rgb1="0.12 0.14 0.18"
-             rgb2="0.16 0.18 0.22" width="512" height="512"/>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.20 0.23 0.28"
+             rgb2="0.25 0.28 0.33" width="512" height="512"/>
     <material name="grid" texture="grid" texrepeat="8 8" reflectance="0"/>
   </asset>
   <default>
@@ -29,8 +30,8 @@
       <geom name="base" type="box" size="0.25 0.25 0.04" rgba="0.80 0.72 0.35 1"/>
       <site name="base_axis" type="box" pos="0.15 0 0.045" size="0.1 0.01 0.004"
             rgba="0.2 0.2 0.2 1"/>
-      <site name="target" type="sphere" pos="0.6 0.0 0.1" size="0.03"
-            rgba="1 0.15 0.15 0.9"/>
+      <site name="target" type="sphere" pos="0.6 0.0 0.1" size="0.045"
+            rgba="1 0.1 0.1 1"/>
       <body name="link1" pos="0 0 0.08">
         <joint name="theta1" type="hinge" axis="0 0 1"/>
         <inertial pos="0.313 0 0" mass="4.5" diaginertia="1e-09 1e-09 1e-09"/>
