@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 os.environ["MPLBACKEND"] = "Agg"
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering, before MuJoCo is imported
 
 TESTS = Path(__file__).resolve().parent
 if str(TESTS) not in sys.path:  # `from oracle import oracle_sweep`
