@@ -168,7 +168,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--no-figures", action="store_true", help="skip Figs. 3-6")
     p.set_defaults(func=cmd_plan)
-    from validation.commands import add_simulate_arguments, cmd_simulate
+    from validation.commands import (
+        add_render_arguments,
+        add_simulate_arguments,
+        cmd_render,
+        cmd_simulate,
+    )
 
     v = sub.add_parser("simulate", help="plan (or --plan FILE), then replay every plan in "
                                         "MuJoCo; validation table, figures, replay NPZ")
@@ -178,6 +183,15 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--json", action="store_true", help="print the validation JSON to stdout")
     v.add_argument("--quiet", action="store_true", help="no progress bars")
     v.set_defaults(func=cmd_simulate)
+    r = sub.add_parser("render", help="plan and replay (or --replay FILE), then render MP4 "
+                                      "videos, GIF previews and a side-by-side grid")
+    add_problem_arguments(r)
+    add_simulate_arguments(r)
+    add_render_arguments(r)
+    r.add_argument("--out", default="out", help="output folder (default: out/)")
+    r.add_argument("--quiet", action="store_true", help="no progress bars")
+    r.add_argument("--json", action="store_true", help=argparse.SUPPRESS)
+    r.set_defaults(func=cmd_render)
     b = sub.add_parser("bench", help="time per sweep and of the six-inverse experiment")
     add_problem_arguments(b)
     b.add_argument("--repeats", type=int, default=5, help="timed repeats (default: 5)")
@@ -197,7 +211,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError, TypeError) as exc:
+    except (ValueError, FileNotFoundError, TypeError, RuntimeError) as exc:
         print(f"gljmpa: error: {exc}", file=sys.stderr)
         return 2
 

@@ -105,3 +105,85 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(validation_table(metrics))
         print(f"wrote {out}/validation.json, replay_*.npz, mujoco_*.png")
     return 0
+
+
+def add_render_arguments(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("video")
+    g.add_argument("--replay", nargs="+", metavar="FILE",
+                   help="render replay files written by `gljmpa simulate` (no planning)")
+    g.add_argument("--fps", type=float, default=30.0, help="frames per second (default: 30)")
+    g.add_argument("--size", default="1280x720", help="frame size WxH (default: 1280x720)")
+    g.add_argument("--speed", type=float, default=2.0,
+                   help="time-lapse factor, simulated s per video s (default: 2; the motion "
+                        "takes 20 s)")
+    g.add_argument("--no-grid", action="store_true",
+                   help="skip the side-by-side video of all inverses")
+
+
+def _model_for(problem_d: dict):
+    from models.src_mjcf import load_model
+    from models.src_params import SRCParameters
+
+    meta = problem_d.get("metadata", {})
+    if meta.get("model") != "src":
+        raise ValueError("only SRC robot replays can be rendered")
+    return load_model(SRCParameters(**meta["parameters"]),
+                      target=(float(problem_d["y_d"][1]), float(problem_d["y_d"][2])))
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    import time
+
+    from .gl import select_backend
+    from .video_options import RenderOptions, check_writable, parse_size
+
+    width, height = parse_size(args.size)
+    options = RenderOptions(width=width, height=height, fps=args.fps, speed=args.speed)
+    out = check_writable(args.out)
+    select_backend()  # before MuJoCo is imported
+    from planner.progress import FractionProgress
+
+    from .render import render_grid, render_replay
+    from .replay import replay
+    from .replay_file import load_replay, save_replay
+
+    show = not args.quiet
+    if args.replay:
+        loaded = [load_replay(path) for path in args.replay]
+        wanted = set(args.inverse)
+        pairs = [(rp, prob) for rp, prob in loaded if rp.inverse in wanted] or loaded
+    else:
+        replay_options = replay_options_from_args(args)
+        pairs = []
+        for problem, lam, inverse in plans_to_replay(args, show_progress=show):
+            bar = FractionProgress(f"MuJoCo {inverse}", enabled=show)
+            try:
+                rp = replay(problem, lam, replay_options, inverse=inverse, progress=bar)
+            finally:
+                bar.close()
+            save_replay(out / f"replay_{inverse}.npz", rp, problem)
+            pairs.append((rp, problem.to_dict()))
+    started = time.perf_counter()
+    video_seconds = 0.0
+    written = []
+    for rp, problem_d in pairs:
+        bar = FractionProgress(f"render {rp.inverse}", enabled=show)
+        try:
+            written += render_replay(_model_for(problem_d), rp, out, options, progress=bar)
+        finally:
+            bar.close()
+        video_seconds += float(rp.t[-1]) / options.speed
+    if len(pairs) > 1 and not args.no_grid:
+        bar = FractionProgress("render grid", enabled=show)
+        try:
+            written.append(render_grid(_model_for(pairs[0][1]), [rp for rp, _ in pairs], out,
+                                       options, progress=bar))
+        finally:
+            bar.close()
+    elapsed = time.perf_counter() - started
+    for path in written:
+        print(f"wrote {path}")
+    if video_seconds > 0:
+        print(f"rendered {video_seconds:.1f} s of {width}x{height} video (plus previews"
+              f"{'' if args.no_grid or len(pairs) < 2 else ' and the grid'}) in {elapsed:.1f} s")
+    return 0

@@ -1,0 +1,54 @@
+"""Video settings of `gljmpa render`, checked before any rendering starts."""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True, kw_only=True)
+class RenderOptions:
+    """Video settings; validated on construction, before any rendering."""
+
+    width: int = 1280  # frame width [px], even
+    height: int = 720  # frame height [px], even
+    fps: float = 30.0  # frames per second of the video, > 0
+    speed: float = 2.0  # time-lapse factor: simulated seconds per video second, > 0
+    gif_width: int = 640  # width of the GIF preview [px] (height keeps the aspect)
+    gif_fps: float = 10.0  # frame rate of the GIF preview, > 0
+
+    def __post_init__(self) -> None:
+        for name in ("width", "height", "gif_width"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 16:
+                raise ValueError(f"{name} must be an integer >= 16, got {value!r}")
+            if value % 2:
+                raise ValueError(f"{name} must be even (H.264 yuv420p), got {value}")
+        for name in ("fps", "speed", "gif_fps"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """'1280x720' → (1280, 720); ValueError naming the expected form otherwise."""
+    match = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", text)
+    if not match:
+        raise ValueError(f"size must be WxH, e.g. 1280x720, got {text!r}")
+    return int(match.group(1)), int(match.group(2))
+
+
+def check_writable(folder: str | os.PathLike) -> Path:
+    """Create ``folder`` if needed and prove a file can be written there (ValueError if not)."""
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".write-test-"):
+            pass
+    except OSError as exc:
+        raise ValueError(f"output folder {str(folder)!r} is not writable: {exc}") from None
+    return folder
