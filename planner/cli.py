@@ -134,12 +134,18 @@ def cmd_plan(args: argparse.Namespace) -> int:
         json.dump(data, sys.stdout, indent=2)
         sys.stdout.write("\n")
     else:
-        print(f"{problem.name}: y_d = {problem.y_d.tolist()}, T = {problem.T:g} s, "
-              f"a3 = {args.a3:g}, γ = {options.gamma:g}")
-        print(results_table(results))
+        print_plan_report(problem, options, results)
         print(f"wrote {out}/summary.json, plan_*.npz" +
               ("" if args.no_figures else ", fig3..fig6 *.png"))
     return 0 if all(r.converged for r in results) else 1
+
+
+def print_plan_report(problem, options, results) -> None:
+    """The problem in one line, then the results table."""
+    a3 = problem.system.metadata.get("a3")
+    print(f"{problem.name}: y_d = {problem.y_d.tolist()}, T = {problem.T:g} s, "
+          + (f"a3 = {a3:g}, " if a3 is not None else "") + f"γ = {options.gamma:g}")
+    print(results_table(results))
 
 
 def cmd_bench(args: argparse.Namespace) -> int:

@@ -33,34 +33,30 @@ def stacked_axes(rows: int, title: str) -> tuple[Figure, np.ndarray]:
     return fig, axes
 
 
-def controls_figure(results: list[PlanResult], problem) -> Figure:
-    """Fig. 3: the controls u(t) of every plan."""
-    labels = problem.system.input_labels
-    fig, axes = stacked_axes(len(labels), f"Controls — {problem.name}")
+def _time_series_figure(results: list[PlanResult], labels, values, title: str) -> Figure:
+    fig, axes = stacked_axes(len(labels), title)
     for res in results:
+        series = values(res.trajectory)
         for i, ax in enumerate(axes):
-            ax.plot(res.trajectory.t, res.trajectory.u[:, i], label=label_of(res.inverse))
+            ax.plot(res.trajectory.t, series[:, i], label=label_of(res.inverse))
     for ax, label in zip(axes, labels, strict=True):
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("t [s]")
     axes[0].legend(fontsize=8, ncol=3)
     return fig
+
+
+def controls_figure(results: list[PlanResult], problem) -> Figure:
+    """Fig. 3: the controls u(t) of every plan."""
+    return _time_series_figure(results, problem.system.input_labels, lambda tr: tr.u,
+                               f"Controls — {problem.name}")
 
 
 def states_figure(results: list[PlanResult], problem) -> Figure:
     """Fig. 4: the state trajectories x(t) of every plan."""
-    labels = problem.system.state_labels
-    fig, axes = stacked_axes(len(labels), f"State trajectories — {problem.name}")
-    for res in results:
-        for i, ax in enumerate(axes):
-            ax.plot(res.trajectory.t, res.trajectory.x[:, i], label=label_of(res.inverse))
-    for ax, label in zip(axes, labels, strict=True):
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("t [s]")
-    axes[0].legend(fontsize=8, ncol=3)
-    return fig
+    return _time_series_figure(results, problem.system.state_labels, lambda tr: tr.x,
+                               f"State trajectories — {problem.name}")
 
 
 def length_figure(results: list[PlanResult], problem) -> Figure:

@@ -69,6 +69,30 @@ def save_plan(path: str | os.PathLike, problem, result: PlanResult) -> Path:
     return atomic_write(path, write)
 
 
+def read_archive(path: str | os.PathLike, kind: str, fmt: str) -> dict:
+    """All arrays of a gljmpa NPZ archive of the given ``kind`` and format tag.
+
+    Raises
+    ------
+    FileNotFoundError
+        No file at ``path``.
+    ValueError
+        The file is corrupt or truncated, or not a gljmpa ``kind`` file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{kind} file {str(path)!r} does not exist")
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            data = {key: archive[key] for key in archive.files}
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+        raise ValueError(f"{kind} file {str(path)!r} is corrupt or truncated: {exc}") from None
+    if str(data.get("format", "")) != fmt:
+        raise ValueError(f"{str(path)!r} is not a gljmpa {kind} file (format "
+                         f"{str(data.get('format', 'missing'))!r}, expected {fmt!r})")
+    return data
+
+
 def load_plan(path: str | os.PathLike) -> dict:
     """Read a plan archive written by :func:`save_plan`.
 
@@ -81,17 +105,7 @@ def load_plan(path: str | os.PathLike) -> dict:
     ValueError
         The file is not a gljmpa plan archive, is truncated or corrupt, or lacks a field.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"plan file {str(path)!r} does not exist")
-    try:
-        with np.load(path, allow_pickle=False) as archive:
-            data = {key: archive[key] for key in archive.files}
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
-        raise ValueError(f"plan file {str(path)!r} is corrupt or truncated: {exc}") from None
-    if str(data.get("format", "")) != PLAN_FORMAT:
-        raise ValueError(f"{str(path)!r} is not a gljmpa plan file (format "
-                         f"{str(data.get('format', 'missing'))!r}, expected {PLAN_FORMAT!r})")
+    data = read_archive(path, "plan", PLAN_FORMAT)
     required = ("problem", "summary", "lam", "t", "x", "u", "y")
     missing = [key for key in required if key not in data]
     if missing:

@@ -53,15 +53,12 @@ def plans_to_replay(args: argparse.Namespace, *, show_progress: bool):
         from .plan_file import load_src_plan
 
         return [load_src_plan(path) for path in args.plan]
-    from planner.cli import run_plans, write_plan_outputs
-    from planner.report import results_table
+    from planner.cli import print_plan_report, run_plans, write_plan_outputs
 
     problem, options, results = run_plans(args, show_progress=show_progress)
     write_plan_outputs(Path(args.out), problem, options, results, figures=True)
     if not args.json:
-        print(f"{problem.name}: y_d = {problem.y_d.tolist()}, T = {problem.T:g} s, "
-              f"γ = {options.gamma:g}")
-        print(results_table(results))
+        print_plan_report(problem, options, results)
         print()
     failed = [r for r in results if not r.converged]
     for r in failed:

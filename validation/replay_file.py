@@ -5,12 +5,11 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import zipfile
 from pathlib import Path
 
 import numpy as np
 
-from planner.io import atomic_write
+from planner.io import atomic_write, read_archive
 
 from .replay import Replay, ReplayOptions
 
@@ -44,16 +43,7 @@ def load_replay(path: str | os.PathLike) -> tuple[Replay, dict]:
     FileNotFoundError, ValueError
         Missing, corrupt, truncated or foreign file.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"replay file {str(path)!r} does not exist")
-    try:
-        with np.load(path, allow_pickle=False) as archive:
-            data = {key: archive[key] for key in archive.files}
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
-        raise ValueError(f"replay file {str(path)!r} is corrupt or truncated: {exc}") from None
-    if str(data.get("format", "")) != REPLAY_FORMAT:
-        raise ValueError(f"{str(path)!r} is not a gljmpa replay file")
+    data = read_archive(path, "replay", REPLAY_FORMAT)
     missing = [k for k in (*_ARRAYS, "options", "problem", "inverse", "a3") if k not in data]
     if missing:
         raise ValueError(f"replay file {str(path)!r} lacks {', '.join(missing)}")
