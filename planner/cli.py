@@ -4,6 +4,7 @@ in MuJoCo (``gljmpa simulate``)."""
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import sys
@@ -61,6 +62,11 @@ def add_problem_arguments(parser: argparse.ArgumentParser) -> None:
     a.add_argument("--tol", type=_finite, default=1e-6, help="stop at ‖e‖ <= tol (1e-6)")
     a.add_argument("--max-iter", type=int, default=PlanOptions.max_iter,
                    help="iteration cap (default: %(default)s)")
+    a.add_argument("--method", choices=("euler", "flow"), default="euler",
+                   help="euler: the paper's iteration (13) with γ; flow: the limit of the "
+                        "continuation flow (12), independent of γ (default: euler)")
+    a.add_argument("--flow-rtol", type=_finite, default=1e-8,
+                   help="tolerance of the flow's adaptive path integration (1e-8)")
     a.add_argument("--integrator", choices=sorted(TABLEAUS), default=PlanOptions.method,
                    help="fixed-step scheme of the sweep (default: dop853)")
     a.add_argument("--steps", type=int, default=None,
@@ -91,11 +97,15 @@ def warm_up(problem) -> None:
 
 def run_plans(args: argparse.Namespace, *, show_progress: bool):
     """Plan every requested inverse; returns (problem, options, results)."""
+    from .flow import FlowOptions, plan_flow
     from .iteration import plan
     from .progress import ErrorProgress
 
     problem = problem_from_args(args)
     options = options_from_args(args)
+    if args.method == "flow":
+        flow = FlowOptions(rtol=args.flow_rtol)
+        plan = functools.partial(plan_flow, flow=flow)  # noqa: F811
     if show_progress:
         print("compiling the sweep kernel (numba, once per process) ...", file=sys.stderr,
               flush=True)
@@ -143,8 +153,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
 def print_plan_report(problem, options, results) -> None:
     """The problem in one line, then the results table."""
     a3 = problem.system.metadata.get("a3")
+    method = ("the flow's limit (12)" if results and results[0].method == "flow"
+              else f"iteration (13), γ = {options.gamma:g}")
     print(f"{problem.name}: y_d = {problem.y_d.tolist()}, T = {problem.T:g} s, "
-          + (f"a3 = {a3:g}, " if a3 is not None else "") + f"γ = {options.gamma:g}")
+          + (f"a3 = {a3:g}, " if a3 is not None else "") + method)
     print(results_table(results))
 
 

@@ -57,6 +57,26 @@ class Trajectory:
 
 
 @dataclass(frozen=True)
+class FlowInfo:
+    """The continuation path of ``method="flow"`` (see :mod:`planner.flow`).
+
+    s : (K,) array          accepted path parameters, 0 … 1
+    defect : (K,) array     ‖e(λ(s)) − (1 − s) e0‖ at each accepted point
+    max_defect : float      its maximum
+    rtol : float            tolerance of the adaptive path integration
+    path_sweeps : int       sweeps spent on the path (right-hand sides and checks)
+    polish_iterations : int full Newton steps (γ = 1) after the path
+    """
+
+    s: np.ndarray
+    defect: np.ndarray
+    max_defect: float
+    rtol: float
+    path_sweeps: int
+    polish_iterations: int
+
+
+@dataclass(frozen=True)
 class PlanResult:
     """What :func:`planner.plan` returns.
 
@@ -76,9 +96,10 @@ class PlanResult:
     trajectory : Trajectory
     steps : int              fixed integration steps N used by the sweep
     integration_error : float  estimated error of x(T), Z(T) at ``lam`` (N vs 2N)
-    method : str             "euler" for iteration (13)
-    gamma : float
+    method : str             "euler" for iteration (13), "flow" for the flow's limit
+    gamma : float            γ of (13) (0 for the flow)
     wall_time : float        seconds
+    flow : FlowInfo or None  the path, for method "flow"
     """
 
     inverse: str
@@ -97,6 +118,7 @@ class PlanResult:
     method: str
     gamma: float
     wall_time: float
+    flow: FlowInfo | None = None
 
     @property
     def converged(self) -> bool:
@@ -125,4 +147,7 @@ class PlanResult:
             "steps": self.steps,
             "integration_error": self.integration_error,
             "wall_time": self.wall_time,
+            **({"max_defect": self.flow.max_defect, "flow_rtol": self.flow.rtol,
+                "path_sweeps": self.flow.path_sweeps,
+                "polish_iterations": self.flow.polish_iterations} if self.flow else {}),
         }

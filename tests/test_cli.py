@@ -83,3 +83,13 @@ def test_non_numeric_target(capsys):
     with pytest.raises(SystemExit):
         main(["plan", "--target", "0", "nan", "0"])
     assert "not a finite number" in capsys.readouterr().err
+
+
+def test_plan_method_flow_json(tmp_path, capsys):
+    code = main(["plan", "--method", "flow", "--inverse", "GLJI_AB", "--out", str(tmp_path),
+                 "--json", "--quiet", "--no-figures"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0
+    (entry,) = data["results"]
+    assert entry["method"] == "flow" and entry["status"] == "converged"
+    assert entry["error"] <= 1e-10 and entry["max_defect"] >= 0.0
