@@ -76,9 +76,7 @@ def plan_flow(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI
     system = problem.system
     weights = resolve_weights(inverse, system.n, system.m)
     tableau = get_tableau(options.method)
-    lam0 = problem.lambda0.copy() if lambda0 is None else np.array(lambda0, dtype=float)
-    if lam0.shape != (problem.s,) or not np.all(np.isfinite(lam0)):
-        raise ValueError(f"lambda0 must be a finite vector of shape ({problem.s},)")
+    lam0 = problem.initial_guess(lambda0)
     sweep_tol = min(options.sweep_tol, flow.polish_tol / 100)
     sweeps = 0
     if options.steps is None:

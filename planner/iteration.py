@@ -85,10 +85,7 @@ def plan(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI_AB",
     system = problem.system
     weights = resolve_weights(inverse, system.n, system.m)
     tableau = get_tableau(options.method)
-    lam = problem.lambda0.copy() if lambda0 is None else np.array(lambda0, dtype=float)
-    if lam.shape != (problem.s,) or not np.all(np.isfinite(lam)):
-        raise ValueError(f"lambda0 must be a finite vector of shape ({problem.s},), got "
-                         f"shape {lam.shape}")
+    lam = problem.initial_guess(lambda0)
     auto_steps = options.steps is None
     sweeps = 0
     if auto_steps:

@@ -64,6 +64,19 @@ class PlanningProblem:
             sys_.target_check(self.y_d)
         sys_.check_functions(self.x0)
 
+    def initial_guess(self, lambda0=None) -> np.ndarray:
+        """A writable copy of λ0: ``lambda0`` if given (checked), else the problem's."""
+        if lambda0 is None:
+            return self.lambda0.copy()
+        try:
+            lam = np.array(lambda0, dtype=float)
+        except (TypeError, ValueError):
+            lam = np.array([np.nan])
+        if lam.shape != (self.s,) or not np.all(np.isfinite(lam)):
+            raise ValueError(f"lambda0 must be a finite vector of shape ({self.s},), got "
+                             f"shape {lam.shape}")
+        return lam
+
     @property
     def T(self) -> float:
         """Control horizon T."""

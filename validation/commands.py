@@ -67,17 +67,13 @@ def plans_to_replay(args: argparse.Namespace, *, show_progress: bool):
     return [(problem, r.lam, r.inverse) for r in results]
 
 
-def cmd_simulate(args: argparse.Namespace) -> int:
+def replay_all(plans, options, out: Path, *, show: bool) -> list:
+    """Replay every (problem, λ, inverse) in MuJoCo, saving replay_<inverse>.npz in ``out``."""
     from planner.progress import FractionProgress
 
-    from .figures import write_validation_figures
     from .replay import replay
     from .replay_file import save_replay
 
-    out = Path(args.out)
-    show = not args.quiet
-    options = replay_options_from_args(args)  # bad options fail before any planning
-    plans = plans_to_replay(args, show_progress=show)
     replays = []
     for problem, lam, inverse in plans:
         bar = FractionProgress(f"MuJoCo {inverse}", enabled=show)
@@ -87,6 +83,18 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             bar.close()
         save_replay(out / f"replay_{inverse}.npz", rp, problem)
         replays.append(rp)
+    return replays
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+
+    from .figures import write_validation_figures
+
+    out = Path(args.out)
+    show = not args.quiet
+    options = replay_options_from_args(args)  # bad options fail before any planning
+    plans = plans_to_replay(args, show_progress=show)
+    replays = replay_all(plans, options, out, show=show)
     metrics = [rp.metrics() for rp in replays]
     data = {"problem": plans[0][0].to_dict(), "replay": {
         "timestep": options.timestep, "integrator": options.integrator, "a1": options.a1,
@@ -141,8 +149,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     from planner.progress import FractionProgress
 
     from .render import render_grid, render_replay
-    from .replay import replay
-    from .replay_file import load_replay, save_replay
+    from .replay_file import load_replay
 
     show = not args.quiet
     if args.replay:
@@ -150,16 +157,10 @@ def cmd_render(args: argparse.Namespace) -> int:
         wanted = set(args.inverse)
         pairs = [(rp, prob) for rp, prob in loaded if rp.inverse in wanted] or loaded
     else:
-        replay_options = replay_options_from_args(args)
-        pairs = []
-        for problem, lam, inverse in plans_to_replay(args, show_progress=show):
-            bar = FractionProgress(f"MuJoCo {inverse}", enabled=show)
-            try:
-                rp = replay(problem, lam, replay_options, inverse=inverse, progress=bar)
-            finally:
-                bar.close()
-            save_replay(out / f"replay_{inverse}.npz", rp, problem)
-            pairs.append((rp, problem.to_dict()))
+        plans = plans_to_replay(args, show_progress=show)
+        replays = replay_all(plans, replay_options_from_args(args), out, show=show)
+        pairs = [(rp, problem.to_dict()) for rp, (problem, _, _) in zip(replays, plans,
+                                                                           strict=True)]
     started = time.perf_counter()
     video_seconds = 0.0
     written = []
