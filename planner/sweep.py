@@ -39,7 +39,7 @@ _ADMISSIBILITY_FIELDS = 7  # min eig Q, its t; min eig R, its t; min eig of Schu
 # stable across processes, so disk-cache entries never match and only accumulate.
 @numba.njit
 def _sweep_kernel(f, g, dfgu, p, basis, basis_params, nb, lam, x0, T, N, a, b, c,
-                  wkind, omega, wfun, with_sens, record, xs):
+                  wkind, omega, wupdate, with_sens, record, xs):
     n = x0.size
     s = lam.size
     m = s // nb
@@ -127,29 +127,7 @@ def _sweep_kernel(f, g, dfgu, p, basis, basis_params, nb, lam, x0, T, N, a, b, c
                         W[r1, r2] += wb * acc
                 continue
             if wkind == 2:
-                Qt, St, Rt = wfun(ti, xi, u, A, gx)
-                Om[:n, :n] = Qt
-                Om[:n, n:] = St
-                Om[n:, :n] = St.T
-                Om[n:, n:] = Rt
-                asym = max(np.max(np.abs(Qt - Qt.T)), np.max(np.abs(Rt - Rt.T)))
-                adm[6] = max(adm[6], asym)
-                Qs = 0.5 * (Qt + Qt.T)
-                Rs = 0.5 * (Rt + Rt.T)
-                qmin = np.linalg.eigvalsh(Qs)[0]
-                rmin = np.linalg.eigvalsh(Rs)[0]
-                if qmin < adm[0]:
-                    adm[0] = qmin
-                    adm[1] = ti
-                if rmin < adm[2]:
-                    adm[2] = rmin
-                    adm[3] = ti
-                if rmin > 0.0:
-                    schur = Qs - St @ np.linalg.solve(Rs, np.ascontiguousarray(St.T))
-                    smin = np.linalg.eigvalsh(0.5 * (schur + schur.T))[0]
-                    if smin < adm[4]:
-                        adm[4] = smin
-                        adm[5] = ti
+                wupdate(ti, xi, u, A, gx, Om, adm)  # Ω(t, x, u, A, B), admissibility tracked
             # Ω Y with Y = [Z; P]:  (Ω Y)[:, k·nb + l] = Ω[:, :n] Z[:, k·nb + l] + Ω[:, n + k] φ_l
             for q in range(nm):
                 for k in range(m):
@@ -227,12 +205,13 @@ def run_sweep(problem, weights: LagrangianWeights, lam: np.ndarray, *, steps: in
     basis = problem.basis
     lam = np.array(lam, dtype=float)  # a writable copy: read-only arrays are another numba type
     xs = np.empty((steps + 1 if record else 1, system.n))
+    omega = (weights.omega if weights.kind == WeightKind.CONSTANT
+             else np.zeros((system.n + system.m,) * 2))
     x_T, Z_T, W, length, energy, adm = _sweep_kernel(
         system.drift, system.input_matrix, system.state_jacobian, system.params,
-        basis.kernel, basis.kernel_params, basis.size, lam, problem.x0, problem.T, int(steps),
-        tableau.a, tableau.b, tableau.c, int(weights.kind), weights.omega if
-        weights.kind == WeightKind.CONSTANT else np.zeros((system.n + system.m,) * 2),
-        weights.function, sensitivities, record, xs)
+        basis.kernel, basis.kernel_params, basis.size, lam, problem.x0, problem.T,
+        int(steps), tableau.a, tableau.b, tableau.c, int(weights.kind), omega,
+        weights.update, sensitivities, record, xs)
     if sensitivities and weights.kind == WeightKind.FUNCTION:
         _raise_if_inadmissible(weights, adm)
     return SweepResult(x_T=x_T, Z_T=Z_T, W=W, length=float(length), energy=float(energy),

@@ -77,8 +77,49 @@ def check_admissible(Q: np.ndarray, S: np.ndarray, R: np.ndarray, where: str = "
 
 
 @numba.njit(cache=True)
-def _no_weight_function(t, x, u, A, B):  # placeholder passed to the kernel for kinds 0 and 1
+def _no_weight_function(t, x, u, A, B):  # the function of constant and GLJI(AB) weights
     return np.zeros((x.size, x.size)), np.zeros((x.size, u.size)), np.zeros((u.size, u.size))
+
+
+@numba.njit(cache=True)
+def no_weight_update(t, x, u, A, B, Om, adm):
+    """The sweep's Ω update for constant and GLJI(AB) weights: nothing to do."""
+
+
+def weight_update(function: Callable) -> Callable:
+    """The sweep's Ω update for ``function(t, x, u, A, B) -> (Q, S, R)``: fills Ω and tracks
+    admissibility in ``adm`` = (min eig Q, its t, min eig R, its t, min eig of
+    Q − S R⁻¹ Sᵀ, its t, max asymmetry). Kept out of the kernel proper: it needs LAPACK, whose
+    function pointers would stop numba from caching kernels that never use it."""
+
+    @numba.njit
+    def update(t, x, u, A, B, Om, adm):
+        n = x.size
+        Qt, St, Rt = function(t, x, u, A, B)
+        Om[:n, :n] = Qt
+        Om[:n, n:] = St
+        Om[n:, :n] = St.T
+        Om[n:, n:] = Rt
+        asym = max(np.max(np.abs(Qt - Qt.T)), np.max(np.abs(Rt - Rt.T)))
+        adm[6] = max(adm[6], asym)
+        Qs = 0.5 * (Qt + Qt.T)
+        Rs = 0.5 * (Rt + Rt.T)
+        qmin = np.linalg.eigvalsh(Qs)[0]
+        rmin = np.linalg.eigvalsh(Rs)[0]
+        if qmin < adm[0]:
+            adm[0] = qmin
+            adm[1] = t
+        if rmin < adm[2]:
+            adm[2] = rmin
+            adm[3] = t
+        if rmin > 0.0:
+            schur = Qs - St @ np.linalg.solve(Rs, np.ascontiguousarray(St.T))
+            smin = np.linalg.eigvalsh(0.5 * (schur + schur.T))[0]
+            if smin < adm[4]:
+                adm[4] = smin
+                adm[5] = t
+
+    return update
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,6 +135,7 @@ class LagrangianWeights:
     S: np.ndarray | None = None  # (n, m)
     R: np.ndarray | None = None  # (m, m)
     function: Callable = _no_weight_function  # (t, x, u, A, B) -> (Q, S, R), function kind only
+    update: Callable = no_weight_update  # the sweep's Ω update (see weight_update)
     label: str = ""
 
     @functools.cached_property
@@ -169,6 +211,7 @@ def function_weights(function: Callable, *, name: str = "custom",
     if not isinstance(function, numba.core.registry.CPUDispatcher):
         function = numba.njit(function)
     return LagrangianWeights(name=name, kind=WeightKind.FUNCTION, function=function,
+                             update=weight_update(function),
                              label=label if label is not None else name)
 
 
