@@ -1,49 +1,62 @@
-"""Progress bars for long runs (tqdm, on stderr)."""
+"""Progress for long runs, on stderr: tqdm bars on a terminal, one line per task otherwise."""
 
 from __future__ import annotations
 
 import math
+import sys
+import time
 
 from tqdm import tqdm
 
 
-class ErrorProgress:
-    """A bar that fills as log ‖e‖ falls from ‖e0‖ to tol — iterations are not known ahead."""
+class _Progress:
+    """A 0–100 % tqdm bar; where stderr is no terminal (logs, CI), a line when a task ends."""
+
+    def __init__(self, label: str, *, enabled: bool, bar_format: str):
+        self.label, self.enabled = label, enabled
+        self.started = time.perf_counter()
+        # disable=None: tqdm switches itself off when stderr is not a terminal.
+        self.bar = tqdm(total=100, desc=label, unit="%", disable=None if enabled else True,
+                        leave=True, mininterval=0.1, bar_format=bar_format)
+
+    def _advance(self, fraction: float) -> bool:
+        percent = int(100 * min(max(fraction, 0.0), 1.0))
+        if percent <= self.bar.n:
+            return False
+        self.bar.update(percent - self.bar.n)
+        return True
+
+    def close(self, status: str = "done") -> None:
+        self.bar.set_postfix_str(status, refresh=False)
+        self.bar.close()
+        if self.enabled and self.bar.disable:
+            print(f"{self.label.strip()}: {status} "
+                  f"({time.perf_counter() - self.started:.1f} s)", file=sys.stderr, flush=True)
+
+
+class ErrorProgress(_Progress):
+    """Fills as log ‖e‖ falls from ‖e0‖ to tol — the number of iterations is not known ahead."""
 
     def __init__(self, label: str, tol: float, *, enabled: bool = True):
+        super().__init__(f"{label:>8}", enabled=enabled,
+                         bar_format="{desc} {bar} {n_fmt}% {postfix}")
         self.tol = tol
         self.e0: float | None = None
-        # disable=None: tqdm switches itself off when stderr is not a terminal.
-        self.bar = tqdm(total=100, desc=f"{label:>8}", unit="%",
-                        disable=None if enabled else True, leave=True, mininterval=0.1,
-                        bar_format="{desc} {bar} {n_fmt}% {postfix}")
 
     def __call__(self, iteration: int, error_norm: float) -> None:
         if self.e0 is None:
             self.e0 = max(error_norm, self.tol * (1 + 1e-12))
         span = math.log(self.e0 / self.tol)
         done = math.log(self.e0 / max(error_norm, self.tol)) / span if span > 0 else 1.0
-        percent = int(100 * min(max(done, 0.0), 1.0))
-        if percent > self.bar.n:
-            self.bar.set_postfix_str(f"θ = {iteration}, ‖e‖ = {error_norm:.2e}", refresh=False)
-            self.bar.update(percent - self.bar.n)
-
-    def close(self, status: str) -> None:
-        self.bar.set_postfix_str(status, refresh=False)
-        self.bar.close()
+        if self._advance(done):
+            self.bar.set_postfix_str(f"θ = {iteration}, ‖e‖ = {error_norm:.2e}")
 
 
-class FractionProgress:
-    """A bar for work whose done fraction is known (a replay, a render)."""
+class FractionProgress(_Progress):
+    """For work whose done fraction is known (a replay, a render)."""
 
     def __init__(self, label: str, *, enabled: bool = True):
-        self.bar = tqdm(total=100, desc=label, unit="%", disable=None if enabled else True,
-                        leave=True, mininterval=0.2, bar_format="{desc} {bar} {n_fmt}% {elapsed}")
+        super().__init__(label, enabled=enabled, bar_format="{desc} {bar} {n_fmt}% {elapsed}")
 
     def __call__(self, fraction: float) -> None:
-        percent = int(100 * min(max(fraction, 0.0), 1.0))
-        if percent > self.bar.n:
-            self.bar.update(percent - self.bar.n)
-
-    def close(self) -> None:
-        self.bar.close()
+        self._advance(fraction)
