@@ -1,4 +1,4 @@
-"""`gljmpa bench`: time per sweep and wall time of the paper experiment, in one process.
+"""`gljmpa bench`: time per sweep (fast and scipy oracle) and of the paper experiment.
 
 Medians over repeats with min and max; the first (compiling) run is reported separately.
 """
@@ -41,6 +41,26 @@ def time_sweep(problem, inverse: str = "GLJI_AB", *, repeats: int = 7, calls: in
             "estimated_error": estimate, "seconds": _stats(batches)}
 
 
+def time_oracle(problem, inverse: str = "GLJI_AB", *, repeats: int = 3,
+                method: str = "dop853") -> dict:
+    """Seconds per sweep of the scipy oracle at λ0, and the fast sweep's error against it."""
+    from .oracle import oracle_sweep
+
+    weights = named_weights(inverse, problem.system.n, problem.system.m)
+    tableau = get_tableau(method)
+    lam = problem.lambda0
+    steps, _, _ = choose_steps(problem, weights, lam, tableau, 1e-10)
+    fast = run_sweep(problem, weights, lam, steps=steps, tableau=tableau)
+    runs = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        x_T, Z_T, *_ = oracle_sweep(problem, weights, lam)
+        runs.append(time.perf_counter() - start)
+    return {"seconds": _stats(runs),
+            "x_T_error": float(np.max(np.abs(fast.x_T - x_T))),
+            "Z_T_error": float(np.max(np.abs(fast.Z_T - Z_T)))}
+
+
 def time_experiment(problem, options: PlanOptions, *, repeats: int = 5) -> dict:
     """Wall time of planning all six Table I inverses; first run (with compilation) apart."""
     def once() -> tuple[float, int]:
@@ -57,12 +77,14 @@ def time_experiment(problem, options: PlanOptions, *, repeats: int = 5) -> dict:
 def bench(problem, options: PlanOptions, *, repeats: int = 5) -> dict:
     experiment = time_experiment(problem, options, repeats=repeats)
     sweep = time_sweep(problem, repeats=max(repeats, 3))
-    return {"experiment": experiment, "sweep": sweep,
+    oracle = time_oracle(problem, repeats=3)
+    oracle["ratio_to_fast"] = oracle["seconds"]["median"] / sweep["seconds"]["median"]
+    return {"experiment": experiment, "sweep": sweep, "oracle": oracle,
             "numpy": np.__version__}
 
 
 def format_bench(result: dict) -> str:
-    e, s = result["experiment"], result["sweep"]
+    e, s, o = result["experiment"], result["sweep"], result["oracle"]
     w, t = e["warm_seconds"], s["seconds"]
     return "\n".join([
         "paper experiment, six inverses: first run (JIT compile included) "
@@ -73,4 +95,7 @@ def format_bench(result: dict) -> str:
         f"one sweep ({s['inverse']}, {s['method']}, N = {s['steps']}, est. error "
         f"{s['estimated_error']:.1e}): median {t['median'] * 1e3:.4f} ms "
         f"(min {t['min'] * 1e3:.4f}, max {t['max'] * 1e3:.4f}, {t['runs']} batches)",
+        f"scipy DOP853 oracle (rtol 1e-12): median {o['seconds']['median'] * 1e3:.1f} ms per "
+        f"sweep, {o['ratio_to_fast']:.0f}x the fast sweep; fast vs oracle: |dx(T)| = "
+        f"{o['x_T_error']:.1e}, |dZ(T)| = {o['Z_T_error']:.1e}",
     ])
