@@ -178,9 +178,14 @@ def plan(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI_AB",
     iterations = len(errors) - 1
     if not (status is Status.CONVERGED and auto_steps):
         accuracy = accuracy_at(lam_final, sw_final)
-    if accuracy > options.tol:
+    limit = REFINE_FACTOR * options.sweep_tol
+    if accuracy > limit:
+        what = (f"steps = {steps} (fixed)" if not auto_steps
+                else f"the largest step count tried ({steps})")
         warnings.warn(f"{weights.name}: estimated sweep error {accuracy:.3g} at the final λ "
-                      f"exceeds tol = {options.tol:g}; use more steps", RuntimeWarning,
+                      f"exceeds {limit:g} (10 × sweep_tol) with {what}"
+                      + ("; the planning error is not trustworthy" if accuracy > options.tol
+                         else "") + "; use more steps or steps=None", RuntimeWarning,
                       stacklevel=2)
     trajectory, fine = sample_trajectory(problem, weights, lam_final, steps, tableau,
                                          options.samples)
