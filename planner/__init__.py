@@ -1,11 +1,12 @@
 """GLJMPA: the General Lagrangian Jacobian Motion Planning Algorithm (Tchoń & Ratajczak)."""
 
 from .basis import FourierBasis
+from .flow import FlowOptions, plan_flow
 from .glji import GLJIStep, SingularStepError, glji_step
 from .iteration import plan
 from .options import PlanOptions
 from .problem import PlanningProblem
-from .result import History, PlanResult, Status, Trajectory
+from .result import FlowInfo, History, PlanResult, Status, Trajectory
 from .sweep import SweepResult, run_sweep
 from .system import ControlAffineSystem
 from .weights import (
@@ -19,6 +20,7 @@ from .weights import (
 
 __all__ = [
     "ControlAffineSystem", "FourierBasis", "PlanningProblem", "PlanOptions", "plan",
+    "plan_flow", "FlowOptions", "FlowInfo",
     "PlanResult", "Status", "History", "Trajectory", "LagrangianWeights", "TABLE_I",
     "named_weights", "constant_weights", "function_weights", "check_admissible",
     "glji_step", "GLJIStep", "SingularStepError", "run_sweep", "SweepResult",

@@ -32,8 +32,6 @@ import numpy as np
 from .tableau import Tableau
 from .weights import LagrangianWeights, WeightKind
 
-_ADMISSIBILITY_FIELDS = 7  # min eig Q, its t; min eig R, its t; min eig of Schur, its t; asym
-
 
 # Not cache=True: the kernel takes compiled functions as arguments, whose numba types are not
 # stable across processes, so disk-cache entries never match and only accumulate.
