@@ -103,9 +103,8 @@ def run_plans(args: argparse.Namespace, *, show_progress: bool):
 
     problem = problem_from_args(args)
     options = options_from_args(args)
-    if args.method == "flow":
-        flow = FlowOptions(rtol=args.flow_rtol)
-        plan = functools.partial(plan_flow, flow=flow)  # noqa: F811
+    solve = (functools.partial(plan_flow, flow=FlowOptions(rtol=args.flow_rtol))
+             if args.method == "flow" else plan)
     if show_progress:
         print("compiling the sweep kernel (numba, once per process) ...", file=sys.stderr,
               flush=True)
@@ -115,7 +114,7 @@ def run_plans(args: argparse.Namespace, *, show_progress: bool):
         bar = ErrorProgress(name, options.tol, enabled=show_progress)
         status = "failed"
         try:
-            result = plan(problem, name, options, progress=bar)
+            result = solve(problem, name, options, progress=bar)
             status = result.status.value
         finally:
             bar.close(status)

@@ -21,18 +21,22 @@ def _colors(n: int):
     return [cmap(i % 10) for i in range(n)]
 
 
+def _finish(axes, ylabels, xlabel: str = "t [s]") -> None:
+    """Label stacked time axes, grid them, legend on the first."""
+    for ax, label in zip(axes, ylabels, strict=True):
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel(xlabel)
+    axes[0].legend(fontsize=8, ncol=3)
+
+
 def base_angle_figure(replays: list[Replay]) -> Figure:
     fig, (ax, err) = stacked_axes(2, "Base angle φ: planner (dashed) and MuJoCo (solid)")
     for rp, c in zip(replays, _colors(len(replays)), strict=True):
         ax.plot(rp.t, rp.phi, color=c, label=label_of(rp.inverse))
         ax.plot(rp.t, rp.plan_x[:, 0], "--", color=c, lw=1)
         err.semilogy(rp.t, np.maximum(np.abs(rp.phi - rp.plan_x[:, 0]), 1e-17), color=c)
-    ax.set_ylabel("φ [rad]")
-    err.set_ylabel("|φ_MuJoCo − φ_plan| [rad]")
-    err.set_xlabel("t [s]")
-    for a in (ax, err):
-        a.grid(alpha=0.3)
-    ax.legend(fontsize=8, ncol=3)
+    _finish((ax, err), ("φ [rad]", "|φ_MuJoCo − φ_plan| [rad]"))
     return fig
 
 
@@ -42,11 +46,7 @@ def joint_angles_figure(replays: list[Replay]) -> Figure:
         for i, ax in enumerate(axes):
             ax.plot(rp.t, rp.theta[:, i], color=c, label=label_of(rp.inverse))
             ax.plot(rp.t, rp.plan_x[:, 1 + i], "--", color=c, lw=1)
-    for ax, name in zip(axes, ("θ1 [rad]", "θ2 [rad]"), strict=True):
-        ax.set_ylabel(name)
-        ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("t [s]")
-    axes[0].legend(fontsize=8, ncol=3)
+    _finish(axes, ("θ1 [rad]", "θ2 [rad]"))
     return fig
 
 
@@ -75,12 +75,7 @@ def momentum_figure(replays: list[Replay]) -> Figure:
         p0 = np.array([rp.options.a1, rp.options.a2])
         lin.semilogy(rp.t, np.maximum(np.linalg.norm(rp.linear_momentum - p0, axis=1), 1e-18),
                      color=c)
-    ang.set_ylabel("|L(t) − a3| [kg m²/s]")
-    lin.set_ylabel("|p(t) − (a1, a2)| [kg m/s]")
-    lin.set_xlabel("t [s]")
-    for a in (ang, lin):
-        a.grid(alpha=0.3)
-    ang.legend(fontsize=8, ncol=3)
+    _finish((ang, lin), ("|L(t) − a3| [kg m²/s]", "|p(t) − (a1, a2)| [kg m/s]"))
     return fig
 
 

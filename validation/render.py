@@ -115,10 +115,6 @@ class SceneRenderer:
 def camera_distance(model) -> float:
     """Distance of the top-down camera that keeps the arm's full reach around the centre of
     mass in view (vertically, the narrower side of a landscape frame), with a margin."""
-    import mujoco
-
-    data = mujoco.MjData(model)
-    mujoco.mj_kinematics(model, data)
     l1 = float(model.body("link2").pos[0])
     l2 = float(model.site("end_effector").pos[0])
     half = float(np.max(model.geom("base").size[:2])) * math.sqrt(2)
