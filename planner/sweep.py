@@ -37,7 +37,7 @@ from .weights import LagrangianWeights, WeightKind
 # stable across processes, so disk-cache entries never match and only accumulate.
 @numba.njit
 def _sweep_kernel(f, g, dfgu, p, basis, basis_params, nb, lam, x0, T, N, a, b, c,
-                  wkind, omega, wupdate, with_sens, record, xs):
+                  wkind, omega, wupdate, with_sens, record, xs, eps):
     n = x0.size
     s = lam.size
     m = s // nb
@@ -48,6 +48,10 @@ def _sweep_kernel(f, g, dfgu, p, basis, basis_params, nb, lam, x0, T, N, a, b, c
     W = np.zeros((s, s))
     length = 0.0
     energy = 0.0
+    smooth = 0.0  # ∫ √(‖x'‖² + ε²) dt
+    kinetic = 0.0  # ∫ ‖x'‖² dt
+    smooth_grad = np.zeros(s)
+    kinetic_grad = np.zeros(s)
     kx = np.zeros((stages, n))
     kZ = np.zeros((stages, n, s))
     xi = np.empty(n)
@@ -100,6 +104,9 @@ def _sweep_kernel(f, g, dfgu, p, basis, basis_params, nb, lam, x0, T, N, a, b, c
                 speed_sq += acc * acc
             wb = h * b[i]
             length += wb * math.sqrt(speed_sq)
+            smooth_speed = math.sqrt(speed_sq + eps * eps)
+            smooth += wb * smooth_speed
+            kinetic += wb * speed_sq
             energy += wb * usq
             if not with_sens:
                 continue
@@ -115,6 +122,14 @@ def _sweep_kernel(f, g, dfgu, p, basis, basis_params, nb, lam, x0, T, N, a, b, c
                     for l in range(nb):
                         Zdot[q, k * nb + l] += gx[q, k] * phi[l]
             kZ[i, :, :] = Zdot
+            # ∂x'/∂λ = A Z + B P = Z': gradients of ∫√(‖x'‖² + ε²) and ∫‖x'‖² at this stage
+            inv = wb / smooth_speed if smooth_speed > 0.0 else 0.0
+            for col in range(s):
+                acc = 0.0
+                for q in range(n):
+                    acc += kx[i, q] * Zdot[q, col]
+                smooth_grad[col] += inv * acc
+                kinetic_grad[col] += 2.0 * wb * acc
             if wkind == 1:
                 # GLJI(AB): [Z; P]ᵀ [A B]ᵀ[A B] [Z; P] = Z'ᵀ Z'
                 for r1 in range(s):
@@ -161,7 +176,7 @@ def _sweep_kernel(f, g, dfgu, p, basis, basis_params, nb, lam, x0, T, N, a, b, c
     for r1 in range(s):
         for r2 in range(r1):
             W[r1, r2] = W[r2, r1]
-    return x, Z, W, length, energy, adm
+    return x, Z, W, length, energy, adm, smooth, smooth_grad, kinetic, kinetic_grad
 
 
 @dataclass(frozen=True)
@@ -177,6 +192,13 @@ class SweepResult:
     energy : float         control energy ∫‖u‖² dt
     steps : int            number of fixed steps N
     xs : (N + 1, n) array or None   states at t_k = k T / N when recorded
+    smooth_length : float  ∫ √(‖x'‖² + ε²) dt, the length smoothed near zero speed (ε ≥ 0)
+    length_grad : (s,) array   ∂ smooth_length/∂λ = ∫ (x'/√(‖x'‖² + ε²))ᵀ (A Z + B P) dt
+    kinetic : float        ∫ ‖x'‖² dt
+    kinetic_grad : (s,) array  ∂ kinetic/∂λ = 2 ∫ x'ᵀ (A Z + B P) dt
+
+    The gradients are those of the discrete sweep (Z's stages are the derivatives of x's
+    stages), so they are exact for the integrated values; zeros when sensitivities are off.
     """
 
     x_T: np.ndarray
@@ -186,12 +208,18 @@ class SweepResult:
     energy: float
     steps: int
     xs: np.ndarray | None = None
+    smooth_length: float = math.nan
+    length_grad: np.ndarray | None = None
+    kinetic: float = math.nan
+    kinetic_grad: np.ndarray | None = None
 
 
 def run_sweep(problem, weights: LagrangianWeights, lam: np.ndarray, *, steps: int,
-              tableau: Tableau, sensitivities: bool = True, record: bool = False
-              ) -> SweepResult:
+              tableau: Tableau, sensitivities: bool = True, record: bool = False,
+              smoothing: float = 0.0) -> SweepResult:
     """Integrate the sweep for ``problem`` (a :class:`~planner.problem.PlanningProblem`) at λ.
+
+    ``smoothing`` is the ε of the smoothed length ∫ √(‖x'‖² + ε²) dt (≥ 0).
 
     Raises
     ------
@@ -205,15 +233,20 @@ def run_sweep(problem, weights: LagrangianWeights, lam: np.ndarray, *, steps: in
     xs = np.empty((steps + 1 if record else 1, system.n))
     omega = (weights.omega if weights.kind == WeightKind.CONSTANT
              else np.zeros((system.n + system.m,) * 2))
-    x_T, Z_T, W, length, energy, adm = _sweep_kernel(
+    if not (math.isfinite(smoothing) and smoothing >= 0.0):
+        raise ValueError(f"smoothing must be finite and >= 0, got {smoothing!r}")
+    (x_T, Z_T, W, length, energy, adm, smooth, smooth_grad, kinetic,
+     kinetic_grad) = _sweep_kernel(
         system.drift, system.input_matrix, system.state_jacobian, system.params,
         basis.kernel, basis.kernel_params, basis.size, lam, problem.x0, problem.T,
         int(steps), tableau.a, tableau.b, tableau.c, int(weights.kind), omega,
-        weights.update, sensitivities, record, xs)
+        weights.update, sensitivities, record, xs, float(smoothing))
     if sensitivities and weights.kind == WeightKind.FUNCTION:
         _raise_if_inadmissible(weights, adm)
     return SweepResult(x_T=x_T, Z_T=Z_T, W=W, length=float(length), energy=float(energy),
-                       steps=int(steps), xs=xs if record else None)
+                       steps=int(steps), xs=xs if record else None,
+                       smooth_length=float(smooth), length_grad=smooth_grad,
+                       kinetic=float(kinetic), kinetic_grad=kinetic_grad)
 
 
 def _raise_if_inadmissible(weights: LagrangianWeights, adm: np.ndarray) -> None:
