@@ -1,0 +1,162 @@
+"""Source of the compiled kernels, instantiated per system by :mod:`planner.kernels`.
+
+This file is a template, not a module to import for its functions: the names bound in the
+block below are replaced, for each system, by the system's compiled functions and its
+dimensions (compile-time constants, so numba unrolls the small loops). Everything after the
+``KERNEL SOURCE`` marker is the kernel text; see :mod:`planner.sweep` for the notation and
+the equations, and :mod:`planner.iteration` for the iteration (13) it runs.
+"""
+
+# Bound per system by planner.kernels (placeholders so that this file parses and lints).
+f = g = dfgu = k = dk = basis = wupdate = None  # compiled f(x,p), g(x,p), A(x,u,p), k, C, P_b, Ω
+n = m = nb = 1  # state, control, basis-functions-per-input dimensions
+CACHE = False  # numba on-disk cache, on when every bound function is importable
+
+# ---- KERNEL SOURCE ----
+import math  # noqa: E402
+
+import numba  # noqa: E402
+import numpy as np  # noqa: E402
+
+s = m * nb
+nm = n + m
+
+
+@numba.njit(cache=CACHE, nogil=True)
+def sweep(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, with_sens, record, xs, eps):
+    """One fixed-step RK pass of x, Z, W, ℓ, E and the length gradients (planner.sweep)."""
+    stages = b.size
+    h = T / N
+    x = x0.copy()
+    Z = np.zeros((n, s))
+    W = np.zeros((s, s))
+    length = 0.0
+    energy = 0.0
+    smooth = 0.0  # ∫ √(‖x'‖² + ε²) dt
+    kinetic = 0.0  # ∫ ‖x'‖² dt
+    smooth_grad = np.zeros(s)
+    kinetic_grad = np.zeros(s)
+    kx = np.zeros((stages, n))
+    kZ = np.zeros((stages, n, s))
+    xi = np.empty(n)
+    Zi = np.empty((n, s))
+    phi = np.empty(nb)
+    u = np.empty(m)
+    Om = np.zeros((nm, nm))
+    OY = np.empty((nm, s))
+    adm = np.array([np.inf, 0.0, np.inf, 0.0, np.inf, 0.0, 0.0])
+    if wkind == 0:
+        Om[:, :] = omega
+    if record:
+        xs[0, :] = x
+    for step in range(N):
+        t = step * h
+        for i in range(stages):
+            ti = t + c[i] * h
+            # stage state x_i = x + h Σ_j a_ij k_j (and the same for Z)
+            for q in range(n):
+                xi[q] = x[q]
+            if with_sens:
+                for q in range(n):
+                    for col in range(s):
+                        Zi[q, col] = Z[q, col]
+            for j in range(i):
+                ha = h * a[i, j]
+                if ha == 0.0:
+                    continue
+                for q in range(n):
+                    xi[q] += ha * kx[j, q]
+                if with_sens:
+                    for q in range(n):
+                        for col in range(s):
+                            Zi[q, col] += ha * kZ[j, q, col]
+            # u = P(t_i) λ  (11)
+            basis(ti, basis_params, phi)
+            usq = 0.0
+            for kk in range(m):
+                acc = 0.0
+                for l in range(nb):
+                    acc += phi[l] * lam[kk * nb + l]
+                u[kk] = acc
+                usq += acc * acc
+            fx = f(xi, p)
+            gx = g(xi, p)
+            speed_sq = 0.0
+            for q in range(n):
+                acc = fx[q]
+                for kk in range(m):
+                    acc += gx[q, kk] * u[kk]
+                kx[i, q] = acc
+                speed_sq += acc * acc
+            wb = h * b[i]
+            length += wb * math.sqrt(speed_sq)
+            smooth_speed = math.sqrt(speed_sq + eps * eps)
+            smooth += wb * smooth_speed
+            kinetic += wb * speed_sq
+            energy += wb * usq
+            if not with_sens:
+                continue
+            # Z' = A Z + B P  (4), written straight into the stage slope kZ[i]
+            A = dfgu(xi, u, p)
+            for q in range(n):
+                for col in range(s):
+                    acc = 0.0
+                    for j in range(n):
+                        acc += A[q, j] * Zi[j, col]
+                    kZ[i, q, col] = acc
+                for kk in range(m):
+                    for l in range(nb):
+                        kZ[i, q, kk * nb + l] += gx[q, kk] * phi[l]
+            # ∂x'/∂λ = A Z + B P = Z': gradients of ∫√(‖x'‖² + ε²) and ∫‖x'‖² at this stage
+            inv = wb / smooth_speed if smooth_speed > 0.0 else 0.0
+            for col in range(s):
+                acc = 0.0
+                for q in range(n):
+                    acc += kx[i, q] * kZ[i, q, col]
+                smooth_grad[col] += inv * acc
+                kinetic_grad[col] += 2.0 * wb * acc
+            if wkind == 1:
+                # GLJI(AB): [Z; P]ᵀ [A B]ᵀ[A B] [Z; P] = Z'ᵀ Z'
+                for r1 in range(s):
+                    for r2 in range(r1, s):
+                        acc = 0.0
+                        for q in range(n):
+                            acc += kZ[i, q, r1] * kZ[i, q, r2]
+                        W[r1, r2] += wb * acc
+                continue
+            if wkind == 2:
+                wupdate(ti, xi, u, A, gx, Om, adm)  # Ω(t, x, u, A, B), admissibility tracked
+            # Ω Y with Y = [Z; P]:  (Ω Y)[:, k·nb + l] = Ω[:, :n] Z[:, k·nb + l] + Ω[:, n + k] φ_l
+            for q in range(nm):
+                for kk in range(m):
+                    for l in range(nb):
+                        col = kk * nb + l
+                        acc = Om[q, n + kk] * phi[l]
+                        for j in range(n):
+                            acc += Om[q, j] * Zi[j, col]
+                        OY[q, col] = acc
+            # W' = Yᵀ Ω Y (upper triangle)
+            for k1 in range(m):
+                for l1 in range(nb):
+                    r1 = k1 * nb + l1
+                    for r2 in range(r1, s):
+                        acc = phi[l1] * OY[n + k1, r2]
+                        for q in range(n):
+                            acc += Zi[q, r1] * OY[q, r2]
+                        W[r1, r2] += wb * acc
+        for i in range(stages):
+            hb = h * b[i]
+            if hb == 0.0:
+                continue
+            for q in range(n):
+                x[q] += hb * kx[i, q]
+            if with_sens:
+                for q in range(n):
+                    for col in range(s):
+                        Z[q, col] += hb * kZ[i, q, col]
+        if record:
+            xs[step + 1, :] = x
+    for r1 in range(s):
+        for r2 in range(r1):
+            W[r1, r2] = W[r2, r1]
+    return x, Z, W, length, energy, adm, smooth, smooth_grad, kinetic, kinetic_grad
