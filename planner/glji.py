@@ -8,10 +8,11 @@ W⁻¹ Jᵀ M⁻¹ e = L⁻ᵀ V Σ⁻¹ Uᵀ e — the W-weighted minimum-norm 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
-import scipy.linalg
 
 
 class SingularStepError(Exception):
@@ -36,11 +37,59 @@ class GLJIStep:
     rcond: float
 
 
+@numba.njit(cache=True, nogil=True)
+def _singular_values(J):
+    return np.linalg.svd(np.ascontiguousarray(J), full_matrices=False)[1]
+
+
 def sigma_min(J: np.ndarray) -> float:
     """Smallest singular value of J (r × s); 0 when r > s (J cannot have full row rank)."""
     if J.shape[0] > J.shape[1]:
         return 0.0
-    return float(np.linalg.svd(J, compute_uv=False)[-1])
+    return float(_singular_values(np.asarray(J, dtype=float))[-1])
+
+
+@numba.njit(cache=True, nogil=True)
+def glji_direction(J, W, e):
+    """W⁻¹ Jᵀ M⁻¹ e = L⁻ᵀ V Σ⁻¹ Uᵀ e with W = L Lᵀ and J L⁻ᵀ = U Σ Vᵀ (13); r ≤ s.
+
+    Returns (direction (s,), σ_min/σ_max of J L⁻ᵀ, ok); ok is False when W is not positive
+    definite (then the other values are meaningless).
+    """
+    s = W.shape[0]
+    r = J.shape[0]
+    L = np.zeros((s, s))
+    direction = np.zeros(s)
+    for j in range(s):  # Cholesky W = L Lᵀ
+        d = W[j, j]
+        for q in range(j):
+            d -= L[j, q] * L[j, q]
+        if not d > 0.0:
+            return direction, 0.0, False
+        L[j, j] = math.sqrt(d)
+        for i in range(j + 1, s):
+            acc = W[i, j]
+            for q in range(j):
+                acc -= L[i, q] * L[j, q]
+            L[i, j] = acc / L[j, j]
+    K = np.empty((r, s))  # K = J L⁻ᵀ, i.e. Kᵀ = L⁻¹ Jᵀ (forward substitution per row of J)
+    for row in range(r):
+        for i in range(s):
+            acc = J[row, i]
+            for q in range(i):
+                acc -= L[i, q] * K[row, q]
+            K[row, i] = acc / L[i, i]
+    U, sigma, Vt = np.linalg.svd(K, full_matrices=False)
+    rcond = sigma[r - 1] / sigma[0] if sigma[0] > 0.0 else 0.0
+    if not rcond > 0.0:
+        return direction, rcond, True
+    y = Vt.T @ ((U.T @ e) / sigma)  # V Σ⁻¹ Uᵀ e, (s,)
+    for i in range(s - 1, -1, -1):  # L⁻ᵀ y (back substitution)
+        acc = y[i]
+        for q in range(i + 1, s):
+            acc -= L[q, i] * direction[q]
+        direction[i] = acc / L[i, i]
+    return direction, rcond, True
 
 
 def glji_step(J: np.ndarray, W: np.ndarray, e: np.ndarray, gamma: float,
@@ -52,17 +101,19 @@ def glji_step(J: np.ndarray, W: np.ndarray, e: np.ndarray, gamma: float,
     SingularStepError
         W is not positive definite, or σ_min/σ_max of J W^(-1/2) < ``singular_tol``.
     """
-    try:
-        L = scipy.linalg.cholesky(W, lower=True)
-    except np.linalg.LinAlgError:
-        raise SingularStepError("W is not positive definite", sigma_min(J)) from None
-    Kt = scipy.linalg.solve_triangular(L, J.T, lower=True)  # Kᵀ = L⁻¹ Jᵀ, (s, r)
-    U, sigma, Vt = np.linalg.svd(Kt.T, full_matrices=False)  # K = U Σ Vᵀ
-    rcond = float(sigma[-1] / sigma[0]) if sigma[0] > 0 else 0.0
-    if J.shape[0] > J.shape[1] or not rcond >= singular_tol:
+    J = np.ascontiguousarray(J, dtype=float)
+    if J.shape[0] > J.shape[1]:
+        smin = sigma_min(J)
+        raise SingularStepError(
+            f"M = J W^-1 J^T is singular: J is {J.shape[0]} x {J.shape[1]}, more outputs than "
+            f"parameters (sigma_min(J) = {smin:.3g})", smin)
+    direction, rcond, ok = glji_direction(J, np.ascontiguousarray(W, dtype=float),
+                                          np.ascontiguousarray(e, dtype=float))
+    if not ok:
+        raise SingularStepError("W is not positive definite", sigma_min(J))
+    if not rcond >= singular_tol:
         smin = sigma_min(J)
         raise SingularStepError(
             f"M = J W^-1 J^T is singular: sigma_min(J) = {smin:.3g}, "
             f"sigma_min/sigma_max of J W^-1/2 = {rcond:.3g} < {singular_tol:g}", smin)
-    direction = scipy.linalg.solve_triangular(L.T, Vt.T @ ((U.T @ e) / sigma), lower=False)
-    return GLJIStep(delta=-gamma * direction, rcond=rcond)
+    return GLJIStep(delta=-gamma * direction, rcond=float(rcond))
