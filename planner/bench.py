@@ -5,13 +5,18 @@ Medians over repeats with min and max; the first (compiling) run is reported sep
 
 from __future__ import annotations
 
+import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
 
 from .iteration import plan
 from .options import PlanOptions
+from .parallel import default_workers, plan_many
 from .steps import choose_steps
 from .sweep import run_sweep
 from .tableau import get_tableau
@@ -61,21 +66,62 @@ def time_oracle(problem, inverse: str = "GLJI_AB", *, repeats: int = 3,
             "Z_T_error": float(np.max(np.abs(fast.Z_T - Z_T)))}
 
 
-def time_experiment(problem, options: PlanOptions, *, repeats: int = 5) -> dict:
-    """Wall time of planning all six Table I inverses; first run (with compilation) apart."""
+def time_experiment(problem, options: PlanOptions, *, repeats: int = 5,
+                    workers: int | None = None) -> dict:
+    """Wall time of planning all six Table I inverses (in ``workers`` threads, default one per
+    core); the first run in this process (kernels loaded or compiled) apart."""
+    workers = default_workers(len(TABLE_I)) if workers is None else workers
+
     def once() -> tuple[float, int]:
         start = time.perf_counter()
-        sweeps = sum(plan(problem, name, options).sweeps for name in TABLE_I)
-        return time.perf_counter() - start, sweeps
+        results = plan_many(plan, problem, TABLE_I, options, workers=workers)
+        return time.perf_counter() - start, sum(r.sweeps for r in results)
 
     first, sweeps = once()
     warm = [once()[0] for _ in range(repeats)]
+    serial = [time.perf_counter()]
+    for name in TABLE_I:
+        plan(problem, name, options)
+    serial = time.perf_counter() - serial[0]
     return {"first_run_seconds": first, "warm_seconds": _stats(warm), "sweeps": sweeps,
-            "seconds_per_sweep_in_plan": statistics.median(warm) / sweeps}
+            "workers": workers, "serial_seconds": serial,
+            "seconds_per_sweep_in_plan": serial / sweeps}
 
 
-def bench(problem, options: PlanOptions, *, repeats: int = 5) -> dict:
-    experiment = time_experiment(problem, options, repeats=repeats)
+_COLD_SCRIPT = """
+import time
+start = time.perf_counter()
+from models import paper_problem
+from planner import TABLE_I, plan
+from planner.parallel import plan_many
+plan_many(plan, paper_problem(), TABLE_I, None)
+print(time.perf_counter() - start)
+"""
+
+
+def time_cold_start(*, empty_cache: bool = False) -> dict:
+    """A new Python process that imports gljmpa and plans the paper experiment.
+
+    Wall time of the whole process (interpreter start, imports, kernels loaded from the disk
+    cache, or compiled when ``empty_cache``) and the part inside Python after start-up.
+    """
+    env = dict(os.environ)
+    with tempfile.TemporaryDirectory(prefix="gljmpa-bench-cache-") as tmp:
+        if empty_cache:
+            env["GLJMPA_CACHE_DIR"] = tmp
+        start = time.perf_counter()
+        done = subprocess.run([sys.executable, "-c", _COLD_SCRIPT], env=env, check=True,
+                              capture_output=True, text=True)
+        wall = time.perf_counter() - start
+    return {"process_seconds": wall, "python_seconds": float(done.stdout.split()[-1]),
+            "empty_kernel_cache": empty_cache}
+
+
+def bench(problem, options: PlanOptions, *, repeats: int = 5,
+          workers: int | None = None) -> dict:
+    experiment = time_experiment(problem, options, repeats=repeats, workers=workers)
+    experiment["cold_start"] = time_cold_start()
+    experiment["cold_start_compiling"] = time_cold_start(empty_cache=True)
     sweep = time_sweep(problem, repeats=max(repeats, 3))
     oracle = time_oracle(problem, repeats=3)
     oracle["ratio_to_fast"] = oracle["seconds"]["median"] / sweep["seconds"]["median"]
@@ -86,12 +132,17 @@ def bench(problem, options: PlanOptions, *, repeats: int = 5) -> dict:
 def format_bench(result: dict) -> str:
     e, s, o = result["experiment"], result["sweep"], result["oracle"]
     w, t = e["warm_seconds"], s["seconds"]
+    cold, compiling = e["cold_start"], e["cold_start_compiling"]
     return "\n".join([
-        "paper experiment, six inverses: first run (JIT compile included) "
-        f"{e['first_run_seconds']:.2f} s",
+        f"paper experiment, six inverses in {e['workers']} thread(s):",
         f"  warm: median {w['median']:.3f} s (min {w['min']:.3f}, max {w['max']:.3f}, "
-        f"{w['runs']} runs), {e['sweeps']} sweeps, "
+        f"{w['runs']} runs), {e['sweeps']} sweeps; one thread: {e['serial_seconds']:.3f} s, "
         f"{e['seconds_per_sweep_in_plan'] * 1e3:.3f} ms per sweep inside plan()",
+        f"  cold start, new process, kernels from the disk cache: "
+        f"{cold['process_seconds']:.2f} s ({cold['python_seconds']:.2f} s after start-up)",
+        f"  cold start, new process, empty kernel cache (compiles): "
+        f"{compiling['process_seconds']:.2f} s",
+        f"  first run in this process: {e['first_run_seconds']:.2f} s",
         f"one sweep ({s['inverse']}, {s['method']}, N = {s['steps']}, est. error "
         f"{s['estimated_error']:.1e}): median {t['median'] * 1e3:.4f} ms "
         f"(min {t['min'] * 1e3:.4f}, max {t['max'] * 1e3:.4f}, {t['runs']} batches)",

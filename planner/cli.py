@@ -71,6 +71,8 @@ def add_problem_arguments(parser: argparse.ArgumentParser) -> None:
                    help="fixed-step scheme of the sweep (default: dop853)")
     a.add_argument("--steps", type=int, default=None,
                    help="sweep steps N (default: chosen for 1e-10 accuracy)")
+    a.add_argument("--workers", type=int, default=None,
+                   help="inverses planned in parallel threads (default: one per core)")
 
 
 def problem_from_args(args: argparse.Namespace):
@@ -99,6 +101,7 @@ def run_plans(args: argparse.Namespace, *, show_progress: bool):
     """Plan every requested inverse; returns (problem, options, results)."""
     from .flow import FlowOptions, plan_flow
     from .iteration import plan
+    from .parallel import plan_many
     from .progress import ErrorProgress
 
     problem = problem_from_args(args)
@@ -106,19 +109,22 @@ def run_plans(args: argparse.Namespace, *, show_progress: bool):
     solve = (functools.partial(plan_flow, flow=FlowOptions(rtol=args.flow_rtol))
              if args.method == "flow" else plan)
     if show_progress:
-        print("compiling the sweep kernel (numba, once per process) ...", file=sys.stderr,
+        print("loading the compiled kernels (the first run on a machine compiles them, "
+              "~10 s; later runs load them from the disk cache) ...", file=sys.stderr,
               flush=True)
     warm_up(problem)
-    results = []
-    for name in args.inverse:
-        bar = ErrorProgress(name, options.tol, enabled=show_progress)
+    def solve_with_bar(problem, name, options, progress=None):
+        bar = ErrorProgress(name, options.tol, enabled=show_progress,
+                            position=args.inverse.index(name))
         status = "failed"
         try:
             result = solve(problem, name, options, progress=bar)
             status = result.status.value
         finally:
             bar.close(status)
-        results.append(result)
+        return result
+
+    results = plan_many(solve_with_bar, problem, args.inverse, options, workers=args.workers)
     return problem, options, results
 
 
@@ -162,7 +168,8 @@ def print_plan_report(problem, options, results) -> None:
 def cmd_bench(args: argparse.Namespace) -> int:
     from .bench import bench, format_bench
 
-    result = bench(problem_from_args(args), options_from_args(args), repeats=args.repeats)
+    result = bench(problem_from_args(args), options_from_args(args), repeats=args.repeats,
+                   workers=args.workers)
     if args.json:
         json.dump(result, sys.stdout, indent=2)
         sys.stdout.write("\n")

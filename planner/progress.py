@@ -12,12 +12,14 @@ from tqdm import tqdm
 class _Progress:
     """A 0–100 % tqdm bar; where stderr is no terminal (logs, CI), a line when a task ends."""
 
-    def __init__(self, label: str, *, enabled: bool, bar_format: str):
+    def __init__(self, label: str, *, enabled: bool, bar_format: str,
+                 position: int | None = None):
         self.label, self.enabled = label, enabled
         self.started = time.perf_counter()
-        # disable=None: tqdm switches itself off when stderr is not a terminal.
+        # disable=None: tqdm switches itself off when stderr is not a terminal. ``position``
+        # gives concurrent bars (plans in threads) a line each.
         self.bar = tqdm(total=100, desc=label, unit="%", disable=None if enabled else True,
-                        leave=True, mininterval=0.1, bar_format=bar_format)
+                        leave=True, mininterval=0.1, bar_format=bar_format, position=position)
 
     def _advance(self, fraction: float) -> bool:
         percent = int(100 * min(max(fraction, 0.0), 1.0))
@@ -37,8 +39,9 @@ class _Progress:
 class ErrorProgress(_Progress):
     """Fills as log ‖e‖ falls from ‖e0‖ to tol — the number of iterations is not known ahead."""
 
-    def __init__(self, label: str, tol: float, *, enabled: bool = True):
-        super().__init__(f"{label:>8}", enabled=enabled,
+    def __init__(self, label: str, tol: float, *, enabled: bool = True,
+                 position: int | None = None):
+        super().__init__(f"{label:>8}", enabled=enabled, position=position,
                          bar_format="{desc} {bar} {n_fmt}% {postfix}")
         self.tol = tol
         self.e0: float | None = None
