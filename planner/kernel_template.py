@@ -23,7 +23,8 @@ nm = n + m
 
 
 @numba.njit(cache=CACHE, nogil=True)
-def sweep(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, with_sens, record, xs, eps):
+def sweep(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, alpha, with_sens, record, xs,
+          eps):
     """One fixed-step RK pass of x, Z, W, ℓ, E and the length gradients (planner.sweep)."""
     stages = b.size
     h = T / N
@@ -116,13 +117,23 @@ def sweep(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, with_sens, reco
                 smooth_grad[col] += inv * acc
                 kinetic_grad[col] += 2.0 * wb * acc
             if wkind == 1:
-                # GLJI(AB): [Z; P]ᵀ [A B]ᵀ[A B] [Z; P] = Z'ᵀ Z'
+                # GLJI(AB) family, Ω = [[αAᵀA, αAᵀB], [αBᵀA, BᵀB]]:
+                # [Z; P]ᵀ Ω [Z; P] = α Z'ᵀ Z' + (1 − α) (B P)ᵀ (B P)   (α = 1: GLJI(AB))
                 for r1 in range(s):
                     for r2 in range(r1, s):
                         acc = 0.0
                         for q in range(n):
                             acc += kZ[i, q, r1] * kZ[i, q, r2]
-                        W[r1, r2] += wb * acc
+                        W[r1, r2] += wb * alpha * acc
+                if alpha != 1.0:
+                    for r1 in range(s):
+                        k1, l1 = r1 // nb, r1 % nb
+                        for r2 in range(r1, s):
+                            k2, l2 = r2 // nb, r2 % nb
+                            acc = 0.0
+                            for q in range(n):
+                                acc += gx[q, k1] * gx[q, k2]
+                            W[r1, r2] += wb * (1.0 - alpha) * acc * phi[l1] * phi[l2]
                 continue
             if wkind == 2:
                 wupdate(ti, xi, u, A, gx, Om, adm)  # Ω(t, x, u, A, B), admissibility tracked

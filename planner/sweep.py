@@ -93,7 +93,8 @@ def run_sweep(problem, weights: LagrangianWeights, lam: np.ndarray, *, steps: in
     (x_T, Z_T, W, length, energy, adm, smooth, smooth_grad, kinetic,
      kinetic_grad) = kernels_for(system, basis, weights).sweep(
         system.params, basis.kernel_params, lam, problem.x0, problem.T, int(steps),
-        tableau.a, tableau.b, tableau.c, int(weights.kind), omega, sensitivities, record, xs,
+        tableau.a, tableau.b, tableau.c, int(weights.kind), omega, float(weights.alpha),
+        sensitivities, record, xs,
         float(smoothing))
     if sensitivities and weights.kind == WeightKind.FUNCTION:
         _raise_if_inadmissible(weights, adm)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import enum
 import functools
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -137,6 +138,7 @@ class LagrangianWeights:
     function: Callable = _no_weight_function  # (t, x, u, A, B) -> (Q, S, R), function kind only
     update: Callable = no_weight_update  # the sweep's Ω update (see weight_update)
     label: str = ""
+    alpha: float = 1.0  # AB kind: Q = α AᵀA, S = α AᵀB, R = BᵀB, α in [0, 1] (1: GLJI(AB))
 
     @functools.cached_property
     def omega(self) -> np.ndarray:
@@ -160,6 +162,8 @@ class LagrangianWeights:
         out: dict = {"name": self.name, "kind": self.kind.name.lower()}
         if self.kind == WeightKind.CONSTANT:
             out.update(Q=self.Q.tolist(), S=self.S.tolist(), R=self.R.tolist())
+        if self.kind == WeightKind.AB:
+            out["alpha"] = self.alpha
         return out
 
 
@@ -215,9 +219,28 @@ def function_weights(function: Callable, *, name: str = "custom",
                              label=label if label is not None else name)
 
 
-def ab_weights() -> LagrangianWeights:
-    """GLJI(AB): Q = AᵀA, S = AᵀB, R = BᵀB (Table I, J_4), so W' = Z'ᵀ Z'."""
-    return LagrangianWeights(name="GLJI_AB", kind=WeightKind.AB, label=_LABELS["GLJI_AB"])
+def ab_weights(alpha: float = 1.0, *, name: str | None = None) -> LagrangianWeights:
+    """GLJI(AB) (Table I, J_4) and its family: Q = α AᵀA, S = α AᵀB, R = BᵀB.
+
+    Then [Z; P]ᵀ Ω [Z; P] = α Z'ᵀ Z' + (1 − α) (B P)ᵀ (B P), with Z' = A Z + B P, which the
+    sweep computes directly. Admissible for 0 ≤ α ≤ 1 (B of full column rank): with
+    Π_B = B (BᵀB)⁻¹ Bᵀ, Q − S R⁻¹ Sᵀ = α Aᵀ (I − α Π_B) A ≥ 0. α = 1 is GLJI(AB).
+
+    Raises
+    ------
+    ValueError
+        α is not a finite number in [0, 1].
+    """
+    if isinstance(alpha, bool) or not isinstance(alpha, int | float | np.floating | np.integer):
+        raise ValueError(f"AB weights: alpha must be a number, got {alpha!r}")
+    alpha = float(alpha) + 0.0
+    if not (math.isfinite(alpha) and 0.0 <= alpha <= 1.0):
+        raise ValueError(f"AB weights: alpha must lie in [0, 1] (admissible only there: "
+                         f"Q - S R^-1 S^T = alpha A^T (I - alpha Pi_B) A), got {alpha!r}")
+    if name is None:
+        name = "GLJI_AB" if alpha == 1.0 else f"AB(alpha={alpha!r})"
+    return LagrangianWeights(name=name, kind=WeightKind.AB, alpha=alpha,
+                             label=_LABELS["GLJI_AB"] if name == "GLJI_AB" else name)
 
 
 def named_weights(name: str, n: int = 3, m: int = 2) -> LagrangianWeights:
