@@ -1,0 +1,205 @@
+"""``gljmpa optimal``: the best trajectory an optimiser finds in GLJMPA's control space.
+
+Plans the paper's problem (or the one given by the problem options) with the inverses of
+Table I, then minimises the trajectory length (or the control energy, or ∫‖x'‖² dt) subject to
+k(x(T)) = y_d from the problem's λ0, every GLJMPA solution, a straight-line warm start per
+inverse-kinematics branch and seeded random starts (:func:`planner.optimal.optimize`). Prints
+per branch the best length, the straight-line lower bound, the starts that ended there and the
+distinct local minima, beside the GLJMPA lengths; ``--json`` prints the same as JSON and
+``--out DIR`` writes it to ``DIR/optimal.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from models.src_branches import is_src, src_branches
+
+from .cli import add_problem_arguments, problem_from_args, run_plans, warm_up
+from .io import write_json
+from .optimal import METHODS, OBJECTIVES, OptimalOptions, OptimalResult, optimize
+from .problem import PlanningProblem
+from .progress import FractionProgress
+
+
+def _count(value: str) -> int:
+    try:
+        number = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{value!r} is not an integer") from None
+    if number < 0:
+        raise argparse.ArgumentTypeError(f"{value!r} must be >= 0")
+    return number
+
+
+def _smoothing(value: str) -> float:
+    try:
+        number = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{value!r} is not a number") from None
+    if not (np.isfinite(number) and number >= 0):
+        raise argparse.ArgumentTypeError(f"smoothing must be a finite number >= 0, got {value}")
+    return number
+
+
+def _objectives(value: str) -> list[str]:
+    names = [v.strip().lower() for v in value.split(",") if v.strip()]
+    unknown = [v for v in names if v not in OBJECTIVES]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(f"unknown objective {', '.join(unknown) or value!r}; "
+                                         f"choose from {', '.join(OBJECTIVES)}")
+    return names
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``gljmpa optimal`` on an ``add_subparsers()`` object; returns its parser."""
+    p = subparsers.add_parser(
+        "optimal", help="the shortest (or least-energy) trajectory an optimiser finds in the "
+                        "same control space, per IK branch, beside the GLJMPA lengths")
+    add_problem_arguments(p)
+    g = p.add_argument_group("optimisation")
+    g.add_argument("--objective", choices=OBJECTIVES, default="length",
+                   help="what to minimise subject to k(x(T)) = y_d: the length ∫‖x'‖dt "
+                        "(smoothed), the energy ∫‖u‖²dt or ∫‖x'‖²dt (default: length)")
+    g.add_argument("--optimizer", choices=METHODS, default="SLSQP",
+                   help="scipy.optimize.minimize method (default: SLSQP)")
+    g.add_argument("--random-starts", type=_count, default=4,
+                   help="seeded random starts besides λ0, the plans and the branch warm "
+                        "starts (default: 4)")
+    g.add_argument("--seed", type=_count, default=0, help="seed of the random starts (0)")
+    g.add_argument("--lifts", type=_count, default=1,
+                   help="SRC: straight-line warm starts to the IK solutions wound by up to "
+                        "this many turns of each joint, besides the nearest (default: 1)")
+    g.add_argument("--smoothing", type=_smoothing, default=None,
+                   help="ε of the smoothed length √(‖x'‖²+ε²) (default: 1e-4 × the mean "
+                        "speed at λ0)")
+    g.add_argument("--also", type=_objectives, default=[],
+                   help="other objectives to minimise from the same starts, e.g. "
+                        "energy,kinetic; their best per branch is reported too")
+    g.add_argument("--no-plans", action="store_true",
+                   help="do not run GLJMPA first (no plan starts, no comparison)")
+    p.add_argument("--out", default=None, help="write DIR/optimal.json (default: nothing)")
+    p.add_argument("--json", action="store_true", help="print the JSON result to stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(func=run)
+    return p
+
+
+def optimal_report(problem: PlanningProblem, result: OptimalResult, plans, branch_of) -> dict:
+    """The JSON of ``gljmpa optimal``: ``{"branches": [...], "gljmpa": [...], ...}``."""
+    data = result.to_dict()
+    data["problem"] = problem.to_dict()
+    data["gljmpa"] = [
+        {"inverse": r.inverse, "status": r.status.value, "length": r.length,
+         "energy": r.energy, "method": r.method, "gamma": r.gamma,
+         "branch": _plan_branch(r, branch_of), "x_T": r.trajectory.x[-1].tolist()}
+        for r in plans]
+    return data
+
+
+def _plan_branch(result, branch_of) -> str:
+    return "all" if branch_of is None else str(branch_of(result.trajectory.x[-1]))
+
+
+def optimal_table(problem: PlanningProblem, result: OptimalResult, plans, branch_of) -> str:
+    """The readable report: per branch the optimum; then the GLJMPA lengths."""
+    a3 = problem.system.metadata.get("a3")
+    eps = f" (ε = {result.smoothing:.3g})" if result.objective == "length" else ""
+    lines = [f"{problem.name}: y_d = {problem.y_d.tolist()}, T = {problem.T:g} s"
+             + (f", a3 = {a3:g}" if a3 is not None else ""),
+             f"minimise {result.objective}{eps} subject to k(x(T)) = y_d, {result.method}, "
+             f"{len(result.starts)} starts ({result.failed} failed), {result.sweeps} sweeps, "
+             f"{result.wall_time:.1f} s"]
+    columns = ["branch", "best length", "lower bound", "starts", "distinct minima"]
+    if result.objective != "length":  # the length of the best minimum of the objective
+        columns[1:2] = [f"best {result.objective}", "its length"]
+    also = [o.objective for o in result.branches[0].also] if result.branches else []
+    columns += [f"min {obj}" for obj in also] + ["best start", "x(T)"]
+    rows = []
+    for b in result.branches:
+        row = [b.branch, f"{b.length:.6f}", f"{b.lower_bound:.6f}", str(b.starts),
+               str(b.distinct_minima)]
+        if result.objective != "length":
+            row.insert(1, f"{b.value:.6f}")
+        found = {o.objective: o for o in b.also}
+        row += [f"{found[obj].value:.6f}" if obj in found else "-" for obj in also]
+        rows.append(row + [b.best_start, _state(b.x_T)])
+    lines += ["", _table(columns, rows)]
+    if result.unreached:
+        lines.append(f"no converged start ended in: {', '.join(result.unreached)}")
+    if plans:
+        method = ("the flow's limit (12)" if plans[0].method == "flow"
+                  else f"iteration (13), γ = {plans[0].gamma:g}")
+        lines += ["", f"GLJMPA, {method}, for comparison:",
+                  _table(["inverse", "status", "length", "branch", "x(T)"],
+                         [[r.inverse, r.status.value, f"{r.length:.6f}",
+                           _plan_branch(r, branch_of), _state(r.trajectory.x[-1])]
+                          for r in plans])]
+    return "\n".join(lines)
+
+
+def _state(x: np.ndarray) -> str:
+    return "(" + ", ".join(f"{v:.3f}" for v in np.where(np.abs(x) < 5e-4, 0.0, x)) + ")"
+
+
+def _table(columns: list[str], rows: list[list[str]]) -> str:
+    widths = [max(len(c), *(len(r[i]) for r in rows)) if rows else len(c)
+              for i, c in enumerate(columns)]
+
+    def line(cells):
+        return "  ".join(cell.ljust(w) if i == 0 or not _numeric(cell) else cell.rjust(w)
+                         for i, (cell, w) in enumerate(zip(cells, widths, strict=True)))
+
+    return "\n".join([line(columns), "  ".join("-" * w for w in widths),
+                      *(line(r) for r in rows)])
+
+
+def _numeric(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return False
+    return True
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``gljmpa optimal``; 0 when some start converged, 1 otherwise."""
+    show = not args.quiet
+    if args.no_plans:
+        problem, plans = problem_from_args(args), []
+        warm_up(problem)
+    else:
+        problem, _, plans = run_plans(args, show_progress=show)
+    tools = src_branches(problem, args.lifts) if is_src(problem) else None
+    branch_of = tools.branch_of if tools else None
+    starts = {r.inverse: r.lam for r in plans if r.converged}
+    starts.update(tools.lift_starts if tools else {})
+    options = OptimalOptions(method=args.optimizer, smoothing=args.smoothing,
+                             integrator=args.integrator, steps=args.steps)
+    bar = FractionProgress(f"optimal ({args.objective})", enabled=show)
+    status = "failed"
+    try:
+        result = optimize(problem, args.objective, options, starts=starts,
+                          branch_starts=tools.branch_starts if tools else None,
+                          random_starts=args.random_starts, seed=args.seed,
+                          branch_of=branch_of, lower_bound=tools.lower_bound if tools else None,
+                          also=args.also, progress=lambda done, total, _: bar(done / total))
+        status = f"{len(result.starts) - result.failed}/{len(result.starts)} converged"
+    finally:
+        bar.close(status)
+    data = optimal_report(problem, result, plans, branch_of)
+    if args.out is not None:
+        write_json(Path(args.out) / "optimal.json", data)
+    if args.json:
+        json.dump(data, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        print(optimal_table(problem, result, plans, branch_of))
+        if args.out is not None:
+            print(f"wrote {Path(args.out) / 'optimal.json'}")
+    return 0 if result.branches else 1
