@@ -1,0 +1,23 @@
+"""Studies: many independent planning cases, described, run on Dask, and tabulated.
+
+- :mod:`studies.spec` — the study file (TOML): :func:`load_study`, :func:`parse_study`;
+- :mod:`studies.cases` — its expansion into :class:`Case` objects: :func:`expand_cases`;
+- :mod:`studies.sampler` — random admissible weightings, the AB family, JSON weighting specs;
+- :mod:`studies.engine`, :mod:`studies.table` — running tasks and writing their results.
+"""
+
+from .cases import Case, expand_cases, problem_keys
+from .sampler import (
+    FAMILIES,
+    family_weights,
+    sample_weights,
+    weighting_from_spec,
+    weighting_spec,
+)
+from .spec import StudyFileError, StudySpec, load_study, parse_study
+
+__all__ = [
+    "StudySpec", "StudyFileError", "load_study", "parse_study",
+    "Case", "expand_cases", "problem_keys",
+    "FAMILIES", "sample_weights", "family_weights", "weighting_spec", "weighting_from_spec",
+]

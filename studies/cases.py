@@ -1,0 +1,310 @@
+"""A study expanded into cases: one planning problem × weighting × method × initial guess each.
+
+Expansion order (fixed; :attr:`Case.index` is the position in it), outermost first::
+
+    target  ×  x0  ×  a3  ×  T  ×  weighting  ×  (method, γ)  ×  initial guess
+
+- targets: grid — φ, then x, then y (row-major over ``phi × x × y``); random — in drawing
+  order (each point crossed with ``phi`` unless ``phi_range`` gives it its own φ); list — as
+  listed;
+- weightings: the named ones as listed, then ``random-000`` …, then the families as listed,
+  each α as listed;
+- methods: each Euler γ as listed, then the flow, in the order of ``[method] kind``;
+- guesses: in the order of ``[initial_guess] kinds``, ``"random"`` expanding to
+  ``random-0`` … ``random-(k−1)``.
+
+Randomness comes from the study seed only, one independent stream per purpose
+(``default_rng([seed, stream])``), so adding random guesses does not change the sampled targets
+or weightings:
+
+==========  ======================================================================
+stream 0    random targets (``[targets] kind = "random"``)
+stream 1    random weightings (:func:`studies.sampler.sample_weights`)
+stream 2    random guess k: ``default_rng([seed, 2, k])``, the same vector for every problem
+            (of the same size s)
+==========  ======================================================================
+
+A target outside the arm's reach (possible for grid and list targets) is not an error: its
+cases are kept with :attr:`Case.rejected` set to the reason, so that the table records them.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from models.paper import paper_lambda0, paper_problem
+from models.src_ik import BRANCHES, ik_solutions, nearest_lift
+from models.src_params import SRCParameters
+from planner.problem import PlanningProblem
+from planner.warm_start import straight_line_lambda
+from planner.weights import LagrangianWeights, named_weights
+
+from .sampler import family_weights, sample_weights, weighting_from_spec, weighting_spec
+from .spec import StudySpec
+
+#: Random streams under the study seed (module docstring).
+TARGET_STREAM, WEIGHTING_STREAM, GUESS_STREAM = 0, 1, 2
+
+#: Hex digits of the case and problem keys (sha1 of canonical JSON).
+KEY_DIGITS = 16
+
+
+def _canonical(value) -> str:
+    return json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def _digest(value) -> str:
+    return hashlib.sha1(_canonical(value).encode("utf-8")).hexdigest()[:KEY_DIGITS]
+
+
+def _floats(values) -> tuple[float, ...]:
+    return tuple(float(v) + 0.0 for v in values)  # + 0.0: −0.0 → 0.0, one key per value
+
+
+@dataclass(frozen=True)
+class Case:
+    """One planning run of a study, every axis value flat and JSON-able.
+
+    Attributes
+    ----------
+    index : int                position in the expansion (module docstring)
+    key : str                  16 hex digits of sha1 of the case's parameters (every field
+                               below but ``rejected``), independent of ``index``
+    problem_key : str          the same of the problem part (model, target, x0, a3, T,
+                               harmonics)
+    model : str                ``"src"``
+    target : (3,) tuple        y_d = (φ, x_e, y_e)
+    x0 : (3,) tuple            initial state (φ, θ1, θ2)
+    a3, T : float              angular momentum, horizon
+    harmonics : int            Fourier harmonics per input
+    weighting : dict           :func:`studies.sampler.weighting_spec` (read-only)
+    weighting_name : str
+    method : str               ``"euler"`` or ``"flow"``
+    gamma : float or None      Euler step γ (None for the flow)
+    tol : float, max_iter : int
+    guess : str                ``"paper"``, ``"zero"``, ``"random-k"``, ``"elbow-up"``,
+                               ``"elbow-down"``
+    guess_seed : int or None   the study seed, for random guesses only
+    guess_scale : float or None   standard deviation of a random guess's coefficients
+    rejected : str or None     why the case cannot run (e.g. an unreachable target)
+    """
+
+    index: int
+    key: str
+    problem_key: str
+    model: str
+    target: tuple[float, float, float]
+    x0: tuple[float, float, float]
+    a3: float
+    T: float
+    harmonics: int
+    weighting: dict
+    weighting_name: str
+    method: str
+    gamma: float | None
+    tol: float
+    max_iter: int
+    guess: str
+    guess_seed: int | None = None
+    guess_scale: float | None = None
+    rejected: str | None = None
+
+    def __hash__(self) -> int:  # the weighting dict is unhashable; the key stands for it all
+        return hash(self.key)
+
+    def parameters(self) -> dict:
+        """The case's parameters, the content of :attr:`key` (JSON-able)."""
+        return {
+            "problem": self.problem_parameters(),
+            "weighting": self.weighting, "method": self.method, "gamma": self.gamma,
+            "tol": self.tol, "max_iter": self.max_iter, "guess": self.guess,
+            "guess_seed": self.guess_seed, "guess_scale": self.guess_scale,
+        }
+
+    def problem_parameters(self) -> dict:
+        """The problem part, the content of :attr:`problem_key`."""
+        return {"model": self.model, "target": list(self.target), "x0": list(self.x0),
+                "a3": self.a3, "T": self.T, "harmonics": self.harmonics}
+
+    def problem(self) -> PlanningProblem:
+        """The planning problem (the paper's SRC problem with this case's values).
+
+        Its ``lambda0`` is the paper's; pass :meth:`lambda0` to the planner.
+
+        Raises
+        ------
+        ValueError
+            A rejected case (the message gives the reason).
+        """
+        if self.rejected is not None:
+            raise ValueError(f"case {self.key} is rejected: {self.rejected}")
+        return paper_problem(a3=self.a3, T=self.T, x0=self.x0, y_d=self.target,
+                             harmonics=self.harmonics)
+
+    def weights(self) -> LagrangianWeights:
+        """The weighting, rebuilt from its spec."""
+        return weighting_from_spec(self.weighting)
+
+    def lambda0(self, problem: PlanningProblem) -> np.ndarray:
+        """The initial guess λ0, (s,), for ``problem`` (from :meth:`problem`).
+
+        ``paper``: the paper's λ0 (u1 = u2 = 0.04 sin ωt); ``zero``; ``random-k``:
+        ``guess_scale · N(0, I)`` from ``default_rng([guess_seed, 2, k])``, the same for every
+        problem; ``elbow-up`` / ``elbow-down``: :func:`planner.warm_start.straight_line_lambda`
+        towards the branch's IK solution lifted nearest to x0.
+        """
+        s = problem.s
+        if self.guess == "paper":
+            return paper_lambda0(self.harmonics)
+        if self.guess == "zero":
+            return np.zeros(s)
+        if self.guess.startswith("random-"):
+            k = int(self.guess.removeprefix("random-"))
+            rng = np.random.default_rng([self.guess_seed, GUESS_STREAM, k])
+            return self.guess_scale * rng.standard_normal(s)
+        if self.guess in BRANCHES:
+            x_end = ik_solutions(self.target, _params(problem))[self.guess]
+            return straight_line_lambda(problem, nearest_lift(problem.x0, x_end))
+        raise ValueError(f"case {self.key}: unknown guess {self.guess!r}")
+
+    def row(self) -> dict:
+        """Flat columns for a table: scalars as they are, lists and dicts as JSON strings.
+
+        ``key`` is left out: the engine (studies.engine) writes the task key, this case's
+        :attr:`key`, in its own ``key`` column.
+        """
+        return {
+            "index": self.index, "problem_key": self.problem_key, "model": self.model,
+            "target_phi": self.target[0], "target_x": self.target[1],
+            "target_y": self.target[2], "x0": json.dumps(list(self.x0)), "a3": self.a3,
+            "T": self.T, "harmonics": self.harmonics, "weighting_name": self.weighting_name,
+            "weighting": _canonical(self.weighting), "method": self.method,
+            "gamma": self.gamma, "tol": self.tol, "max_iter": self.max_iter,
+            "guess": self.guess, "rejected": self.rejected,
+        }
+
+
+def _params(problem: PlanningProblem) -> SRCParameters:
+    """The SRC parameters a problem was built with (its system's metadata)."""
+    return SRCParameters(**problem.system.metadata.get("parameters", {}))
+
+
+# -- the axes ---------------------------------------------------------------------------------
+
+
+def _targets(spec: StudySpec, params: SRCParameters) -> list[tuple[float, float, float]]:
+    axes = spec.targets
+    if axes.kind == "grid":
+        return [_floats((phi, x, y)) for phi in axes.phi for x in axes.x for y in axes.y]
+    if axes.kind == "list":
+        return [_floats(point) for point in axes.points]
+    # uniform by area in the annulus inner <= r <= outer: r² uniform on [inner², outer²]
+    rng = np.random.default_rng([spec.study.seed, TARGET_STREAM])
+    inner, outer = params.reach
+    out = []
+    for _ in range(axes.count):
+        radius = math.sqrt(rng.uniform(inner**2, outer**2))
+        angle = rng.uniform(-math.pi, math.pi)
+        x, y = radius * math.cos(angle), radius * math.sin(angle)
+        if axes.phi_range is not None:
+            out.append(_floats((rng.uniform(*axes.phi_range), x, y)))
+        else:
+            out.extend(_floats((phi, x, y)) for phi in axes.phi)
+    return out
+
+
+def _weightings(spec: StudySpec) -> list[tuple[str, dict]]:
+    """(name, spec) of every weighting, in expansion order."""
+    axes = spec.weightings
+    weights = [named_weights(name) for name in axes.named]
+    rng = np.random.default_rng([spec.study.seed, WEIGHTING_STREAM])
+    weights += sample_weights(rng, 3, 2, axes.random, prefix="random")
+    weights += [family_weights(f.family, alpha) for f in axes.families for alpha in f.alpha]
+    return [(w.name, weighting_spec(w)) for w in weights]
+
+
+def _methods(spec: StudySpec) -> list[tuple[str, float | None]]:
+    out: list[tuple[str, float | None]] = []
+    for kind in spec.method.kind:
+        if kind == "euler":
+            out += [("euler", float(gamma)) for gamma in spec.method.gamma]
+        else:
+            out.append((kind, None))
+    return out
+
+
+def _guesses(spec: StudySpec) -> list[str]:
+    out = []
+    for kind in spec.initial_guess.kinds:
+        if kind == "random":
+            out += [f"random-{k}" for k in range(spec.initial_guess.random)]
+        else:
+            out.append(kind)
+    return out
+
+
+def _rejection(target, params: SRCParameters) -> str | None:
+    try:
+        ik_solutions(target, params)
+    except ValueError as exc:
+        return str(exc)
+    return None
+
+
+def expand_cases(spec: StudySpec) -> list[Case]:
+    """All cases of a study, in the fixed order of the module docstring; deterministic.
+
+    Parameters
+    ----------
+    spec : StudySpec
+        From :func:`studies.spec.load_study` or :func:`studies.spec.parse_study`.
+
+    Returns
+    -------
+    list of Case
+        Cases of unreachable targets included, with ``rejected`` set.
+    """
+    params = SRCParameters()
+    seed = spec.study.seed
+    targets = _targets(spec, params)
+    weightings = _weightings(spec)
+    methods = _methods(spec)
+    guesses = _guesses(spec)
+    cases: list[Case] = []
+    for target in targets:
+        rejected = _rejection(target, params)
+        for x0 in spec.problem.x0:
+            for a3 in spec.problem.a3:
+                for T in spec.problem.T:
+                    problem = {"model": spec.problem.model, "target": list(target),
+                               "x0": list(_floats(x0)), "a3": float(a3) + 0.0,
+                               "T": float(T) + 0.0, "harmonics": int(spec.problem.harmonics)}
+                    problem_key = _digest(problem)
+                    for weighting_name, weighting in weightings:
+                        for method, gamma in methods:
+                            for guess in guesses:
+                                random = guess.startswith("random-")
+                                case = Case(
+                                    index=len(cases), key="", problem_key=problem_key,
+                                    model=problem["model"], target=target,
+                                    x0=tuple(problem["x0"]), a3=problem["a3"], T=problem["T"],
+                                    harmonics=problem["harmonics"], weighting=weighting,
+                                    weighting_name=weighting_name, method=method,
+                                    gamma=gamma, tol=float(spec.method.tol),
+                                    max_iter=int(spec.method.max_iter), guess=guess,
+                                    guess_seed=seed if random else None,
+                                    guess_scale=(float(spec.initial_guess.scale) if random
+                                                 else None),
+                                    rejected=rejected)
+                                cases.append(replace(case, key=_digest(case.parameters())))
+    return cases
+
+
+def problem_keys(cases: list[Case]) -> list[str]:
+    """The distinct :attr:`Case.problem_key` values, in order of first appearance."""
+    return list(dict.fromkeys(case.problem_key for case in cases))
