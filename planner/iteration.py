@@ -13,7 +13,7 @@ from .glji import SingularStepError, glji_step, sigma_min
 from .options import PlanOptions
 from .problem import PlanningProblem
 from .result import STATUS_MESSAGE, History, PlanResult, Status, Trajectory
-from .steps import N_MIN, choose_steps, refine_steps, richardson_error
+from .steps import N_MIN, refine_steps, richardson_error
 from .sweep import SweepResult, run_sweep
 from .tableau import Tableau, get_tableau
 from .weights import LagrangianWeights, resolve_weights
@@ -89,7 +89,8 @@ def plan(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI_AB",
     auto_steps = options.steps is None
     sweeps = 0
     if auto_steps:
-        steps, _, sweeps = choose_steps(problem, weights, lam, tableau, options.sweep_tol)
+        steps, _, sweeps = refine_steps(problem, weights, lam, tableau, options.sweep_tol,
+                                        N_MIN, options.max_steps)
     else:
         steps = options.steps
 
@@ -111,6 +112,7 @@ def plan(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI_AB",
     accuracy = math.inf
     checked_at, checked_iteration = lam.copy(), 0  # where the step count was last verified
     travelled = 0.0  # ‖Δλ‖ summed since then
+    at_floor = False  # the sweep error reached its round-off floor above REFINE_FACTOR·tol
     while True:
         sw = run_sweep(problem, weights, lam, steps=steps, tableau=tableau)
         sweeps += 1
@@ -129,10 +131,24 @@ def plan(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI_AB",
             # Keep every sweep accurate as λ moves: verify N, refine it when needed.
             accuracy = accuracy_at(lam, sw)
             checked_at, checked_iteration, travelled = lam.copy(), iteration, 0.0
-            if accuracy > REFINE_FACTOR * options.sweep_tol:
-                steps, accuracy, used = refine_steps(problem, weights, lam, tableau,
-                                                     options.sweep_tol, 2 * steps)
+            if accuracy > REFINE_FACTOR * options.sweep_tol and not at_floor:
+                if 2 * steps > options.max_steps:
+                    status = Status.INACCURATE
+                    detail = (f"at iteration {iteration} (‖λ‖ = {np.linalg.norm(lam):.3g}) the "
+                              f"sweep needs more than max_steps = {options.max_steps} steps "
+                              f"(estimated error {accuracy:.3g} with {steps})")
+                    break
+                try:
+                    steps, accuracy, used = refine_steps(problem, weights, lam, tableau,
+                                                         options.sweep_tol, 2 * steps,
+                                                         options.max_steps)
+                except ValueError as exc:
+                    status = Status.INACCURATE
+                    detail = f"at iteration {iteration} (‖λ‖ = {np.linalg.norm(lam):.3g}): {exc}"
+                    break
                 sweeps += used
+                # refine_steps stops (and warns) at the round-off floor: accept it from now on
+                at_floor = accuracy > REFINE_FACTOR * options.sweep_tol
                 continue  # re-evaluate this iterate with the finer grid
             if not converged and steps > N_MIN:
                 # λ may have left a region that needed many steps: try half as many.

@@ -35,6 +35,7 @@ class PlanOptions:
     method: str = "dop853"  # fixed-step RK scheme of the sweep: "dop853" (order 8) or "rk4"
     steps: int | None = None  # fixed steps N on [0, T]; None: chosen to meet sweep_tol
     sweep_tol: float = 1e-10  # target absolute error of x(T), Z(T) when steps is None; > 0
+    max_steps: int = 2**16  # cap of the chosen step count; reaching it stops as INACCURATE
     singular_tol: float = 1e-9  # singular when σ_min/σ_max of J W^(-1/2) < this; in (0, 1)
     divergence: float = 1e3  # diverged when ‖e‖ > divergence · max(‖e0‖, tol); > 1
     samples: int = 201  # points of the returned trajectory grid; >= 2
@@ -48,6 +49,7 @@ class PlanOptions:
         if self.steps is not None:
             _count("steps", self.steps, 1)
         _positive("sweep_tol", self.sweep_tol)
+        _count("max_steps", self.max_steps, 8)
         _positive("singular_tol", self.singular_tol, upper=1.0, closed=False)
         _positive("divergence", self.divergence)
         if self.divergence <= 1:

@@ -13,6 +13,7 @@ class Status(enum.Enum):
     MAX_ITER = "max_iter"
     SINGULAR = "singular"
     DIVERGED = "diverged"
+    INACCURATE = "inaccurate"
 
 
 STATUS_MESSAGE = {
@@ -20,6 +21,7 @@ STATUS_MESSAGE = {
     Status.MAX_ITER: "iteration cap reached before ‖e‖ <= tol",
     Status.SINGULAR: "singular Jacobian: M = J W^-1 J^T cannot be inverted",
     Status.DIVERGED: "diverged: the error grew without bound or became non-finite",
+    Status.INACCURATE: "stopped: the sweep cannot reach its accuracy target within max_steps",
 }
 
 

@@ -11,6 +11,8 @@ far below the precision it is printed with.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from .sweep import SweepResult, run_sweep
@@ -20,6 +22,10 @@ N_MIN = 8
 N_MAX = 2**16
 LENGTH_SLACK = 100.0
 N_GIVE_UP = 2**10  # a sweep still non-finite at this many steps is not an accuracy problem
+#: From this many steps on, a doubling that shrinks the estimate by less than STAGNATION
+#: (an order-p scheme should give 2^p) means round-off, not truncation, dominates.
+N_STAGNATION = 2**8
+STAGNATION = 2.0
 
 
 def end_value_difference(a: SweepResult, b: SweepResult) -> float:
@@ -54,12 +60,20 @@ def choose_steps(problem, weights, lam: np.ndarray, tableau: Tableau, target: fl
 
 
 def refine_steps(problem, weights, lam: np.ndarray, tableau: Tableau, target: float,
-                 steps: int) -> tuple[int, float, int]:
-    """Like :func:`choose_steps`, starting from ``steps`` (the result is never smaller)."""
+                 steps: int, max_steps: int = N_MAX) -> tuple[int, float, int]:
+    """Like :func:`choose_steps`, starting from ``steps`` (the result is never smaller), with
+    at most ``max_steps`` steps.
+
+    When doubling N no longer shrinks the estimate (by less than :data:`STAGNATION`, from
+    :data:`N_STAGNATION` steps on) the error is at its round-off floor: more steps cannot
+    reach ``target``. The N with the smallest estimate is then returned with that estimate
+    (above ``target``) and a ``RuntimeWarning`` saying so, instead of doubling on to N_MAX.
+    """
     coarse = run_sweep(problem, weights, lam, steps=steps, tableau=tableau)
     sweeps = 1
     estimate = np.inf
-    while steps < N_MAX:
+    best = (np.inf, steps)
+    while steps <= max_steps:  # the estimate for N needs one more sweep with 2N steps
         fine = run_sweep(problem, weights, lam, steps=2 * steps, tableau=tableau)
         sweeps += 1
         estimate = richardson_error(coarse, fine, tableau.order)
@@ -67,10 +81,17 @@ def refine_steps(problem, weights, lam: np.ndarray, tableau: Tableau, target: fl
             return steps, estimate, sweeps
         if not np.isfinite(estimate) and steps >= N_GIVE_UP:
             break  # still not finite with many steps: the solution itself blows up
+        if np.isfinite(estimate) and steps >= N_STAGNATION and estimate > best[0] / STAGNATION:
+            floor, at = min(best, (estimate, steps))
+            warnings.warn(f"{getattr(weights, 'name', 'weights')}: the sweep's estimated error "
+                          f"stagnates at {floor:.3g} (round-off) above the target {target:g}; "
+                          f"continuing with N = {at} steps", RuntimeWarning, stacklevel=3)
+            return at, floor, sweeps
+        best = min(best, (estimate, steps))
         steps, coarse = 2 * steps, fine
     if not np.isfinite(estimate):
         raise ValueError(f"the sweep is not finite at this λ even with N = {2 * steps} steps "
                          "(does the state escape before T?); check x0, lambda0, T and the system")
     advice = "raise sweep_tol" + (" or use method='dop853'" if tableau.name != "dop853" else "")
     raise ValueError(f"the sweep cannot reach an accuracy of {target:g} with {tableau.name} and "
-                     f"N <= {N_MAX} steps (estimated error {estimate:.3g}); {advice}")
+                     f"N <= {max_steps} steps (estimated error {estimate:.3g}); {advice}")
