@@ -221,6 +221,12 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--repeats", type=int, default=5, help="timed repeats (default: 5)")
     b.add_argument("--json", action="store_true", help="print the figures as JSON")
     b.set_defaults(func=cmd_bench)
+    from studies.cli import add_parser as add_study_parser
+
+    from .optimal_cli import add_parser as add_optimal_parser
+
+    add_optimal_parser(sub)
+    add_study_parser(sub)
     return parser
 
 

@@ -86,7 +86,7 @@ class Case:
     weighting_name : str
     method : str               ``"euler"`` or ``"flow"``
     gamma : float or None      Euler step γ (None for the flow)
-    tol : float, max_iter : int
+    tol : float, max_iter : int, max_steps : int   stopping tolerance, caps (PlanOptions)
     guess : str                ``"paper"``, ``"zero"``, ``"random-k"``, ``"elbow-up"``,
                                ``"elbow-down"``
     guess_seed : int or None   the study seed, for random guesses only
@@ -110,6 +110,7 @@ class Case:
     tol: float
     max_iter: int
     guess: str
+    max_steps: int = 4096
     guess_seed: int | None = None
     guess_scale: float | None = None
     rejected: str | None = None
@@ -122,7 +123,8 @@ class Case:
         return {
             "problem": self.problem_parameters(),
             "weighting": self.weighting, "method": self.method, "gamma": self.gamma,
-            "tol": self.tol, "max_iter": self.max_iter, "guess": self.guess,
+            "tol": self.tol, "max_iter": self.max_iter, "max_steps": self.max_steps,
+            "guess": self.guess,
             "guess_seed": self.guess_seed, "guess_scale": self.guess_scale,
         }
 
@@ -185,6 +187,7 @@ class Case:
             "T": self.T, "harmonics": self.harmonics, "weighting_name": self.weighting_name,
             "weighting": _canonical(self.weighting), "method": self.method,
             "gamma": self.gamma, "tol": self.tol, "max_iter": self.max_iter,
+            "max_steps": self.max_steps,
             "guess": self.guess, "rejected": self.rejected,
         }
 
@@ -296,7 +299,8 @@ def expand_cases(spec: StudySpec) -> list[Case]:
                                     harmonics=problem["harmonics"], weighting=weighting,
                                     weighting_name=weighting_name, method=method,
                                     gamma=gamma, tol=float(spec.method.tol),
-                                    max_iter=int(spec.method.max_iter), guess=guess,
+                                    max_iter=int(spec.method.max_iter),
+                                    max_steps=int(spec.method.max_steps), guess=guess,
                                     guess_seed=seed if random else None,
                                     guess_scale=(float(spec.initial_guess.scale) if random
                                                  else None),

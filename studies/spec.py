@@ -37,6 +37,8 @@ must not be empty nor repeat a value (repeats would be the same case twice)::
     gamma = [0.02]             # γ in (0, 1]; Euler only (an error when kind has no "euler")
     tol = 1e-6                 # stop when ‖e‖ <= tol, > 0
     max_iter = 5000            # Euler iteration cap, integer >= 0
+    max_steps = 4096           # cap of the sweep's step count; a case needing more stops as
+                               # "inaccurate" (λ running away), integer >= 8
 
     [initial_guess]
     kinds = ["paper"]          # "paper", "zero", "random", "elbow-up", "elbow-down"
@@ -83,7 +85,7 @@ TABLE_KEYS = {
     "problem": ("model", "harmonics", "x0", "a3", "T"),
     "targets": ("kind", "x", "y", "phi", "count", "phi_range", "points"),
     "weightings": ("named", "random", "families"),
-    "method": ("kind", "gamma", "tol", "max_iter"),
+    "method": ("kind", "gamma", "tol", "max_iter", "max_steps"),
     "initial_guess": ("kinds", "random", "scale"),
     "optimizer": ("enabled", "random_starts", "plan_starts", "lifts"),
 }
@@ -162,6 +164,7 @@ class MethodAxes:
     gamma: tuple[float, ...] = (0.02,)  # Euler step γ, each in (0, 1]
     tol: float = 1e-6  # stopping tolerance on ‖e‖, > 0
     max_iter: int = 5000  # Euler iteration cap, >= 0
+    max_steps: int = 4096  # cap of the sweep's step count, >= 8
 
 
 @dataclass(frozen=True)
@@ -521,12 +524,14 @@ def _method(rd: _Reader) -> MethodAxes:
     if tol <= 0:
         raise rd.fail(f"tol in [method] must be > 0, got {tol!r}", "method", "tol")
     max_iter = rd.integer(tab.get("max_iter", default.max_iter), "method", "max_iter", 0)
+    max_steps = rd.integer(tab.get("max_steps", default.max_steps), "method", "max_steps", 8)
     for gamma in gammas or (default.gamma[0],):  # the planner's own checks, e.g. tol vs sweep_tol
         try:
             PlanOptions(gamma=gamma, tol=tol, max_iter=max_iter)
         except ValueError as exc:
             raise rd.fail(f"[method]: {exc}", "method", "tol") from None
-    return MethodAxes(kind=kinds, gamma=gammas, tol=tol, max_iter=max_iter)
+    return MethodAxes(kind=kinds, gamma=gammas, tol=tol, max_iter=max_iter,
+                      max_steps=max_steps)
 
 
 def _initial_guess(rd: _Reader) -> GuessAxes:

@@ -1,0 +1,55 @@
+"""``gljmpa study [FILE]``: run (or resume) a study on Dask and print its verdict."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+DEFAULT_STUDY = Path(__file__).resolve().parent / "default.toml"
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "study", help="many problems x weightings x initial guesses on Dask, each compared "
+                      "with the shortest trajectory the optimizer finds; resumable")
+    p.add_argument("file", nargs="?", default=str(DEFAULT_STUDY),
+                   help="study file (TOML); default: the study shipped with gljmpa")
+    p.add_argument("--out", default=None,
+                   help="output folder (default: study_<name>/); a rerun resumes it")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="an existing Dask scheduler, e.g. tcp://host:8786 (default: a local "
+                        "cluster, one worker process per core)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="worker processes of the local cluster (default: one per core)")
+    p.add_argument("--in-process", action="store_true",
+                   help="run every case in this process, in turn (no Dask)")
+    p.add_argument("--json", action="store_true", help="print summary.json to stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from .spec import load_study
+    from .study import run_study
+    from .summary import format_summary
+
+    spec = load_study(args.file)
+    out = Path(args.out) if args.out else Path(f"study_{spec.study.name}")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    result = run_study(spec, out, scheduler=args.scheduler, workers=args.workers,
+                       in_process=args.in_process, progress=not args.quiet)
+    if args.json:
+        json.dump(result.summary, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        plans = result.plans
+        print(f"study {spec.study.name!r}: {result.cases} cases, {plans.finished} planned now, "
+              f"{plans.skipped} already done, {plans.failed} failed; "
+              f"{plans.tasks_per_second:.2f} plans/s on {plans.workers} worker(s)")
+        print(format_summary(result.summary))
+        print(f"wrote {out}/cases.csv, optimal.csv, summary.json, fig_*.png")
+    return 0

@@ -1,0 +1,183 @@
+"""Running a study: plans for every case, then the optimizer for every problem, then tables.
+
+Output folder (every file but the journals written atomically)::
+
+    cases.journal.csv     plan rows as they finish (append-only; a rerun resumes from it)
+    optimal.journal.csv   optimizer rows as they finish
+    cases.csv             the final table: one row per case, in expansion order, with the
+                          case's parameters, its plan, and its problem's optimizer lengths
+    optimal.csv           one row per problem
+    summary.json          the verdict on the conjecture (studies.summary), run figures
+    fig_*.png             studies.figures
+
+Two stages rather than one task graph: the optimizer of a problem starts from every GLJMPA
+solution of that problem, so it waits for them; keeping the stages apart keeps each resumable
+on its own journal. The same study file gives the same tables in process or on any cluster.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from planner.io import write_json
+
+from .cases import Case, expand_cases
+from .engine import RunReport, journal_columns, run_tasks
+from .spec import StudySpec
+from .table import Journal, write_table
+from .tasks import OPTIMAL_COLUMNS, PLAN_COLUMNS, OptimalTask, run_optimal_task, run_plan_case
+
+#: Plan results a GLJMPA solution must have to seed the optimizer.
+CONVERGED = "converged"
+
+
+@dataclass(frozen=True)
+class StudyRun:
+    """What :func:`run_study` did: the engine's reports and where the results are."""
+
+    out: Path
+    cases: int
+    plans: RunReport
+    optimal: RunReport | None
+    summary: dict
+
+
+def _float(cell) -> float:
+    try:
+        return float(cell)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def optimal_tasks(spec: StudySpec, cases: list[Case], plans: Mapping[str, Mapping]
+                  ) -> list[tuple[str, OptimalTask]]:
+    """One optimizer task per problem, started (besides λ0, the branch warm starts and the
+    random starts) from the ``plan_starts`` shortest converged GLJMPA solutions of that
+    problem in each IK branch they reached (labelled ``weighting/guess/method``; identical
+    λ counted once; ties broken by case order)."""
+    by_problem: dict[str, list[Case]] = {}
+    for case in cases:
+        if case.rejected is None:
+            by_problem.setdefault(case.problem_key, []).append(case)
+    tasks = []
+    for key, members in by_problem.items():
+        per_branch: dict[str, list] = {}
+        for case in members:
+            row = plans.get(case.key, {})
+            if row.get("plan_status") != CONVERGED or not row.get("lambda"):
+                continue
+            label = f"{case.weighting_name}/{case.guess}/{case.method}"
+            if case.gamma is not None:
+                label += f"({case.gamma:g})"
+            per_branch.setdefault(row.get("branch", ""), []).append(
+                (_float(row["length"]), case.index, label, tuple(json.loads(row["lambda"]))))
+        starts, seen = [], set()
+        for branch in sorted(per_branch):
+            chosen = 0
+            for _, _, label, lam in sorted(per_branch[branch]):
+                if chosen >= spec.optimizer.plan_starts:
+                    break
+                if lam not in seen:
+                    seen.add(lam)
+                    starts.append((label, lam))
+                    chosen += 1
+        tasks.append((key, OptimalTask(case=members[0], starts=tuple(starts),
+                                       random_starts=spec.optimizer.random_starts,
+                                       seed=spec.study.seed, lifts=spec.optimizer.lifts)))
+    return tasks
+
+
+def final_rows(cases: list[Case], plans: Mapping[str, Mapping],
+               optimal: Mapping[str, Mapping]) -> list[dict]:
+    """The case table: parameters, plan results, and the optimizer's lengths for the problem
+    (best over branches, and best in the branch the plan reached) with their ratios."""
+    rows = []
+    for case in cases:
+        plan_row = dict(plans.get(case.key, {}))
+        row = {"key": case.key, **case.row(), "status": plan_row.pop("status", "missing"),
+               "error": plan_row.pop("error", None)}
+        plan_row.pop("key", None)
+        row.update(plan_row)
+        opt = optimal.get(case.problem_key, {})
+        best = _float(opt.get("opt_length"))
+        branch = plan_row.get("branch") or ""
+        same = _float(opt.get(f"opt_{branch}_length".replace("-", "_")))
+        length = _float(plan_row.get("length"))
+        converged = plan_row.get("plan_status") == CONVERGED
+        row.update({
+            "opt_length": opt.get("opt_length"), "opt_branch": opt.get("opt_branch"),
+            "opt_same_branch_length": None if math.isnan(same) else same,
+            "length_over_opt": length / best if converged and best > 0 else None,
+            "length_over_same_branch_opt": length / same if converged and same > 0 else None,
+        })
+        rows.append(row)
+    return rows
+
+
+TABLE_COLUMNS = (
+    "key", "index", "problem_key", "model", "target_phi", "target_x", "target_y", "x0", "a3",
+    "T", "harmonics", "weighting_name", "weighting", "method", "gamma", "tol", "max_iter",
+    "max_steps", "guess", "rejected", "status", "error", *PLAN_COLUMNS, "opt_length",
+    "opt_branch", "opt_same_branch_length", "length_over_opt", "length_over_same_branch_opt",
+)
+
+
+def run_study(spec: StudySpec, out: str | Path, *, scheduler: str | None = None,
+              workers: int | None = None, in_process: bool = False,
+              progress: bool = True) -> StudyRun:
+    """Run (or resume) ``spec`` into the folder ``out``; see the module docstring.
+
+    Parameters
+    ----------
+    scheduler : str, optional
+        Address of a running Dask scheduler; default: a LocalCluster with ``workers``
+        processes (one per core).
+    in_process : bool
+        Run every task here, in turn (the reference; no Dask).
+    """
+    from .figures import write_figures
+    from .summary import summarize
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    cases = expand_cases(spec)
+    engine = {"scheduler": scheduler, "workers": workers, "in_process": in_process,
+              "progress": progress}
+    plan_journal = Journal(out / "cases.journal.csv", journal_columns(PLAN_COLUMNS))
+    plans_report = run_tasks([(c.key, c) for c in cases], run_plan_case, journal=plan_journal,
+                             label="plans", **engine)
+    plans = plan_journal.done()
+    optimal_report, optimal = None, {}
+    if spec.optimizer.enabled:
+        opt_journal = Journal(out / "optimal.journal.csv", journal_columns(OPTIMAL_COLUMNS))
+        optimal_report = run_tasks(optimal_tasks(spec, cases, plans), run_optimal_task,
+                                   journal=opt_journal, label="optimizer", **engine)
+        optimal = {row["key"]: row for row in opt_journal.done().values()}
+        write_table(out / "optimal.csv", optimal.values(), journal_columns(OPTIMAL_COLUMNS),
+                    "key")
+    rows = final_rows(cases, plans, optimal)
+    write_table(out / "cases.csv", rows, TABLE_COLUMNS, lambda r: int(r["index"]))
+    summary = summarize(rows)
+    summary["study"] = {"name": spec.study.name, "seed": spec.study.seed,
+                        "source": spec.source, "cases": len(cases)}
+    summary["run"] = {
+        "wall_seconds": time.perf_counter() - started,
+        "plans": _report(plans_report),
+        "optimizer": _report(optimal_report) if optimal_report else None,
+    }
+    write_json(out / "summary.json", summary)
+    write_figures(rows, out)
+    return StudyRun(out=out, cases=len(cases), plans=plans_report, optimal=optimal_report,
+                    summary=summary)
+
+
+def _report(report: RunReport) -> dict:
+    return {"total": report.total, "skipped": report.skipped, "finished": report.finished,
+            "failed": report.failed, "wall_seconds": report.wall_time,
+            "workers": report.workers, "tasks_per_second": report.tasks_per_second}

@@ -1,0 +1,132 @@
+"""What a study's workers compute: one plan per case, one optimizer run per problem.
+
+Both are module-level functions of a picklable payload returning a row (a dict), as the engine
+(:mod:`studies.engine`) wants. Deterministic: a row depends on its payload only. Wall times are
+not in the rows (they would make two runs' tables differ); the run report has them.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from models.src_branches import src_branches
+from models.src_ik import BRANCHES, branch_of
+from planner.flow import FlowOptions, plan_flow
+from planner.iteration import plan
+from planner.optimal import OptimalOptions, optimize
+from planner.options import PlanOptions
+
+from .cases import Case
+
+#: Columns of a plan row (besides the engine's key, status, error).
+PLAN_COLUMNS = ("plan_status", "message", "iterations", "sweeps", "length", "energy",
+                "error_norm", "branch", "steps", "integration_error", "lambda", "x_T")
+
+#: Columns of an optimizer row, per problem.
+OPTIMAL_COLUMNS = (
+    "problem_key", "opt_length", "opt_branch", "opt_lambda", "opt_starts", "opt_failed",
+    *(f"opt_{b}_{what}".replace("-", "_") for b in BRANCHES
+      for what in ("length", "lower_bound", "starts", "distinct_minima")),
+)
+
+
+def _json(array) -> str:
+    return json.dumps([float(v) for v in np.asarray(array, dtype=float).ravel()])
+
+
+def single_threaded_blas(fn):
+    """Run ``fn`` with one BLAS thread: OpenBLAS results differ in the last bits with the
+    thread count (and Dask's workers run with one), so a row must not depend on where it
+    ran. threadpoolctl is the standard way to set this for a loaded BLAS."""
+
+    @functools.wraps(fn)
+    def wrapper(payload):
+        with threadpool_limits(limits=1, user_api="blas"):
+            return fn(payload)
+
+    return wrapper
+
+
+@single_threaded_blas
+def run_plan_case(case: Case) -> dict:
+    """Plan one case; a rejected case gives ``plan_status = "rejected"`` without planning.
+
+    Errors the planner reports as exceptions for this input (a λ0 whose sweep is not finite,
+    weights inadmissible along the sweep) are results, ``plan_status = "error"``; anything
+    else propagates to the engine, which retries the case once and then records it failed.
+    """
+    if case.rejected is not None:
+        return {"plan_status": "rejected", "message": case.rejected}
+    problem = case.problem()
+    weights = case.weights()
+    lam0 = case.lambda0(problem)
+    try:
+        if case.method == "flow":
+            result = plan_flow(problem, weights, PlanOptions(tol=case.tol,
+                                                             max_steps=case.max_steps),
+                               lambda0=lam0, flow=FlowOptions())
+        else:
+            options = PlanOptions(gamma=case.gamma, tol=case.tol, max_iter=case.max_iter,
+                                  max_steps=case.max_steps)
+            result = plan(problem, weights, options, lambda0=lam0)
+    except (ValueError, ArithmeticError) as exc:
+        return {"plan_status": "error", "message": f"{type(exc).__name__}: {exc}"}
+    x_T = result.trajectory.x[-1]
+    return {
+        "plan_status": result.status.value, "message": result.message,
+        "iterations": result.iterations, "sweeps": result.sweeps, "length": result.length,
+        "energy": result.energy, "error_norm": result.error_norm,
+        "branch": branch_of(x_T), "steps": result.steps,
+        "integration_error": result.integration_error,
+        "lambda": _json(result.lam), "x_T": _json(x_T),
+    }
+
+
+@dataclass(frozen=True)
+class OptimalTask:
+    """The optimizer's work for one problem: its case (any of the problem's cases), the GLJMPA
+    solutions to start from (label → λ, in case order) and the random starts."""
+
+    case: Case
+    starts: tuple[tuple[str, tuple[float, ...]], ...]
+    random_starts: int
+    seed: int
+    lifts: int = 1
+
+
+@single_threaded_blas
+def run_optimal_task(task: OptimalTask) -> dict:
+    """The shortest trajectory of one problem, per IK branch, from every start.
+
+    Length only: the least-energy and least-∫‖x'‖² optima (``gljmpa optimal --also``) would
+    triple the cost of this stage.
+    """
+    problem = task.case.problem()
+    tools = src_branches(problem, task.lifts)
+    starts = {label: np.array(lam) for label, lam in task.starts}
+    starts.update(tools.lift_starts)
+    result = optimize(problem, "length", OptimalOptions(), starts=starts,
+                      branch_starts=tools.branch_starts, random_starts=task.random_starts,
+                      seed=task.seed, branch_of=tools.branch_of,
+                      lower_bound=tools.lower_bound)
+    row = {"problem_key": task.case.problem_key, "opt_starts": len(result.starts),
+           "opt_failed": result.failed}
+    best = result.best
+    if best is not None:
+        row.update(opt_length=best.length, opt_branch=best.branch, opt_lambda=_json(best.lam))
+    for b in result.branches:
+        stem = f"opt_{b.branch}".replace("-", "_")
+        if f"{stem}_length" in OPTIMAL_COLUMNS:
+            row.update({f"{stem}_length": b.length, f"{stem}_lower_bound": b.lower_bound,
+                        f"{stem}_starts": b.starts, f"{stem}_distinct_minima": b.distinct_minima})
+    for b in BRANCHES:  # a branch no start reached still has its bound
+        stem = f"opt_{b}".replace("-", "_")
+        row.setdefault(f"{stem}_lower_bound", tools.lower_bound(b))
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+            for k, v in row.items()}
