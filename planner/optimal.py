@@ -75,7 +75,7 @@ import numpy as np
 from scipy.optimize import BFGS, NonlinearConstraint, minimize
 
 from .problem import PlanningProblem
-from .steps import LENGTH_SLACK, choose_steps, refine_steps, richardson_error
+from .steps import LENGTH_SLACK, N_MIN, choose_steps, refine_steps, richardson_error
 from .sweep import SweepResult, run_sweep
 from .tableau import TABLEAUS, Tableau, get_tableau
 from .weights import named_weights
@@ -137,6 +137,7 @@ class OptimalOptions:
     integrator: str = "dop853"  # fixed-step RK scheme of the sweep
     steps: int | None = None  # fixed sweep steps N; None: chosen per start for sweep_tol
     sweep_tol: float = 1e-10  # target error of the sweep's end values when steps is None; > 0
+    max_steps: int = 2**16  # cap of a start's chosen step count; a start needing more fails
     random_scale: float | None = None  # RMS control σ_u of random starts; None: see module
     same_value_rtol: float = 1e-6  # minima with values this close (relative) ...
     same_lambda_rtol: float = 1e-4  # ... and λ this close (relative) are one minimum
@@ -159,6 +160,7 @@ class OptimalOptions:
             raise ValueError(f"random_scale must be a finite number > 0, got "
                              f"{self.random_scale!r}")
         _check_count("max_iter", self.max_iter, 1)
+        _check_count("max_steps", self.max_steps, N_MIN)
         if self.steps is not None:
             _check_count("steps", self.steps, 1)
         if self.integrator not in TABLEAUS:
@@ -667,7 +669,8 @@ def _solve_start(problem, objective, label, lam, options, tableau, smoothing, sc
 
     try:
         if options.steps is None:
-            steps, _, used = choose_steps(problem, weights, lam, tableau, options.sweep_tol)
+            steps, _, used = refine_steps(problem, weights, lam, tableau, options.sweep_tol,
+                                          N_MIN, options.max_steps)
             sweeps += used
     except ValueError as exc:  # not finite at any N, or the accuracy is out of reach
         status = (StartStatus.NON_FINITE if "not finite" in str(exc)
@@ -696,9 +699,14 @@ def _solve_start(problem, objective, label, lam, options, tableau, smoothing, sc
             return outcome(StartStatus.INACCURATE,
                            f"estimated sweep error {estimate:.3g} with N = {steps}", current,
                            fns, fine, estimate)
+        if 2 * steps > options.max_steps:
+            return outcome(StartStatus.INACCURATE,
+                           f"estimated sweep error {estimate:.3g} with N = {steps}; more than "
+                           f"max_steps = {options.max_steps} steps needed", current, fns, fine,
+                           estimate)
         try:
             steps, _, used = refine_steps(problem, weights, current, tableau, options.sweep_tol,
-                                          2 * steps)
+                                          2 * steps, options.max_steps)
             sweeps += used
         except ValueError as exc:
             return outcome(StartStatus.INACCURATE, str(exc), current, fns, fine, estimate)

@@ -83,9 +83,10 @@ def refine_steps(problem, weights, lam: np.ndarray, tableau: Tableau, target: fl
             break  # still not finite with many steps: the solution itself blows up
         if np.isfinite(estimate) and steps >= N_STAGNATION and estimate > best[0] / STAGNATION:
             floor, at = min(best, (estimate, steps))
-            warnings.warn(f"{getattr(weights, 'name', 'weights')}: the sweep's estimated error "
-                          f"stagnates at {floor:.3g} (round-off) above the target {target:g}; "
-                          f"continuing with N = {at} steps", RuntimeWarning, stacklevel=3)
+            warnings.warn(f"{problem.name}: the sweep's estimated error stagnates at "
+                          f"{floor:.3g} (round-off, ‖λ‖ = {np.linalg.norm(lam):.3g}) above the "
+                          f"target {target:g}; continuing with N = {at} steps", RuntimeWarning,
+                          stacklevel=3)
             return at, floor, sweeps
         best = min(best, (estimate, steps))
         steps, coarse = 2 * steps, fine

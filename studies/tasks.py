@@ -111,7 +111,8 @@ def run_optimal_task(task: OptimalTask) -> dict:
     tools = src_branches(problem, task.lifts)
     starts = {label: np.array(lam) for label, lam in task.starts}
     starts.update(tools.lift_starts)
-    result = optimize(problem, "length", OptimalOptions(), starts=starts,
+    options = OptimalOptions(max_steps=task.case.max_steps)  # runaway starts fail, bounded
+    result = optimize(problem, "length", options, starts=starts,
                       branch_starts=tools.branch_starts, random_starts=task.random_starts,
                       seed=task.seed, branch_of=tools.branch_of,
                       lower_bound=tools.lower_bound)
