@@ -51,5 +51,6 @@ def run(args: argparse.Namespace) -> int:
               f"{plans.skipped} already done, {plans.failed} failed; "
               f"{plans.tasks_per_second:.2f} plans/s on {plans.workers} worker(s)")
         print(format_summary(result.summary))
-        print(f"wrote {out}/cases.csv, optimal.csv, summary.json, fig_*.png")
+        tables = "cases.csv, optimal.csv" if result.optimal is not None else "cases.csv"
+        print(f"wrote {out}/{tables}, summary.json, fig_*.png")
     return 0
