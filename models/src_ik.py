@@ -27,6 +27,8 @@ import math
 
 import numpy as np
 
+from planner.checks import finite_vector
+
 from .src_params import SRCParameters
 from .src_robot import _reach_check
 
@@ -42,18 +44,6 @@ _TWO_PI = 2.0 * math.pi
 def _wrap(angle: float) -> float:
     """The angle in (−π, π] equal to ``angle`` modulo 2π."""
     return math.pi - (math.pi - angle) % _TWO_PI
-
-
-def _as_vector(value, size: int, what: str) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{what} must be a vector of {size} numbers: {exc}") from None
-    if arr.shape != (size,):
-        raise ValueError(f"{what} must have shape ({size},), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{what} must be finite, got {arr.tolist()}")
-    return arr
 
 
 def ik_solutions(y_d, params: SRCParameters | None = None) -> dict[str, np.ndarray]:
@@ -83,7 +73,7 @@ def ik_solutions(y_d, params: SRCParameters | None = None) -> dict[str, np.ndarr
         [|l1 − l2|, l1 + l2] (the message names the distance and the reach).
     """
     params = params or SRCParameters()
-    y_d = _as_vector(y_d, 3, "target y_d")
+    y_d = finite_vector(y_d, 3, "target y_d")
     _reach_check(params)(y_d)
     phi, xe, ye = (float(v) for v in y_d)
     l1, l2 = params.l1, params.l2
@@ -112,7 +102,7 @@ def branch_of(x) -> str:
     x : (3,) array_like
         State (φ, θ1, θ2).
     """
-    x = _as_vector(x, 3, "state x")
+    x = finite_vector(x, 3, "state x")
     s2 = math.sin(float(x[2]))
     if abs(s2) < SINGULAR_SIN:
         return "singular"
@@ -137,8 +127,8 @@ def nearest_lift(x0, x_end) -> np.ndarray:
     -------
     (3,) array
     """
-    x0 = _as_vector(x0, 3, "x0")
-    lifted = _as_vector(x_end, 3, "x_end").copy()
+    x0 = finite_vector(x0, 3, "x0")
+    lifted = finite_vector(x_end, 3, "x_end").copy()
     for j in (1, 2):
         lifted[j] += _TWO_PI * round((x0[j] - lifted[j]) / _TWO_PI)
     return lifted
@@ -174,6 +164,6 @@ def straight_line_bound(x0, y_d, branch: str, params: SRCParameters | None = Non
     """
     if branch not in BRANCHES:
         raise ValueError(f"unknown branch {branch!r}; choose one of {', '.join(BRANCHES)}")
-    x0 = _as_vector(x0, 3, "x0")
+    x0 = finite_vector(x0, 3, "x0")
     x_end = nearest_lift(x0, ik_solutions(y_d, params)[branch])
     return float(np.linalg.norm(x_end - x0))

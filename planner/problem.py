@@ -7,18 +7,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .basis import FourierBasis
+from .checks import finite_vector
 from .system import ControlAffineSystem
 
 
 def _vector(value, size: int, what: str) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{what} must be a vector of {size} numbers: {exc}") from None
-    if arr.shape != (size,):
-        raise ValueError(f"{what} must have shape ({size},), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{what} must be finite, got {arr.tolist()}")
+    arr = finite_vector(value, size, what)
     arr.flags.writeable = False
     return arr
 

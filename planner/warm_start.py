@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .checks import finite_vector
 from .problem import PlanningProblem
 
 
@@ -53,14 +54,7 @@ def straight_line_lambda(problem: PlanningProblem, x_end, *, nodes: int = 64) ->
     """
     system, basis = problem.system, problem.basis
     n, m = system.n, system.m
-    try:
-        x_end = np.array(x_end, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"x_end must be a vector of {n} numbers: {exc}") from None
-    if x_end.shape != (n,):
-        raise ValueError(f"x_end must have shape ({n},), got {x_end.shape}")
-    if not np.all(np.isfinite(x_end)):
-        raise ValueError(f"x_end must be finite, got {x_end.tolist()}")
+    x_end = finite_vector(x_end, n, "x_end")
     if isinstance(nodes, bool) or not isinstance(nodes, int | np.integer) or nodes < 1:
         raise ValueError(f"nodes must be an integer >= 1, got {nodes!r}")
 
