@@ -79,10 +79,10 @@ def time_experiment(problem, options: PlanOptions, *, repeats: int = 5,
 
     first, sweeps = once()
     warm = [once()[0] for _ in range(repeats)]
-    serial = [time.perf_counter()]
+    start = time.perf_counter()
     for name in TABLE_I:
         plan(problem, name, options)
-    serial = time.perf_counter() - serial[0]
+    serial = time.perf_counter() - start
     return {"first_run_seconds": first, "warm_seconds": _stats(warm), "sweeps": sweeps,
             "workers": workers, "serial_seconds": serial,
             "seconds_per_sweep_in_plan": serial / sweeps}

@@ -13,7 +13,7 @@ from .glji import SingularStepError, glji_step, sigma_min
 from .options import PlanOptions
 from .problem import PlanningProblem
 from .result import STATUS_MESSAGE, History, PlanResult, Status, Trajectory
-from .steps import N_MIN, refine_steps, richardson_error
+from .steps import N_MIN, choose_steps, refine_steps, richardson_error
 from .sweep import SweepResult, run_sweep
 from .tableau import Tableau, get_tableau
 from .weights import LagrangianWeights, resolve_weights
@@ -89,8 +89,8 @@ def plan(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI_AB",
     auto_steps = options.steps is None
     sweeps = 0
     if auto_steps:
-        steps, _, sweeps = refine_steps(problem, weights, lam, tableau, options.sweep_tol,
-                                        N_MIN, options.max_steps)
+        steps, _, sweeps = choose_steps(problem, weights, lam, tableau, options.sweep_tol,
+                                        options.max_steps)
     else:
         steps = options.steps
 

@@ -669,8 +669,8 @@ def _solve_start(problem, objective, label, lam, options, tableau, smoothing, sc
 
     try:
         if options.steps is None:
-            steps, _, used = refine_steps(problem, weights, lam, tableau, options.sweep_tol,
-                                          N_MIN, options.max_steps)
+            steps, _, used = choose_steps(problem, weights, lam, tableau, options.sweep_tol,
+                                          options.max_steps)
             sweeps += used
     except ValueError as exc:  # not finite at any N, or the accuracy is out of reach
         status = (StartStatus.NON_FINITE if "not finite" in str(exc)

@@ -42,8 +42,8 @@ def richardson_error(coarse: SweepResult, fine: SweepResult, order: int) -> floa
     return end_value_difference(coarse, fine) * factor / (factor - 1.0)
 
 
-def choose_steps(problem, weights, lam: np.ndarray, tableau: Tableau, target: float
-                 ) -> tuple[int, float, int]:
+def choose_steps(problem, weights, lam: np.ndarray, tableau: Tableau, target: float,
+                 max_steps: int = N_MAX) -> tuple[int, float, int]:
     """Smallest N = N_MIN · 2^j whose estimated end-value error at λ is ≤ target.
 
     Returns
@@ -56,7 +56,7 @@ def choose_steps(problem, weights, lam: np.ndarray, tableau: Tableau, target: fl
         The sweep is not finite at λ even with N_MAX steps (e.g. a finite escape time before
         T), or ``target`` cannot be reached with N ≤ N_MAX (the message gives the estimate).
     """
-    return refine_steps(problem, weights, lam, tableau, target, N_MIN)
+    return refine_steps(problem, weights, lam, tableau, target, N_MIN, max_steps)
 
 
 def refine_steps(problem, weights, lam: np.ndarray, tableau: Tableau, target: float,

@@ -14,13 +14,7 @@ from planner.figures import save_figure
 from planner.weights import TABLE_I, label_of
 
 from .summary import summarize
-
-
-def _float(cell) -> float:
-    try:
-        return float(cell)
-    except (TypeError, ValueError):
-        return math.nan
+from .table import cell_number as _number
 
 
 def length_ratio_figure(rows: list[Mapping]):
@@ -29,13 +23,13 @@ def length_ratio_figure(rows: list[Mapping]):
     ax = fig.subplots()
     data, labels = [], []
     for name in TABLE_I:
-        ratios = [_float(r.get("length_over_opt")) for r in rows
+        ratios = [_number(r.get("length_over_opt")) for r in rows
                   if r.get("weighting_name") == name]
         ratios = [x for x in ratios if math.isfinite(x)]
         if ratios:
             data.append(ratios)
             labels.append(label_of(name))
-    others = [_float(r.get("length_over_opt")) for r in rows
+    others = [_number(r.get("length_over_opt")) for r in rows
               if r.get("weighting_name") not in TABLE_I]
     others = [x for x in others if math.isfinite(x)]
     if others:
@@ -60,7 +54,7 @@ def workspace_figure(rows: list[Mapping]):
         per_target.setdefault((c["target"][1], c["target"][2]), []).append(c["rank_named"] == 1)
     fig = Figure(figsize=(5.5, 5), layout="constrained")
     ax = fig.subplots()
-    rejected = [(_float(r["target_x"]), _float(r["target_y"])) for r in rows
+    rejected = [(_number(r["target_x"]), _number(r["target_y"])) for r in rows
                 if r.get("plan_status") == "rejected"]
     if rejected:
         rx, ry = zip(*set(rejected), strict=True)

@@ -30,6 +30,7 @@ from .cases import Case, expand_cases
 from .engine import RunReport, journal_columns, run_tasks
 from .spec import StudySpec
 from .table import Journal, write_table
+from .table import cell_number as _number
 from .tasks import OPTIMAL_COLUMNS, PLAN_COLUMNS, OptimalTask, run_optimal_task, run_plan_case
 
 #: Plan results a GLJMPA solution must have to seed the optimizer.
@@ -45,13 +46,6 @@ class StudyRun:
     plans: RunReport
     optimal: RunReport | None
     summary: dict
-
-
-def _float(cell) -> float:
-    try:
-        return float(cell)
-    except (TypeError, ValueError):
-        return math.nan
 
 
 def optimal_tasks(spec: StudySpec, cases: list[Case], plans: Mapping[str, Mapping]
@@ -75,7 +69,7 @@ def optimal_tasks(spec: StudySpec, cases: list[Case], plans: Mapping[str, Mappin
             if case.gamma is not None:
                 label += f"({case.gamma:g})"
             per_branch.setdefault(row.get("branch", ""), []).append(
-                (_float(row["length"]), case.index, label, tuple(json.loads(row["lambda"]))))
+                (_number(row["length"]), case.index, label, tuple(json.loads(row["lambda"]))))
         starts, seen = [], set()
         for branch in sorted(per_branch):
             chosen = 0
@@ -104,10 +98,10 @@ def final_rows(cases: list[Case], plans: Mapping[str, Mapping],
         plan_row.pop("key", None)
         row.update(plan_row)
         opt = optimal.get(case.problem_key, {})
-        best = _float(opt.get("opt_length"))
+        best = _number(opt.get("opt_length"))
         branch = plan_row.get("branch") or ""
-        same = _float(opt.get(f"opt_{branch}_length".replace("-", "_")))
-        length = _float(plan_row.get("length"))
+        same = _number(opt.get(f"opt_{branch}_length".replace("-", "_")))
+        length = _number(plan_row.get("length"))
         converged = plan_row.get("plan_status") == CONVERGED
         row.update({
             "opt_length": opt.get("opt_length"), "opt_branch": opt.get("opt_branch"),

@@ -16,15 +16,10 @@ from collections.abc import Iterable, Mapping
 
 from planner.weights import TABLE_I
 
+from .table import cell_number as _number
+
 AB = "GLJI_AB"
 TIE_RTOL = 1e-9
-
-
-def _float(cell) -> float:
-    try:
-        return float(cell)
-    except (TypeError, ValueError):
-        return math.nan
 
 
 def _stats(values: list[float]) -> dict | None:
@@ -45,7 +40,7 @@ def comparisons(rows: Iterable[Mapping]) -> dict[tuple, list[Mapping]]:
     for row in rows:
         key = (row["problem_key"], row["method"], str(row.get("gamma") or ""), row["guess"])
         groups.setdefault(key, [])
-        if row.get("plan_status") == "converged" and math.isfinite(_float(row.get("length"))):
+        if row.get("plan_status") == "converged" and math.isfinite(_number(row.get("length"))):
             groups[key].append(row)
     return groups
 
@@ -61,12 +56,11 @@ def summarize(rows: list[Mapping]) -> dict:
     named_ratios: dict[str, list[float]] = {name: [] for name in TABLE_I}
     named_wins: dict[str, int] = dict.fromkeys(TABLE_I, 0)
     for (problem, method, gamma, guess), members in comparisons(rows).items():
-        lengths = {r["weighting_name"]: _float(r["length"]) for r in members}
+        lengths = {r["weighting_name"]: _number(r["length"]) for r in members}
         named = {k: v for k, v in lengths.items() if k in TABLE_I}
-        for name, length in named.items():
-            ratio = _float(next(r for r in members if r["weighting_name"] == name)
-                           .get("length_over_opt"))
-            named_ratios[name].append(ratio)
+        for r in members:
+            if r["weighting_name"] in TABLE_I:
+                named_ratios[r["weighting_name"]].append(_number(r.get("length_over_opt")))
         if named:
             shortest = min(named.values())
             for name, length in named.items():
@@ -76,13 +70,13 @@ def summarize(rows: list[Mapping]) -> dict:
         if ab is None:
             ab_missing += 1
             continue
-        length = _float(ab["length"])
+        length = _number(ab["length"])
         best_named = min(named.items(), key=lambda kv: kv[1])
         best_all = min(lengths.items(), key=lambda kv: kv[1])
         per_comparison.append({
             "problem_key": problem, "method": method, "gamma": gamma or None, "guess": guess,
-            "target": [_float(ab["target_phi"]), _float(ab["target_x"]),
-                       _float(ab["target_y"])],
+            "target": [_number(ab["target_phi"]), _number(ab["target_x"]),
+                       _number(ab["target_y"])],
             "ab_length": length, "ab_branch": ab.get("branch"),
             "rank_named": _rank(length, [v for k, v in named.items() if k != AB]),
             "of_named": len(named),
@@ -90,8 +84,8 @@ def summarize(rows: list[Mapping]) -> dict:
             "of_all": len(lengths),
             "shortest_named": best_named[0], "shortest_all": best_all[0],
             "shortest_all_length": best_all[1],
-            "ab_over_opt": _float(ab.get("length_over_opt")),
-            "ab_over_same_branch_opt": _float(ab.get("length_over_same_branch_opt")),
+            "ab_over_opt": _number(ab.get("length_over_opt")),
+            "ab_over_same_branch_opt": _number(ab.get("length_over_same_branch_opt")),
             "opt_branch": ab.get("opt_branch"),
         })
     n = len(per_comparison)

@@ -23,6 +23,7 @@ import csv
 import fcntl
 import io
 import json
+import math
 import numbers
 import os
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -31,7 +32,8 @@ from typing import Any
 
 from planner.io import atomic_write
 
-__all__ = ["Journal", "JournalError", "format_value", "format_row", "write_table", "read_table"]
+__all__ = ["Journal", "JournalError", "format_value", "format_row", "write_table", "read_table",
+           "cell_number"]
 
 
 class JournalError(ValueError):
@@ -371,6 +373,14 @@ def write_table(path: str | os.PathLike, rows: Iterable[Mapping[str, Any]],
             os.fsync(handle.fileno())
 
     return atomic_write(path, write)
+
+
+def cell_number(cell) -> float:
+    """A table cell (or a row value) as a float; NaN for an empty or non-numeric cell."""
+    try:
+        return float(cell)
+    except (TypeError, ValueError):
+        return math.nan
 
 
 def read_table(path: str | os.PathLike) -> list[dict[str, str]]:
