@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 
-from planner.basis import FourierBasis
-from planner.problem import PlanningProblem
+from gljmpa.planner.basis import FourierBasis
+from gljmpa.planner.problem import PlanningProblem
 
+from .src_model import SRCModel
 from .src_params import SRCParameters
-from .src_robot import src_system
 
 X0 = (0.0, 0.0, math.pi / 8)
 Y_D = (0.0, 0.6, 0.0)
@@ -18,6 +18,7 @@ T = 20.0
 A3 = 0.02
 GAMMA = 0.02
 HARMONICS = 2
+NAME = "paper: SRC robot, Sec. V"
 
 
 def paper_lambda0(harmonics: int = HARMONICS) -> np.ndarray:
@@ -36,8 +37,9 @@ def paper_problem(*, params: SRCParameters | None = None, a3: float = A3, T: flo
 
     With ``orthonormal=True`` the default λ0 is mapped so that u(t) is the paper's.
     """
-    basis = FourierBasis(T=T, harmonics=harmonics, orthonormal=orthonormal)
+    model = SRCModel(params or SRCParameters(), a3)
     if lambda0 is None:
+        basis = FourierBasis(T=T, harmonics=harmonics, orthonormal=orthonormal)
         lambda0 = paper_lambda0(harmonics) / np.tile(basis.scale, 2)
-    return PlanningProblem(system=src_system(params, a3), x0=x0, y_d=y_d, basis=basis,
-                           lambda0=lambda0, name="paper: SRC robot, Sec. V")
+    return model.problem(x0=x0, y_d=y_d, T=T, harmonics=harmonics, orthonormal=orthonormal,
+                         lambda0=lambda0, name=NAME)

@@ -1,60 +1,35 @@
-"""The inverse-kinematics branches of an SRC problem, as the optimizer wants them.
+"""The inverse-kinematics branches of an SRC problem, as the optimizer and the studies want them.
 
-:func:`planner.optimal.optimize` is generic; for the SRC robot it is told how to name the
-branch a trajectory ends in (elbow-up / elbow-down, :mod:`models.src_ik`), a lower bound on
-the length in each branch, and warm starts aimed at each branch.
+:func:`gljmpa.planner.optimal.optimize` is generic; for the SRC robot it is told how to name the
+branch a trajectory ends in (elbow-up / elbow-down, :mod:`gljmpa.models.src_ik`), a lower bound
+on the length in each branch, and warm starts aimed at each branch.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 import math
-from collections.abc import Callable
 
 import numpy as np
 
-from planner.warm_start import straight_line_lambda
+from gljmpa.planner.warm_start import straight_line_lambda
 
+from .robot import BranchTools
 from .src_ik import BRANCHES, branch_of, ik_solutions, nearest_lift, straight_line_bound
 from .src_params import SRCParameters
 
 
-def is_src(problem) -> bool:
-    """Whether ``problem`` is built on the SRC robot's system (its metadata says so)."""
-    return problem.system.metadata.get("model") == "src"
+def src_branch_tools(problem, params: SRCParameters, lifts: int = 1) -> BranchTools:
+    """Branch tools for an SRC ``problem`` of a robot with parameters ``params``.
 
-
-@dataclasses.dataclass(frozen=True)
-class BranchTools:
-    """What :func:`optimize` needs to report per branch, and warm starts for each branch.
-
-    branch_of : callable (x_T) -> str     lower_bound : callable (branch) -> float
-    branch_starts : dict branch → λ      straight line to the nearest lift of each branch
-    lift_starts : dict label → λ         straight lines to the other lifts (θ + 2πk)
-    """
-
-    branch_of: Callable[[np.ndarray], str]
-    lower_bound: Callable[[str], float]
-    branch_starts: dict[str, np.ndarray]
-    lift_starts: dict[str, np.ndarray]
-
-
-def src_branches(problem, lifts: int = 1) -> BranchTools:
-    """Branch tools for an SRC problem (``metadata["model"] == "src"``).
-
-    Branches are the elbow-up / elbow-down solutions of :mod:`models.src_ik`. The lower bound
+    Branches are the elbow-up / elbow-down solutions of :mod:`gljmpa.models.src_ik`. The lower bound
     of a branch is the straight-line distance from x0 to the nearest lift of its IK solution
     (``straight_line_bound``). Each branch gets a warm start following that straight line
-    (:func:`planner.warm_start.straight_line_lambda`), and one per other lift
+    (:func:`gljmpa.planner.warm_start.straight_line_lambda`), and one per other lift
     x_end + (0, 2πk1, 2πk2), |k1|, |k2| ≤ ``lifts``: the joints' windings give different local
     minima in the same branch (on the paper's problem the shortest elbow-down trajectory ends
     with θ2 one turn beyond the nearest lift).
     """
-    if not is_src(problem):
-        raise ValueError(f"{problem.name!r} is not an SRC problem (its system's metadata "
-                         "has no model 'src')")
-    params = SRCParameters(**problem.system.metadata["parameters"])
     x0, y_d = problem.x0, problem.y_d
     branch_starts, lift_starts = {}, {}
     for branch, x_end in ik_solutions(y_d, params).items():

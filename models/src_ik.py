@@ -27,10 +27,10 @@ import math
 
 import numpy as np
 
-from planner.checks import finite_vector
+from gljmpa.planner.checks import finite_vector
 
 from .src_params import SRCParameters
-from .src_robot import _reach_check
+from .src_robot import reach_check
 
 #: The two inverse-kinematics branches, named after the elbow's side (module docstring).
 BRANCHES = ("elbow-up", "elbow-down")
@@ -74,7 +74,7 @@ def ik_solutions(y_d, params: SRCParameters | None = None) -> dict[str, np.ndarr
     """
     params = params or SRCParameters()
     y_d = finite_vector(y_d, 3, "target y_d")
-    _reach_check(params)(y_d)
+    reach_check(params)(y_d)
     phi, xe, ye = (float(v) for v in y_d)
     l1, l2 = params.l1, params.l2
     inner, outer = params.reach

@@ -5,7 +5,7 @@ moment of inertia ``I`` carrying a 2-link arm. Link *i* has mass ``m_i``, length
 centre of mass at distance ``d_i`` from its proximal joint. Joint θ1 sits at the base's centre of
 mass, as in Lagrangian (14).
 
-The paper models each link as a point mass (NOTES.md, point 3); link inertias ``I1``, ``I2``
+The paper models each link as a point mass (docs/conventions.md §4); link inertias ``I1``, ``I2``
 about the links' centres of mass generalise the model exactly by ``B → B + I1``, ``C → C + I2``.
 """
 
@@ -54,7 +54,7 @@ class SRCParameters:
                     f"SRCParameters: {d} must lie in [0, {l}] = [0, {lv}], got {dv!r}")
         m1, m2, l1, d1, d2, M = self.m1, self.m2, self.l1, self.d1, self.d2, self.M
         total = M + m1 + m2
-        # (15): A = M + m12, B, C, D as in the paper; link inertias per NOTES.md point 3.
+        # (15): A = M + m12, B, C, D as in the paper; link inertias per docs/conventions.md §4.
         object.__setattr__(self, "A", total)
         object.__setattr__(
             self, "B", (m1 * m2 * (l1 - d1) ** 2 + M * (m1 * d1**2 + m2 * l1**2)) / total + self.I1

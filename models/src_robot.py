@@ -10,9 +10,10 @@ y = k(x) = (φ, x_e, y_e): base orientation and the end effector in the base fra
     θ2' = H a3 / N + u2
 
 Along every trajectory F φ' + G θ1' + H θ2' = a3 (the angular momentum about the centre of mass,
-NOTES.md point 4).
+docs/conventions.md §5).
 
-The compiled functions take the parameter vector ``p = (I, B, C, D, a3, l1, l2)``.
+The compiled functions take the parameter vector ``p = (I, B, C, D, a3, l1, l2)``; the system
+itself is built by :class:`gljmpa.models.src_model.SRCModel`.
 """
 
 from __future__ import annotations
@@ -22,11 +23,8 @@ import math
 import numba
 import numpy as np
 
-from planner.system import ControlAffineSystem
-
 from .src_params import SRCParameters
 
-MODEL_NAME = "src"
 STATE_LABELS = ("phi", "theta1", "theta2")
 INPUT_LABELS = ("u1", "u2")
 OUTPUT_LABELS = ("phi", "x_e", "y_e")
@@ -123,7 +121,8 @@ def angular_momentum(x: np.ndarray, xdot: np.ndarray, params: SRCParameters) -> 
     return F * xdot[..., 0] + G * xdot[..., 1] + H * xdot[..., 2]
 
 
-def _reach_check(params: SRCParameters):
+def reach_check(params: SRCParameters):
+    """A ``target_check`` rejecting end-effector targets outside the reach annulus."""
     inner, outer = params.reach
 
     def check(y_d: np.ndarray) -> None:
@@ -135,17 +134,3 @@ def _reach_check(params: SRCParameters):
                 f"[{inner:.6g}, {outer:.6g}] m")
 
     return check
-
-
-def src_system(params: SRCParameters | None = None, a3: float = 0.02) -> ControlAffineSystem:
-    """System (17) of the SRC robot with angular momentum ``a3`` [kg m²/s]."""
-    params = params or SRCParameters()
-    if not (isinstance(a3, int | float) and math.isfinite(a3)):
-        raise ValueError(f"a3 must be a finite number, got {a3!r}")
-    p = np.array([params.I, params.B, params.C, params.D, float(a3), params.l1, params.l2])
-    return ControlAffineSystem(
-        n=3, m=2, r=3, drift=drift, input_matrix=input_matrix, output=output,
-        state_jacobian=state_jacobian, output_jacobian=output_jacobian, params=p,
-        state_labels=STATE_LABELS, input_labels=INPUT_LABELS, output_labels=OUTPUT_LABELS,
-        name="SRC space robot (17)", target_check=_reach_check(params),
-        metadata={"model": MODEL_NAME, "parameters": params.to_dict(), "a3": float(a3)})

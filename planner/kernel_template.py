@@ -4,10 +4,10 @@ This file is a template, not a module to import for its functions: the names bou
 block below are replaced, for each system, by the system's compiled functions and its
 dimensions (compile-time constants, so numba unrolls the small loops). Everything after the
 ``KERNEL SOURCE`` marker is the kernel text; see :mod:`planner.sweep` for the notation and
-the equations, and :mod:`planner.iteration` for the iteration (13) it runs.
+the equations.
 """
 
-# Bound per system by planner.kernels (placeholders so that this file parses and lints).
+# Bound per system by gljmpa.planner.kernels (placeholders so that this file parses and lints).
 f = g = dfgu = k = dk = basis = wupdate = None  # compiled f(x,p), g(x,p), A(x,u,p), k, C, P_b, Ω
 n = m = nb = 1  # state, control, basis-functions-per-input dimensions
 CACHE = False  # numba on-disk cache, on when every bound function is importable
@@ -25,7 +25,7 @@ nm = n + m
 @numba.njit(cache=CACHE, nogil=True)
 def sweep(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, alpha, with_sens, record, xs,
           eps):
-    """One fixed-step RK pass of x, Z, W, ℓ, E and the length gradients (planner.sweep)."""
+    """One fixed-step RK pass of x, Z, W, ℓ, E and the length gradients (gljmpa.planner.sweep)."""
     stages = b.size
     h = T / N
     x = x0.copy()
@@ -116,6 +116,8 @@ def sweep(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, alpha, with_sen
                     acc += kx[i, q] * kZ[i, q, col]
                 smooth_grad[col] += inv * acc
                 kinetic_grad[col] += 2.0 * wb * acc
+            if wkind == 3:
+                continue  # no weights: W is not computed
             if wkind == 1:
                 # GLJI(AB) family, Ω = [[αAᵀA, αAᵀB], [αBᵀA, BᵀB]]:
                 # [Z; P]ᵀ Ω [Z; P] = α Z'ᵀ Z' + (1 − α) (B P)ᵀ (B P)   (α = 1: GLJI(AB))

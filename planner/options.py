@@ -24,15 +24,16 @@ def _count(name: str, value, minimum: int) -> None:
 
 @dataclass(frozen=True, kw_only=True)
 class PlanOptions:
-    """Options of :func:`planner.plan`; keyword-only, validated on construction.
+    """Options of :func:`~gljmpa.planner.plan` and :func:`~gljmpa.planner.plan_flow`; keyword-only,
+    validated on construction.
 
     Unknown options are a ``TypeError`` (dataclass constructor).
     """
 
     gamma: float = 0.02  # γ of (13), the error decay rate per iteration; in (0, 1]
-    tol: float = 1e-6  # stop, converged, when ‖e‖₂ <= tol; > 0 (NOTES.md point 5)
+    tol: float = 1e-6  # stop, converged, when ‖e‖₂ <= tol; > 0 (docs/conventions.md §3)
     max_iter: int = 10_000  # iteration cap; >= 0 (0: evaluate λ0 only)
-    method: str = "dop853"  # fixed-step RK scheme of the sweep: "dop853" (order 8) or "rk4"
+    integrator: str = "dop853"  # fixed-step RK scheme of the sweep: "dop853" (order 8) or "rk4"
     steps: int | None = None  # fixed steps N on [0, T]; None: chosen to meet sweep_tol
     sweep_tol: float = 1e-10  # target absolute error of x(T), Z(T) when steps is None; > 0
     max_steps: int = 2**16  # cap of the chosen step count; reaching it stops as INACCURATE
@@ -44,8 +45,9 @@ class PlanOptions:
         _positive("gamma", self.gamma, upper=1.0)
         _positive("tol", self.tol)
         _count("max_iter", self.max_iter, 0)
-        if self.method not in TABLEAUS:
-            raise ValueError(f"method must be one of {', '.join(TABLEAUS)}, got {self.method!r}")
+        if self.integrator not in TABLEAUS:
+            raise ValueError(f"integrator must be one of {', '.join(TABLEAUS)}, got "
+                             f"{self.integrator!r}")
         if self.steps is not None:
             _count("steps", self.steps, 1)
         _positive("sweep_tol", self.sweep_tol)

@@ -33,7 +33,8 @@ class PlanningProblem:
     Raises
     ------
     ValueError
-        Wrong shapes, non-finite values, or a target the system rejects (``target_check``).
+        Wrong shapes, non-finite values, a basis too small for J (r × s) to have full rank r
+        (s < r), or a target the system rejects (``target_check``).
     """
 
     system: ControlAffineSystem
@@ -50,6 +51,11 @@ class PlanningProblem:
             raise TypeError(f"system must be a ControlAffineSystem, got {type(sys_).__name__}")
         set_ = object.__setattr__
         set_(self, "s", sys_.m * self.basis.size)
+        if self.s < sys_.r:  # J = C(T) Z(T) is r × s: rank r needs s ≥ r
+            raise ValueError(
+                f"the basis is too small: s = m * {self.basis.size} = {self.s} coefficients "
+                f"cannot steer r = {sys_.r} outputs (the Jacobian J is {sys_.r} x {self.s}, so "
+                f"M = J W^-1 J^T is always singular); use more basis functions (harmonics)")
         set_(self, "x0", _vector(self.x0, sys_.n, "x0"))
         set_(self, "y_d", _vector(self.y_d, sys_.r, "target y_d"))
         lam0 = np.zeros(self.s) if self.lambda0 is None else self.lambda0
@@ -82,7 +88,7 @@ class PlanningProblem:
             "system": self.system.name,
             "n": self.system.n, "m": self.system.m, "r": self.system.r,
             "params": self.system.params.tolist(),
-            "metadata": dict(self.system.metadata),
+            "model": None if self.system.model is None else self.system.model.to_dict(),
             "x0": self.x0.tolist(),
             "y_d": self.y_d.tolist(),
             "T": self.T,

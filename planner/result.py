@@ -14,6 +14,7 @@ class Status(enum.Enum):
     SINGULAR = "singular"
     DIVERGED = "diverged"
     INACCURATE = "inaccurate"
+    PATH_BUDGET = "path_budget"
 
 
 STATUS_MESSAGE = {
@@ -22,7 +23,17 @@ STATUS_MESSAGE = {
     Status.SINGULAR: "singular Jacobian: M = J W^-1 J^T cannot be inverted",
     Status.DIVERGED: "diverged: the error grew without bound or became non-finite",
     Status.INACCURATE: "stopped: the sweep cannot reach its accuracy target within max_steps",
+    Status.PATH_BUDGET: "stopped: the flow's path spent its sweep budget (max_path_sweeps) "
+                        "before s = 1",
 }
+
+
+class PlanStop(Exception):
+    """Ends a plan early with ``status``; ``detail`` says where and why (used internally)."""
+
+    def __init__(self, status: Status, detail: str):
+        super().__init__(detail)
+        self.status, self.detail = status, detail
 
 
 @dataclass(frozen=True)
@@ -60,7 +71,7 @@ class Trajectory:
 
 @dataclass(frozen=True)
 class FlowInfo:
-    """The continuation path of ``method="flow"`` (see :mod:`planner.flow`).
+    """The continuation path of ``method="flow"`` (see :mod:`gljmpa.planner.flow`).
 
     s : (K,) array          accepted path parameters, 0 … 1
     defect : (K,) array     ‖e(λ(s)) − (1 − s) e0‖ at each accepted point
@@ -80,7 +91,7 @@ class FlowInfo:
 
 @dataclass(frozen=True)
 class PlanResult:
-    """What :func:`planner.plan` returns.
+    """What :func:`~gljmpa.planner.plan` and :func:`~gljmpa.planner.plan_flow` return.
 
     Attributes
     ----------
@@ -99,7 +110,7 @@ class PlanResult:
     steps : int              fixed integration steps N used by the sweep
     integration_error : float  estimated error of x(T), Z(T) at ``lam`` (N vs 2N)
     method : str             "euler" for iteration (13), "flow" for the flow's limit
-    gamma : float            γ of (13) (0 for the flow)
+    gamma : float or None    γ of (13); None for the flow, whose limit does not depend on γ
     wall_time : float        seconds
     flow : FlowInfo or None  the path, for method "flow"
     """
@@ -118,7 +129,7 @@ class PlanResult:
     steps: int
     integration_error: float
     method: str
-    gamma: float
+    gamma: float | None
     wall_time: float
     flow: FlowInfo | None = None
 

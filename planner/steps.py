@@ -18,6 +18,15 @@ import numpy as np
 from .sweep import SweepResult, run_sweep
 from .tableau import Tableau
 
+
+class SweepNotFiniteError(ValueError):
+    """The sweep is not finite at this λ with any step count (the state escapes before T)."""
+
+
+class SweepAccuracyError(ValueError):
+    """The sweep cannot reach its accuracy target within the step cap."""
+
+
 N_MIN = 8
 N_MAX = 2**16
 LENGTH_SLACK = 100.0
@@ -52,9 +61,10 @@ def choose_steps(problem, weights, lam: np.ndarray, tableau: Tableau, target: fl
 
     Raises
     ------
-    ValueError
-        The sweep is not finite at λ even with N_MAX steps (e.g. a finite escape time before
-        T), or ``target`` cannot be reached with N ≤ N_MAX (the message gives the estimate).
+    SweepNotFiniteError
+        The sweep is not finite at λ even with many steps (e.g. a finite escape time before T).
+    SweepAccuracyError
+        ``target`` cannot be reached with N ≤ ``max_steps`` (the message gives the estimate).
     """
     return refine_steps(problem, weights, lam, tableau, target, N_MIN, max_steps)
 
@@ -91,8 +101,10 @@ def refine_steps(problem, weights, lam: np.ndarray, tableau: Tableau, target: fl
         best = min(best, (estimate, steps))
         steps, coarse = 2 * steps, fine
     if not np.isfinite(estimate):
-        raise ValueError(f"the sweep is not finite at this λ even with N = {2 * steps} steps "
-                         "(does the state escape before T?); check x0, lambda0, T and the system")
-    advice = "raise sweep_tol" + (" or use method='dop853'" if tableau.name != "dop853" else "")
-    raise ValueError(f"the sweep cannot reach an accuracy of {target:g} with {tableau.name} and "
-                     f"N <= {max_steps} steps (estimated error {estimate:.3g}); {advice}")
+        raise SweepNotFiniteError(f"the sweep is not finite at this λ even with N = {2 * steps} "
+                                  "steps (does the state escape before T?); check x0, lambda0, "
+                                  "T and the system")
+    advice = "raise sweep_tol" + (" or use integrator='dop853'" if tableau.name != "dop853" else "")
+    raise SweepAccuracyError(f"the sweep cannot reach an accuracy of {target:g} with "
+                             f"{tableau.name} and N <= {max_steps} steps (estimated error "
+                             f"{estimate:.3g}); {advice}")

@@ -1,4 +1,4 @@
-"""The sweep: x, Z, W and the trajectory length integrated together in one pass (NOTES.md).
+"""The sweep: x, Z, W and the trajectory length integrated together in one pass.
 
 At fixed λ, from t = 0 to T::
 
@@ -8,11 +8,12 @@ At fixed λ, from t = 0 to T::
     ℓ' = ‖x'‖                                     ℓ(0) = 0            length l_θ of Fig. 5
     E' = ‖u‖²                                     E(0) = 0            control energy
 
-with A = ∂(f + g u)/∂x and B = g(x) (eq. (3)). The kernel (:mod:`planner.kernel_template`,
-instantiated per system and cached on disk by :mod:`planner.kernels`) is compiled by numba and
-calls the system's compiled functions directly; a fixed-step explicit Runge–Kutta scheme (a
-tableau of :mod:`planner.tableau`) advances all of it. W, ℓ, E are quadratures, so they use the
-scheme's weights b at its stages.
+with A = ∂(f + g u)/∂x and B = g(x) (eq. (3)). The kernel (:mod:`gljmpa.planner.kernel_template`,
+instantiated per system and cached on disk by :mod:`gljmpa.planner.kernels`) is compiled by
+numba and calls the system's compiled functions directly; a fixed-step explicit Runge–Kutta
+scheme (a tableau of :mod:`gljmpa.planner.tableau`) advances all of it. W, ℓ, E are
+quadratures, so they use the scheme's weights b at its stages. Without weights (``None``) W is
+skipped: the optimizer, the reference motion of a replay and the trajectory need none.
 
 Notation (shapes; time-major for sampled trajectories)::
 
@@ -69,12 +70,14 @@ class SweepResult:
     kinetic_grad: np.ndarray | None = None
 
 
-def run_sweep(problem, weights: LagrangianWeights, lam: np.ndarray, *, steps: int,
+def run_sweep(problem, weights: LagrangianWeights | None, lam: np.ndarray, *, steps: int,
               tableau: Tableau, sensitivities: bool = True, record: bool = False,
               smoothing: float = 0.0) -> SweepResult:
-    """Integrate the sweep for ``problem`` (a :class:`~planner.problem.PlanningProblem`) at λ.
+    """Integrate the sweep for ``problem`` (a :class:`~gljmpa.planner.problem.PlanningProblem`)
+    at λ.
 
-    ``smoothing`` is the ε of the smoothed length ∫ √(‖x'‖² + ε²) dt (≥ 0).
+    ``weights`` None skips W (returned as zeros). ``smoothing`` is the ε of the smoothed length
+    ∫ √(‖x'‖² + ε²) dt (≥ 0).
 
     Raises
     ------
@@ -86,17 +89,18 @@ def run_sweep(problem, weights: LagrangianWeights, lam: np.ndarray, *, steps: in
     basis = problem.basis
     lam = np.array(lam, dtype=float)  # a writable copy: read-only arrays are another numba type
     xs = np.empty((steps + 1 if record else 1, system.n))
-    omega = (weights.omega if weights.kind == WeightKind.CONSTANT
+    kind = WeightKind.NONE if weights is None else weights.kind
+    omega = (weights.omega if kind == WeightKind.CONSTANT
              else np.zeros((system.n + system.m,) * 2))
+    alpha = 1.0 if weights is None else float(weights.alpha)
     if not (math.isfinite(smoothing) and smoothing >= 0.0):
         raise ValueError(f"smoothing must be finite and >= 0, got {smoothing!r}")
     (x_T, Z_T, W, length, energy, adm, smooth, smooth_grad, kinetic,
      kinetic_grad) = kernels_for(system, basis, weights).sweep(
         system.params, basis.kernel_params, lam, problem.x0, problem.T, int(steps),
-        tableau.a, tableau.b, tableau.c, int(weights.kind), omega, float(weights.alpha),
-        sensitivities, record, xs,
+        tableau.a, tableau.b, tableau.c, int(kind), omega, alpha, sensitivities, record, xs,
         float(smoothing))
-    if sensitivities and weights.kind == WeightKind.FUNCTION:
+    if sensitivities and kind == WeightKind.FUNCTION:
         _raise_if_inadmissible(weights, adm)
     return SweepResult(x_T=x_T, Z_T=Z_T, W=W, length=float(length), energy=float(energy),
                        steps=int(steps), xs=xs if record else None,

@@ -159,9 +159,10 @@ class ControlAffineSystem:
     target_check : callable ``(y_d) -> None``, optional
         Raises ``ValueError`` for targets the system cannot reach (e.g. outside an arm's
         workspace); called before any iteration.
-    metadata : dict, optional
-        JSON-serialisable facts that let a saved plan rebuild the system (e.g. the physical
-        parameters of a model); stored in plan files.
+    model : object, optional
+        The robot model this system was derived from (a :class:`gljmpa.models.RobotModel`), or
+        None. A saved plan stores ``model.to_dict()`` so that it can be rebuilt, and validation
+        asks the model for its physics; the planner itself never looks at it.
     """
 
     n: int
@@ -178,7 +179,7 @@ class ControlAffineSystem:
     output_labels: Sequence[str] | None = None
     name: str = "system"
     target_check: Callable[[np.ndarray], None] | None = None
-    metadata: dict = field(default_factory=dict)
+    model: object | None = None
     jacobians_analytic: tuple[bool, bool] = field(init=False)
 
     def __post_init__(self) -> None:

@@ -48,5 +48,5 @@ def get_tableau(name: str) -> Tableau:
     try:
         return TABLEAUS[name]
     except KeyError:
-        raise ValueError(f"unknown integration method {name!r}; choose one of "
+        raise ValueError(f"unknown integrator {name!r}; choose one of "
                          f"{', '.join(TABLEAUS)}") from None

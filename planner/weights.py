@@ -40,9 +40,12 @@ ADMISSIBILITY_RTOL = 1e-10
 
 
 class WeightKind(enum.IntEnum):
+    """How the sweep computes W (the kernel's ``wkind``); NONE: no weights, W is skipped."""
+
     CONSTANT = 0
     AB = 1
     FUNCTION = 2
+    NONE = 3
 
 
 def check_admissible(Q: np.ndarray, S: np.ndarray, R: np.ndarray, where: str = "") -> None:

@@ -37,12 +37,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from models.paper import paper_lambda0, paper_problem
-from models.src_ik import BRANCHES, ik_solutions, nearest_lift
-from models.src_params import SRCParameters
-from planner.problem import PlanningProblem
-from planner.warm_start import straight_line_lambda
-from planner.weights import LagrangianWeights, named_weights
+from gljmpa.models.paper import paper_lambda0, paper_problem
+from gljmpa.models.src_ik import BRANCHES, ik_solutions, nearest_lift
+from gljmpa.models.src_params import SRCParameters
+from gljmpa.planner.problem import PlanningProblem
+from gljmpa.planner.warm_start import straight_line_lambda
+from gljmpa.planner.weights import LagrangianWeights, named_weights
 
 from .sampler import family_weights, sample_weights, weighting_from_spec, weighting_spec
 from .spec import StudySpec
@@ -157,8 +157,9 @@ class Case:
 
         ``paper``: the paper's λ0 (u1 = u2 = 0.04 sin ωt); ``zero``; ``random-k``:
         ``guess_scale · N(0, I)`` from ``default_rng([guess_seed, 2, k])``, the same for every
-        problem; ``elbow-up`` / ``elbow-down``: :func:`planner.warm_start.straight_line_lambda`
-        towards the branch's IK solution lifted nearest to x0.
+        problem; ``elbow-up`` / ``elbow-down``:
+        :func:`gljmpa.planner.warm_start.straight_line_lambda` towards the branch's IK solution
+        lifted nearest to x0.
         """
         s = problem.s
         if self.guess == "paper":
@@ -193,8 +194,8 @@ class Case:
 
 
 def _params(problem: PlanningProblem) -> SRCParameters:
-    """The SRC parameters a problem was built with (its system's metadata)."""
-    return SRCParameters(**problem.system.metadata.get("parameters", {}))
+    """The SRC parameters a problem was built with (its robot model's)."""
+    return problem.system.model.params
 
 
 # -- the axes ---------------------------------------------------------------------------------

@@ -21,15 +21,12 @@ from __future__ import annotations
 
 import logging
 import os
-import sys
 import time
 import uuid
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass
 from typing import Any
-
-from tqdm import tqdm
 
 from .table import Journal
 
@@ -89,30 +86,17 @@ def journal_columns(result_columns: Sequence[str]) -> tuple[str, ...]:
 
 # -- progress ----------------------------------------------------------------------------------
 
+#: ``progress(label, total, skipped)`` returns a callable ``(key, status) -> None`` told of
+#: every finished task, with a ``close()`` method (the application layer shows it).
+ProgressFactory = Callable[[str, int, int], Any]
 
-class _TaskProgress:
-    """A tqdm bar over tasks on a terminal; elsewhere (logs, CI) one stderr line per task."""
 
-    def __init__(self, label: str, total: int, skipped: int, *, enabled: bool):
-        self.label, self.total, self.enabled = label, total, enabled
-        self.done, self.failed = skipped, 0  # a resumed study counts from where it stopped
-        self.started = time.perf_counter()
-        # disable=None: tqdm switches itself off when stderr is not a terminal.
-        self.bar = tqdm(total=total, initial=skipped, desc=label, unit="task",
-                        disable=None if enabled else True, leave=True, mininterval=0.1)
-
+class _NoProgress:
     def __call__(self, key: str, status: str) -> None:
-        self.done += 1
-        self.failed += status != "ok"
-        self.bar.update(1)
-        if self.failed:
-            self.bar.set_postfix_str(f"{self.failed} failed", refresh=False)
-        if self.enabled and self.bar.disable:
-            print(f"{self.label}: {self.done}/{self.total} {key} {status} "
-                  f"({time.perf_counter() - self.started:.1f} s)", file=sys.stderr, flush=True)
+        pass
 
     def close(self) -> None:
-        self.bar.close()
+        pass
 
 
 # -- rows --------------------------------------------------------------------------------------
@@ -141,7 +125,7 @@ def _result_row(key: str, result: Any, journal: Journal) -> dict[str, Any]:
     return {"key": key, "status": "ok", "error": None, **result}
 
 
-def _record(journal: Journal, row: dict[str, Any], progress: _TaskProgress) -> bool:
+def _record(journal: Journal, row: dict[str, Any], progress) -> bool:
     """Journal ``row`` (a row whose cells cannot be written becomes a failed row)."""
     try:
         journal.append(row)
@@ -301,8 +285,8 @@ def _run_on_cluster(todo, fn, journal, client, retries, label, progress) -> tupl
 
 def run_tasks(tasks: Sequence[tuple[str, Any]], fn: Callable[[Any], Mapping[str, Any]], *,
               journal: Journal, scheduler: str | None = None, workers: int | None = None,
-              in_process: bool = False, retries: int = 1, progress: bool = True,
-              label: str = "study") -> RunReport:
+              in_process: bool = False, retries: int = 1,
+              progress: ProgressFactory | None = None, label: str = "study") -> RunReport:
     """Run ``fn(payload)`` for every task not yet in ``journal``, journaling each row at once.
 
     Parameters
@@ -330,8 +314,9 @@ def run_tasks(tasks: Sequence[tuple[str, Any]], fn: Callable[[Any], Mapping[str,
     retries : int
         Re-runs of a task that raised, and (on the LocalCluster) of a task whose worker process
         died, before it is recorded failed: a task runs at most ``retries + 1`` times.
-    progress : bool
-        A tqdm bar on stderr when it is a terminal, else one stderr line per finished task.
+    progress : callable, optional
+        ``progress(label, total, skipped)`` returns the callback told of each finished task
+        (:data:`ProgressFactory`); default: none.
     label : str
         Name of the run in the progress output and in Dask's task keys.
 
@@ -388,7 +373,8 @@ def run_tasks(tasks: Sequence[tuple[str, Any]], fn: Callable[[Any], Mapping[str,
         done = journal.done()
         todo = [(key, payload) for key, payload in tasks if key not in done]
         if todo:
-            bar = _TaskProgress(label, len(tasks), len(tasks) - len(todo), enabled=progress)
+            bar = (progress or (lambda *_: _NoProgress()))(label, len(tasks),
+                                                          len(tasks) - len(todo))
             try:
                 if in_process:
                     n_workers = 1

@@ -23,7 +23,7 @@ import math
 import numba
 import numpy as np
 
-from planner.weights import (
+from gljmpa.planner.weights import (
     TABLE_I,
     LagrangianWeights,
     WeightKind,

@@ -67,12 +67,15 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from models.paper import A3, HARMONICS, X0
-from models.paper import T as PAPER_T
-from planner.options import PlanOptions
-from planner.weights import TABLE_I
+from gljmpa.models.paper import A3, HARMONICS, X0
+from gljmpa.models.paper import T as PAPER_T
+from gljmpa.planner.options import PlanOptions
+from gljmpa.planner.weights import TABLE_I
 
 from .sampler import FAMILIES
+
+#: The study shipped with gljmpa (``gljmpa study`` with no file).
+DEFAULT_STUDY = Path(__file__).resolve().parent / "default.toml"
 
 MODELS = ("src",)
 TARGET_KINDS = ("grid", "random", "list")

@@ -8,7 +8,8 @@ Output folder (every file but the journals written atomically)::
                           case's parameters, its plan, and its problem's optimizer lengths
     optimal.csv           one row per problem
     summary.json          the verdict on the conjecture (studies.summary), run figures
-    fig_*.png             studies.figures
+
+The figures (``fig_*.png``) are the application layer's (:mod:`gljmpa.app.study_figures`).
 
 Two stages rather than one task graph: the optimizer of a problem starts from every GLJMPA
 solution of that problem, so it waits for them; keeping the stages apart keeps each resumable
@@ -24,10 +25,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from planner.io import write_json
+from gljmpa.planner.io import write_json
 
 from .cases import Case, expand_cases
-from .engine import RunReport, journal_columns, run_tasks
+from .engine import ProgressFactory, RunReport, journal_columns, run_tasks
 from .spec import StudySpec
 from .table import Journal, write_table
 from .table import cell_number as _number
@@ -39,13 +40,14 @@ CONVERGED = "converged"
 
 @dataclass(frozen=True)
 class StudyRun:
-    """What :func:`run_study` did: the engine's reports and where the results are."""
+    """What :func:`run_study` did: the engine's reports, the final rows and where they are."""
 
     out: Path
     cases: int
     plans: RunReport
     optimal: RunReport | None
     summary: dict
+    rows: list[dict]
 
 
 def optimal_tasks(spec: StudySpec, cases: list[Case], plans: Mapping[str, Mapping]
@@ -123,7 +125,7 @@ TABLE_COLUMNS = (
 
 def run_study(spec: StudySpec, out: str | Path, *, scheduler: str | None = None,
               workers: int | None = None, in_process: bool = False,
-              progress: bool = True) -> StudyRun:
+              progress: ProgressFactory | None = None) -> StudyRun:
     """Run (or resume) ``spec`` into the folder ``out``; see the module docstring.
 
     Parameters
@@ -133,8 +135,9 @@ def run_study(spec: StudySpec, out: str | Path, *, scheduler: str | None = None,
         processes (one per core).
     in_process : bool
         Run every task here, in turn (the reference; no Dask).
+    progress : callable, optional
+        The engine's progress factory (:data:`gljmpa.studies.engine.ProgressFactory`).
     """
-    from .figures import write_figures
     from .summary import summarize
 
     out = Path(out)
@@ -166,9 +169,8 @@ def run_study(spec: StudySpec, out: str | Path, *, scheduler: str | None = None,
         "optimizer": _report(optimal_report) if optimal_report else None,
     }
     write_json(out / "summary.json", summary)
-    write_figures(rows, out)
     return StudyRun(out=out, cases=len(cases), plans=plans_report, optimal=optimal_report,
-                    summary=summary)
+                    summary=summary, rows=rows)
 
 
 def _report(report: RunReport) -> dict:

@@ -14,7 +14,7 @@ import math
 import statistics
 from collections.abc import Iterable, Mapping
 
-from planner.weights import TABLE_I
+from gljmpa.planner.weights import TABLE_I
 
 from .table import cell_number as _number
 

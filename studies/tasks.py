@@ -1,8 +1,8 @@
 """What a study's workers compute: one plan per case, one optimizer run per problem.
 
 Both are module-level functions of a picklable payload returning a row (a dict), as the engine
-(:mod:`studies.engine`) wants. Deterministic: a row depends on its payload only. Wall times are
-not in the rows (they would make two runs' tables differ); the run report has them.
+(:mod:`gljmpa.studies.engine`) wants. Deterministic: a row depends on its payload only. Wall
+times are not in the rows (they would make two runs' tables differ); the run report has them.
 """
 
 from __future__ import annotations
@@ -15,12 +15,11 @@ from dataclasses import dataclass
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from models.src_branches import src_branches
-from models.src_ik import BRANCHES, branch_of
-from planner.flow import FlowOptions, plan_flow
-from planner.iteration import plan
-from planner.optimal import OptimalOptions, optimize
-from planner.options import PlanOptions
+from gljmpa.models.src_ik import BRANCHES
+from gljmpa.planner.flow import FlowOptions, plan_flow
+from gljmpa.planner.iteration import plan
+from gljmpa.planner.optimal import OptimalOptions, optimize
+from gljmpa.planner.options import PlanOptions
 
 from .cases import Case
 
@@ -82,7 +81,7 @@ def run_plan_case(case: Case) -> dict:
         "plan_status": result.status.value, "message": result.message,
         "iterations": result.iterations, "sweeps": result.sweeps, "length": result.length,
         "energy": result.energy, "error_norm": result.error_norm,
-        "branch": branch_of(x_T), "steps": result.steps,
+        "branch": problem.system.model.branch_of(x_T), "steps": result.steps,
         "integration_error": result.integration_error,
         "lambda": _json(result.lam), "x_T": _json(x_T),
     }
@@ -108,7 +107,7 @@ def run_optimal_task(task: OptimalTask) -> dict:
     triple the cost of this stage.
     """
     problem = task.case.problem()
-    tools = src_branches(problem, task.lifts)
+    tools = problem.system.model.branch_tools(problem, task.lifts)
     starts = {label: np.array(lam) for label, lam in task.starts}
     starts.update(tools.lift_starts)
     options = OptimalOptions(max_steps=task.case.max_steps)  # runaway starts fail, bounded

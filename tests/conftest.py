@@ -2,32 +2,27 @@
 
 numba compiles the sweep kernel once per distinct set of system functions (about 10 s each),
 so systems are built once per session and shared; the SRC robot's functions are module-level
-dispatchers in :mod:`models.src_robot`, so every SRC problem shares one compiled kernel.
+dispatchers in :mod:`gljmpa.models.src_robot`, so every SRC problem shares one compiled kernel.
+
+The suite tests the installed gljmpa (``pip install .`` or ``-e .``); nothing here puts the
+source tree on ``sys.path``. pytest itself puts tests/ there, for the helper modules
+(``study_tasks``) and the independent references other test modules share.
 """
 
 from __future__ import annotations
 
 import os
-import sys
-from pathlib import Path
 
 os.environ["MPLBACKEND"] = "Agg"
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering, before MuJoCo is imported
-
-TESTS = Path(__file__).resolve().parent
-if str(TESTS) not in sys.path:  # `from oracle import oracle_sweep`
-    sys.path.insert(0, str(TESTS))
-ROOT = TESTS.parent
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
 
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from hypothesis import settings  # noqa: E402
 
-import models  # noqa: E402
-import planner  # noqa: E402
+import gljmpa.models as models  # noqa: E402
+import gljmpa.planner as planner  # noqa: E402
 
 #: Seed of every random generator in the suite.
 SEED = 20240611

@@ -1,8 +1,9 @@
 """Task functions for tests/test_study_engine.py, importable by Dask worker processes.
 
-Workers unpickle a task function by reference (module + name), so these live in a plain
-module: LocalCluster workers inherit the test process's ``sys.path`` (conftest puts tests/ on
-it); a driver started in a subprocess gets tests/ through ``PYTHONPATH``.
+pytest puts tests/ on ``sys.path`` (its default import mode) and LocalCluster workers inherit
+it, so they unpickle these functions by reference. Run as a script (``python study_tasks.py
+JOURNAL LOG_DIR N SLEEP WORKERS``) it is the driver of the subprocess tests: its functions are
+then in ``__main__``, which cloudpickle sends to the workers by value.
 """
 
 from __future__ import annotations
@@ -61,10 +62,14 @@ def logged_tasks(log_dir: str, n: int, sleep: float) -> list[tuple[str, dict]]:
 
 def run_logged(journal_path: str, log_dir: str, n: int, sleep: float, workers: int) -> None:
     """Driver for the subprocess tests: :func:`logged_tasks` on a LocalCluster."""
-    from studies.engine import journal_columns, run_tasks
-    from studies.table import Journal
+    from gljmpa.studies.engine import journal_columns, run_tasks
+    from gljmpa.studies.table import Journal
 
     journal = Journal(journal_path, journal_columns(LOGGED_COLUMNS))
     report = run_tasks(logged_tasks(log_dir, n, sleep), logged, journal=journal,
-                       workers=workers, progress=False, label="resume")
+                       workers=workers, progress=None, label="resume")
     print(report, file=sys.stderr)
+
+
+if __name__ == "__main__":
+    run_logged(sys.argv[1], sys.argv[2], int(sys.argv[3]), float(sys.argv[4]), int(sys.argv[5]))

@@ -6,7 +6,7 @@ import warnings
 
 import pytest
 
-import planner
+import gljmpa.planner as planner
 
 
 def test_too_few_fixed_steps_warn(paper_problem):

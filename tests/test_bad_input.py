@@ -10,9 +10,9 @@ import numba
 import numpy as np
 import pytest
 
-import models
-import planner
-from planner import Status
+import gljmpa.models as models
+import gljmpa.planner as planner
+from gljmpa.planner import Status
 
 
 def assert_no_nan(result: planner.PlanResult) -> None:
@@ -93,8 +93,8 @@ def test_reachable_src_targets_are_accepted():
     (dict(gamma="0.1"), r"gamma must be a finite number"),
     (dict(tol=0.0), r"tol must be > 0"),
     (dict(tol=-1e-6), r"tol must be > 0"),
-    (dict(method="euler"), r"method must be one of .*dop853.*, got 'euler'"),
-    (dict(method="RK4 "), r"method must be one of"),
+    (dict(integrator="euler"), r"integrator must be one of .*dop853.*, got 'euler'"),
+    (dict(integrator="RK4 "), r"integrator must be one of"),
     (dict(max_iter=-1), r"max_iter must be an integer >= 0"),
     (dict(max_iter=2.5), r"max_iter must be an integer >= 0"),
     (dict(steps=0), r"steps must be an integer >= 1"),
@@ -114,7 +114,7 @@ def test_bad_options(kwargs, match):
 def test_good_option_edges():
     assert planner.PlanOptions(gamma=1.0).gamma == 1.0
     assert planner.PlanOptions(max_iter=0).max_iter == 0
-    assert planner.PlanOptions(method="rk4").method == "rk4"
+    assert planner.PlanOptions(integrator="rk4").integrator == "rk4"
 
 
 def test_unknown_option_is_an_error():

@@ -16,8 +16,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad_vec
 
-import models
-import planner
+import gljmpa.models as models
+import gljmpa.planner as planner
 
 
 def _listed(t, T, harmonics):

@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from planner.cli import main
-from planner.io import load_plan
+from gljmpa.app.cli import main
+from gljmpa.planner.io import load_plan
 
 
 def test_plan_json_summary_and_files(tmp_path, capsys):

@@ -10,8 +10,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from planner.cli import main  # noqa: E402
-from validation.replay_file import load_replay  # noqa: E402
+from gljmpa.app.cli import main  # noqa: E402
+from gljmpa.validation.replay_file import load_replay  # noqa: E402
 
 METRICS = ("phi_error", "ee_error", "max_phi_deviation", "max_ee_deviation",
            "angular_momentum_drift", "linear_momentum_drift")

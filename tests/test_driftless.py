@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-import planner
+import gljmpa.planner as planner
 
 T = 1.0
 X0 = np.zeros(3)

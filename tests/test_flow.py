@@ -19,8 +19,8 @@ from test_linear_closed_form import (  # noqa: F401
     lti_system,
 )
 
-import planner
-from planner.flow import FlowOptions, plan_flow
+import gljmpa.planner as planner
+from gljmpa.planner.flow import FlowOptions, plan_flow
 
 
 def test_linear_path_is_exact(lti_system, case):  # noqa: F811

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner.io import atomic_write, load_plan, write_json
+from gljmpa.planner.io import atomic_write, load_plan, write_json
 
 
 def test_atomic_write_keeps_old_file_on_failure(tmp_path):

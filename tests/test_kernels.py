@@ -11,11 +11,9 @@ import sys
 import numpy as np
 import pytest
 
-import planner
-from planner.kernels import kernels_for
-from planner.parallel import plan_many
-
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+import gljmpa.planner as planner
+from gljmpa.planner.kernels import kernels_for
+from gljmpa.planner.parallel import plan_many
 
 # A toy model in its own module, so a test can edit its source between two processes.
 MODEL = """
@@ -50,9 +48,10 @@ SCRIPT = """
 import json, sys
 import numpy as np
 import toymodel
-from planner import ControlAffineSystem, FourierBasis, PlanningProblem, named_weights, run_sweep
-from planner.kernels import kernels_for
-from planner.tableau import DOP853
+from gljmpa.planner import (ControlAffineSystem, FourierBasis, PlanningProblem, named_weights,
+                            run_sweep)
+from gljmpa.planner.kernels import kernels_for
+from gljmpa.planner.tableau import DOP853
 system = ControlAffineSystem(n=2, m=1, r=2, drift=toymodel.drift,
                              input_matrix=toymodel.input_matrix, output=toymodel.output,
                              state_jacobian=toymodel.state_jacobian,
@@ -71,10 +70,11 @@ print(json.dumps({"file": getattr(kernel, "__file__", None), "x_T": sweep.x_T.to
 
 def _run(tmp_path, rate: float, cache_dir) -> dict:
     (tmp_path / "toymodel.py").write_text(MODEL.format(rate=rate))
-    env = dict(os.environ, GLJMPA_CACHE_DIR=str(cache_dir),
-               PYTHONPATH=os.pathsep.join([str(tmp_path), ROOT]))
+    # The toy model is a user's module in the working folder (python -c puts it on sys.path);
+    # gljmpa is the installed package.
+    env = dict(os.environ, GLJMPA_CACHE_DIR=str(cache_dir))
     done = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True,
-                          text=True, timeout=300, check=False)
+                          text=True, timeout=300, check=False, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     return json.loads(done.stdout.strip().splitlines()[-1])
 
@@ -141,7 +141,7 @@ def test_functions_that_cannot_be_imported_are_compiled_in_memory():
                                       basis=planner.FourierBasis(T=1.0, harmonics=0))
     weights = planner.named_weights("JP", 1, 1)
     assert not hasattr(kernels_for(system, problem.basis, weights), "__file__")
-    from planner.tableau import DOP853
+    from gljmpa.planner.tableau import DOP853
 
     lam = np.array([0.3])
     sw = planner.run_sweep(problem, weights, lam, steps=16, tableau=DOP853)

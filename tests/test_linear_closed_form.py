@@ -18,8 +18,8 @@ import pytest
 import scipy.linalg
 from scipy.integrate import quad_vec
 
-import planner
-from planner import tableau
+import gljmpa.planner as planner
+from gljmpa.planner import tableau
 
 N, M, R_OUT = 3, 2, 2
 A_MAT = np.array([[0.0, 1.0, 0.0], [-1.0, -0.3, 0.5], [0.2, 0.0, -0.4]])

@@ -27,12 +27,18 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-import models  # noqa: E402
-from models import src_mjcf as mjcf  # noqa: E402
-from models.src_mjcf import JOINTS, TINY_INERTIA, load_model, src_mjcf  # noqa: E402
-from validation.momentum import momenta  # noqa: E402
+import gljmpa.models as models  # noqa: E402
+from gljmpa.models import src_mjcf as mjcf  # noqa: E402
+from gljmpa.models.src_mjcf import JOINTS, TINY_INERTIA, src_mjcf  # noqa: E402
+from gljmpa.validation.momentum import momenta  # noqa: E402
 
 PAPER = models.SRCParameters()
+
+
+def load_model(params=None, *, timestep=0.001, integrator="RK4", target=(0.6, 0.0)):
+    """The compiled MuJoCo model of the SRC robot with ``params``, the marker at ``target``."""
+    robot = models.SRCModel(params or models.SRCParameters())
+    return robot.mujoco_model(target=(0.0, *target), timestep=timestep, integrator=integrator)
 
 # -- the point-mass model of Lagrangian (14), typed in -----------------------------------------
 
@@ -477,7 +483,7 @@ def test_masses_and_inertias_mujoco_rejects(params):
     masses and inertias above mjMINVAL (1e-15). load_model reports MuJoCo's reason."""
     p = models.SRCParameters(**params)
     src_mjcf(p)  # the text is built; the compiler refuses it
-    with pytest.raises(ValueError, match="MuJoCo rejected the SRC model: .*mjMINVAL"):
+    with pytest.raises(ValueError, match="MuJoCo rejected the model of the SRC .*mjMINVAL"):
         load_model(p)
 
 

@@ -26,21 +26,21 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-import planner
-from models.src_ik import branch_of, straight_line_bound
-from planner import tableau
-from planner.iteration import plan
-from planner.optimal import (
+import gljmpa.planner as planner
+from gljmpa.app.optimal_command import add_parser
+from gljmpa.models.src_ik import branch_of, straight_line_bound
+from gljmpa.planner import tableau
+from gljmpa.planner.iteration import plan
+from gljmpa.planner.optimal import (
     ObjectiveFunctions,
     OptimalOptions,
     StartStatus,
     gram_matrix,
     optimize,
 )
-from planner.optimal_cli import add_parser
-from planner.oracle import oracle_sweep
-from planner.sweep import run_sweep
-from planner.weights import TABLE_I
+from gljmpa.planner.oracle import oracle_sweep
+from gljmpa.planner.sweep import run_sweep
+from gljmpa.planner.weights import TABLE_I
 
 # -- a linear system in R², A, B, C read from the parameter vector ------------------------------
 #    One set of compiled functions serves the LTI case, the integrator and the blow-up case.
@@ -211,7 +211,7 @@ def test_least_energy_on_a_linear_system_is_the_weighted_minimum_norm_solution(l
 
 def test_trust_constr_agrees_on_the_linear_closed_form(lti_problem):
     slsqp = optimize(lti_problem, "energy").best
-    trust = optimize(lti_problem, "energy", OptimalOptions(method="trust-constr")).best
+    trust = optimize(lti_problem, "energy", OptimalOptions(optimizer="trust-constr")).best
     assert trust.value == pytest.approx(slsqp.value, rel=1e-8)
     np.testing.assert_allclose(trust.lam, slsqp.lam, rtol=0, atol=1e-6)
 
@@ -381,8 +381,8 @@ def test_bad_input_is_a_value_error(lti_problem):
         optimize(lti_problem, "speed")
     with pytest.raises(ValueError, match="unknown objective 'speed'"):
         optimize(lti_problem, "energy", also=["speed"])
-    with pytest.raises(ValueError, match="unknown optimisation method 'BFGS'"):
-        OptimalOptions(method="BFGS")
+    with pytest.raises(ValueError, match="unknown optimizer 'BFGS'"):
+        OptimalOptions(optimizer="BFGS")
     with pytest.raises(ValueError, match="smoothing"):
         OptimalOptions(smoothing=-1e-4)
     with pytest.raises(ValueError, match="random_starts"):

@@ -14,10 +14,10 @@ import math
 
 import numpy as np
 import pytest
-from oracle import oracle_sweep
 
-import models
-import planner
+import gljmpa.models as models
+import gljmpa.planner as planner
+from gljmpa.planner.oracle import oracle_sweep
 
 # Sec. V of the paper
 X0 = np.array([0.0, 0.0, math.pi / 8])

@@ -11,13 +11,17 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import imageio_ffmpeg  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from test_mjcf_model import load_model  # noqa: E402
 
-import models  # noqa: E402
-from models.src_mjcf import load_model  # noqa: E402
-from planner.cli import main  # noqa: E402
-from validation.render import SceneRenderer, camera_distance, render_replay, write_video  # noqa: E402
-from validation.replay import replay  # noqa: E402
-from validation.video_options import RenderOptions, check_writable, parse_size  # noqa: E402
+import gljmpa.models as models  # noqa: E402
+from gljmpa.app.cli import main  # noqa: E402
+from gljmpa.validation.render import SceneRenderer, camera_distance, render_replay, write_video  # noqa: E402
+from gljmpa.validation.replay import replay  # noqa: E402
+from gljmpa.validation.video_options import RenderOptions, check_writable, parse_size  # noqa: E402
+
+
+#: The robot model naming the joints and sites of the rendered MJCF (the paper's SRC robot).
+ROBOT = models.SRCModel()
 
 
 def read_video(path):
@@ -44,7 +48,7 @@ def model(short_replay):
 def test_short_render_has_the_asked_frames_size_and_rate(short_replay, model, tmp_path):
     _, rp = short_replay
     options = RenderOptions(width=160, height=96, fps=12, speed=0.5, gif_width=80, gif_fps=5)
-    mp4, gif = render_replay(model, rp, tmp_path, options)
+    mp4, gif = render_replay(model, ROBOT, rp, tmp_path, options)
     meta, frames = read_video(mp4)
     # 1 s of motion at half speed is 2 s of video: 2 · 12 + 1 frames (both ends included)
     assert meta["size"] == (160, 96) and meta["fps"] == pytest.approx(12)
@@ -60,7 +64,7 @@ def test_short_render_has_the_asked_frames_size_and_rate(short_replay, model, tm
 def test_target_marker_is_where_its_projection_says(short_replay, model):
     problem, rp = short_replay
     width, height = 320, 180
-    scene = SceneRenderer(model, rp, width, height, "")
+    scene = SceneRenderer(model, ROBOT, rp, width, height, "")
     try:
         frame = scene.render(0.0).astype(int)
         data = scene.data
@@ -70,7 +74,7 @@ def test_target_marker_is_where_its_projection_says(short_replay, model):
         scene.close()
     # A pinhole looking straight down from `distance` above `lookat`; image x is world x,
     # image y (downwards) is world −y; focal length from the vertical field of view.
-    depth = camera_distance(model) - (target[2] - lookat[2])
+    depth = camera_distance(model, ROBOT) - (target[2] - lookat[2])
     focal = (height / 2) / math.tan(math.radians(model.vis.global_.fovy) / 2)
     expected = np.array([width / 2 + focal * (target[0] - lookat[0]) / depth,
                          height / 2 - focal * (target[1] - lookat[1]) / depth])
@@ -140,7 +144,7 @@ def test_unwritable_output_folder(tmp_path):
 def test_frames_larger_than_the_offscreen_buffer_are_rejected(short_replay, model):
     _, rp = short_replay
     with pytest.raises(ValueError, match="exceeds the model's offscreen buffer"):
-        SceneRenderer(model, rp, 4096, 2160, "")
+        SceneRenderer(model, ROBOT, rp, 4096, 2160, "")
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -33,20 +33,21 @@ from test_mjcf_model import (  # noqa: E402
     PAPER,
     com_positions,
     fgh,
+    load_model,
     masses,
     point_mass_momenta,
     random_configuration,
     random_parameters,
 )
 
-import models  # noqa: E402
-import planner  # noqa: E402
-from models.src_mjcf import JOINTS, load_model  # noqa: E402
-from planner.io import save_plan  # noqa: E402
-from validation.momentum import initial_velocities, momenta  # noqa: E402
-from validation.plan_file import load_src_plan  # noqa: E402
-from validation.reference import reference_motion  # noqa: E402
-from validation.replay import ReplayOptions, replay  # noqa: E402
+import gljmpa.models as models  # noqa: E402
+import gljmpa.planner as planner  # noqa: E402
+from gljmpa.models.src_mjcf import JOINTS  # noqa: E402
+from gljmpa.planner.io import save_plan  # noqa: E402
+from gljmpa.validation.momentum import initial_velocities, momenta  # noqa: E402
+from gljmpa.validation.plan_file import load_plan_file  # noqa: E402
+from gljmpa.validation.reference import reference_motion  # noqa: E402
+from gljmpa.validation.replay import ReplayOptions, replay  # noqa: E402
 
 #: The non-paper case: link inertias, other masses, a negative a3, a different start.
 INERTIAL = models.SRCParameters(M=9.0, I=0.31, m1=3.2, m2=2.1, I1=0.05, I2=0.02)
@@ -85,7 +86,7 @@ def replays(cases):
 
 
 def params_of(problem) -> models.SRCParameters:
-    return models.SRCParameters(**problem.system.metadata["parameters"])
+    return problem.system.model.params
 
 
 # -- system (17), typed in, and its independent integration -------------------------------------
@@ -115,7 +116,7 @@ def system17(p: models.SRCParameters, a3: float, lam: np.ndarray, T: float):
 def integrate17(problem, lam):
     """Dense solution x(t) of (17) under u = P(t) λ, from x0, by scipy DOP853."""
     p = params_of(problem)
-    a3 = problem.system.metadata["a3"]
+    a3 = problem.system.model.a3
     sol = solve_ivp(system17(p, a3, lam, problem.T), (0.0, problem.T), problem.x0,
                     method="DOP853", rtol=1e-13, atol=1e-14, dense_output=True)
     assert sol.success
@@ -153,7 +154,7 @@ def test_initial_velocities_hit_the_prescribed_momenta(case):
             qpos[qadr] = q
             arm_rates = rng.normal(size=2)
             a1, a2, a3 = rng.normal(size=3)
-            qvel = initial_velocities(model, qpos, arm_rates, a1, a2, a3)
+            qvel = initial_velocities(model, models.SRCModel(p), qpos, arm_rates, a1, a2, a3)
             qdot = qvel[vadr]
             np.testing.assert_array_equal(qdot[3:], arm_rates)
             # MuJoCo's momenta
@@ -178,7 +179,7 @@ def test_replay_starts_on_the_plan(replays, cases):
         np.testing.assert_array_equal(r.qpos[0, 2:], problem.x0)
         np.testing.assert_array_equal(r.qpos[0, :2], 0.0)
         np.testing.assert_allclose(r.linear_momentum[0], 0.0, atol=1e-13)
-        assert r.angular_momentum[0] == pytest.approx(problem.system.metadata["a3"], abs=1e-13)
+        assert r.angular_momentum[0] == pytest.approx(problem.system.model.a3, abs=1e-13)
 
 
 # -- agreement with the reduced model ------------------------------------------------------------
@@ -281,7 +282,7 @@ def test_reference_motion_rates_are_derivatives(cases):
     p = params_of(problem)
     np.testing.assert_allclose(ref.y[:, 0], ref.x[:, 0], rtol=0, atol=0)
     np.testing.assert_allclose(ref.y[:, 1:], end_effector(p, ref.x), rtol=0, atol=1e-14)
-    rhs = system17(p, problem.system.metadata["a3"], lam, problem.T)
+    rhs = system17(p, problem.system.model.a3, lam, problem.T)
     np.testing.assert_allclose(ref.xdot, np.array([rhs(t, xi) for t, xi in zip(ref.t, ref.x)]),
                                rtol=0, atol=1e-13)
     for value, rate in ((ref.x, ref.xdot), (ref.xdot, ref.xddot)):
@@ -352,10 +353,10 @@ def test_bad_lambda(cases):
         replay(problem, bad)
 
 
-def test_replay_of_a_non_src_problem(singular_system):
+def test_replay_of_a_problem_without_a_robot_model(singular_system):
     problem = planner.PlanningProblem(system=singular_system, x0=[0.0, 0.0], y_d=[1.0, 0.0],
-                                      basis=planner.FourierBasis(T=1.0, harmonics=0))
-    with pytest.raises(ValueError, match="only SRC robot plans can be replayed"):
+                                      basis=planner.FourierBasis(T=1.0, harmonics=1))
+    with pytest.raises(ValueError, match="only plans of a robot model .* can be replayed"):
         replay(problem, np.zeros(problem.s))
 
 
@@ -382,14 +383,14 @@ def _rewrite(src, dst, **changes):
 
 def test_plan_file_round_trip(plan_file):
     path, problem, result = plan_file
-    loaded, lam, inverse = load_src_plan(path)
+    loaded, lam, inverse = load_plan_file(path)
     assert inverse == "GLJI_AB"
     np.testing.assert_array_equal(lam, result.lam)
     assert loaded.T == problem.T and loaded.s == problem.s
     np.testing.assert_array_equal(loaded.x0, problem.x0)
     np.testing.assert_array_equal(loaded.y_d, problem.y_d)
     np.testing.assert_array_equal(loaded.lambda0, problem.lambda0)
-    assert params_of(loaded) == INERTIAL and loaded.system.metadata["a3"] == 0.03
+    assert params_of(loaded) == INERTIAL and loaded.system.model.a3 == 0.03
     r = replay(loaded, lam, inverse=inverse)
     assert r.inverse == "GLJI_AB" and r.metrics()["ee_error"] <= 1e-6
     x_T = integrate17(problem, result.lam)(problem.T)
@@ -399,7 +400,7 @@ def test_plan_file_round_trip(plan_file):
 
 def test_missing_plan_file(tmp_path):
     with pytest.raises(FileNotFoundError, match="does not exist"):
-        load_src_plan(tmp_path / "no-such-plan.npz")
+        load_plan_file(tmp_path / "no-such-plan.npz")
 
 
 def test_truncated_plan_file(plan_file, tmp_path):
@@ -408,26 +409,26 @@ def test_truncated_plan_file(plan_file, tmp_path):
     data = path.read_bytes()
     bad.write_bytes(data[: len(data) // 2])
     with pytest.raises(ValueError, match="corrupt or truncated"):
-        load_src_plan(bad)
+        load_plan_file(bad)
 
 
 def test_foreign_npz_is_not_a_plan(tmp_path):
     other = tmp_path / "other.npz"
     np.savez(other, lam=np.zeros(10), x=np.zeros((3, 3)))
     with pytest.raises(ValueError, match="not a gljmpa plan file"):
-        load_src_plan(other)
+        load_plan_file(other)
 
 
 def test_plan_for_other_dimensions(plan_file, tmp_path):
     path = plan_file[0]
     bad = _rewrite(path, tmp_path / "short-lambda.npz", lam=np.zeros(7))
     with pytest.raises(ValueError, match=r"λ has shape \(7,\) but its problem needs \(10,\)"):
-        load_src_plan(bad)
+        load_plan_file(bad)
     with np.load(path) as archive:
         x = archive["x"]
     bad = _rewrite(path, tmp_path / "two-states.npz", x=x[:, :2])
     with pytest.raises(ValueError, match=r"state trajectory has shape \(\d+, 2\)"):
-        load_src_plan(bad)
+        load_plan_file(bad)
 
 
 def test_plan_of_another_system(plan_file, tmp_path):
@@ -436,8 +437,27 @@ def test_plan_of_another_system(plan_file, tmp_path):
     path = plan_file[0]
     with np.load(path) as archive:
         problem = json.loads(str(archive["problem"]))
-    problem["metadata"] = {}
+    problem["model"] = None
     problem["system"] = "something else"
     bad = _rewrite(path, tmp_path / "other-system.npz", problem=np.array(json.dumps(problem)))
-    with pytest.raises(ValueError, match="is not an SRC robot plan .*'something else'"):
-        load_src_plan(bad)
+    with pytest.raises(ValueError, match="system 'something else' names no robot model"):
+        load_plan_file(bad)
+    problem["model"] = {"kind": "a robot we do not know"}
+    bad = _rewrite(path, tmp_path / "unknown-robot.npz", problem=np.array(json.dumps(problem)))
+    with pytest.raises(ValueError, match="unknown robot model kind 'a robot we do not know'"):
+        load_plan_file(bad)
+
+
+def test_a_plan_saved_by_gljmpa_0_1_is_read(plan_file, tmp_path):
+    """Plans of version 0.1 describe the SRC robot under ``metadata``, not ``model``."""
+    import json
+
+    path = plan_file[0]
+    with np.load(path) as archive:
+        problem = json.loads(str(archive["problem"]))
+    robot = problem.pop("model")
+    problem["metadata"] = {"model": "src", "parameters": robot["parameters"], "a3": robot["a3"]}
+    old = _rewrite(path, tmp_path / "old.npz", problem=np.array(json.dumps(problem)))
+    loaded, lam, _ = load_plan_file(old)
+    assert loaded.system.model.params == models.SRCParameters(**robot["parameters"])
+    assert loaded.system.model.a3 == robot["a3"]

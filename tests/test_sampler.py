@@ -19,12 +19,12 @@ import scipy.linalg
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import models
-import planner
-from planner.sweep import run_sweep
-from planner.tableau import get_tableau
-from planner.weights import ADMISSIBILITY_RTOL, WeightKind
-from studies.sampler import (
+import gljmpa.models as models
+import gljmpa.planner as planner
+from gljmpa.planner.sweep import run_sweep
+from gljmpa.planner.tableau import get_tableau
+from gljmpa.planner.weights import ADMISSIBILITY_RTOL, WeightKind
+from gljmpa.studies.sampler import (
     ab_family_function,
     family_weights,
     sample_weights,

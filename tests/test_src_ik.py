@@ -16,15 +16,15 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-import models
-from models.src_ik import (
+import gljmpa.models as models
+from gljmpa.models.src_ik import (
     BRANCHES,
     branch_of,
     ik_solutions,
     nearest_lift,
     straight_line_bound,
 )
-from models.src_robot import output
+from gljmpa.models.src_robot import output
 
 PAPER = models.SRCParameters()
 OTHER = models.SRCParameters(l1=0.4, l2=0.7, d1=0.2, d2=0.3)

@@ -22,8 +22,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import models
-import planner
+import gljmpa.models as models
+import gljmpa.planner as planner
 
 # -- the paper's formulas, typed in ------------------------------------------------------------
 

@@ -14,9 +14,9 @@ import pickle
 import numpy as np
 import pytest
 
-import models
-from studies.cases import Case, expand_cases, problem_keys
-from studies.spec import parse_study
+import gljmpa.models as models
+from gljmpa.studies.cases import Case, expand_cases, problem_keys
+from gljmpa.studies.spec import parse_study
 
 GRID = """\
 [study]
@@ -182,7 +182,7 @@ def test_case_builds_its_problem_weights_and_guesses(grid_cases):
     np.testing.assert_array_equal(problem.y_d, case.target)
     np.testing.assert_array_equal(problem.x0, case.x0)
     assert problem.T == case.T and problem.basis.harmonics == case.harmonics
-    assert problem.system.metadata["a3"] == 0.0
+    assert problem.system.model.a3 == 0.0
     assert case.weights().name == case.weighting_name
     np.testing.assert_array_equal(case.lambda0(problem), models.paper_lambda0(2))
     by_guess = {c.guess: c for c in grid_cases if c.problem_key == case.problem_key

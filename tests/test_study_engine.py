@@ -2,7 +2,7 @@
 
 Expected values are written out by hand or computed with the standard library (``repr``,
 ``json``, ``csv``) from the task's formula, never read back from the code under test. Task
-functions live in tests/study_tasks.py so Dask workers can import them; each run of a
+functions live in tests/study_tasks.py, sent to Dask workers by value; each run of a
 ``logged`` task appends a line to its own file, which counts executions independently of the
 journal.
 """
@@ -25,17 +25,17 @@ import pytest
 import study_tasks as st
 from distributed import LocalCluster
 
-from studies.engine import (
+from gljmpa.app.progress import task_progress
+from gljmpa.studies.engine import (
     RunReport,
     SchedulerUnreachableError,
     StudyEngineError,
     journal_columns,
     run_tasks,
 )
-from studies.table import Journal, JournalError, format_value, read_table, write_table
+from gljmpa.studies.table import Journal, JournalError, format_value, read_table, write_table
 
 TESTS = Path(__file__).resolve().parent
-ROOT = TESTS.parent
 LOGGED = ("key", "status", "error", "value")  # the journal columns of st.logged, by hand
 
 
@@ -210,7 +210,7 @@ def test_in_process_and_cluster_give_identical_tables(tmp_path, scheduler):
     for mode, options in {"in_process": {"in_process": True},
                           "cluster": {"scheduler": scheduler}}.items():
         journal = Journal(tmp_path / f"{mode}.journal.csv", columns)
-        report = run_tasks(tasks, st.arithmetic, journal=journal, progress=False, **options)
+        report = run_tasks(tasks, st.arithmetic, journal=journal, progress=None, **options)
         assert (report.total, report.skipped, report.finished, report.failed) == (12, 0, 12, 0)
         assert report.workers == (1 if mode == "in_process" else 2)
         path = write_table(tmp_path / f"{mode}.csv", journal.done().values(), columns, "key")
@@ -221,9 +221,9 @@ def test_in_process_and_cluster_give_identical_tables(tmp_path, scheduler):
 def test_a_finished_study_is_skipped_without_running(tmp_path):
     tasks = st.logged_tasks(str(tmp_path), 3, 0.0)
     first = run_tasks(tasks, st.logged, journal=logged_journal(tmp_path / "j.csv"),
-                      in_process=True, progress=False)
+                      in_process=True, progress=None)
     again = run_tasks(tasks, st.logged, journal=logged_journal(tmp_path / "j.csv"),
-                      progress=False)  # no cluster is started: nothing is left to do
+                      progress=None)  # no cluster is started: nothing is left to do
     assert (first.finished, again.total, again.skipped, again.finished, again.workers) == \
         (3, 3, 3, 0, 0)
     assert [st.executions(tmp_path, key) for key, _ in tasks] == [1, 1, 1]
@@ -235,7 +235,7 @@ def test_a_raising_task_is_recorded_failed_after_one_retry(tmp_path, scheduler, 
     tasks[1][1]["raise"] = True
     options = {"in_process": True} if mode == "in_process" else {"scheduler": scheduler}
     journal = logged_journal(tmp_path / "j.csv")
-    report = run_tasks(tasks, st.logged, journal=journal, retries=1, progress=False, **options)
+    report = run_tasks(tasks, st.logged, journal=journal, retries=1, progress=None, **options)
     assert (report.finished, report.failed) == (3, 1)
     write_table(tmp_path / "t.csv", journal.done().values(), journal.columns, "key")
     assert (tmp_path / "t.csv").read_text(encoding="utf-8") == (
@@ -251,7 +251,7 @@ def test_retries_counts_reruns_in_process(tmp_path):
         tasks = st.logged_tasks(str(log_dir), 1, 0.0)
         tasks[0][1]["raise"] = True
         run_tasks(tasks, st.logged, journal=logged_journal(log_dir / "j.csv"), in_process=True,
-                  retries=retries, progress=False)
+                  retries=retries, progress=None)
         assert st.executions(log_dir, "t00") == retries + 1
 
 
@@ -260,7 +260,7 @@ def test_a_task_killing_its_worker_is_retried_once_then_failed(tmp_path):
     tasks = st.logged_tasks(str(tmp_path), 5, 0.05)
     tasks[2][1]["exit"] = True
     journal = logged_journal(tmp_path / "j.csv")
-    report = run_tasks(tasks, st.logged, journal=journal, workers=2, retries=1, progress=False)
+    report = run_tasks(tasks, st.logged, journal=journal, workers=2, retries=1, progress=None)
     assert (report.total, report.finished, report.failed, report.workers) == (5, 5, 1, 2)
     rows = journal.done()
     assert rows["t02"]["status"] == "failed"
@@ -278,7 +278,7 @@ def test_an_unreachable_scheduler_is_a_clear_error_within_seconds(tmp_path):
     with pytest.raises(SchedulerUnreachableError, match=r"'tcp://127\.0\.0\.1:9'") as caught:
         run_tasks(st.logged_tasks(str(tmp_path), 1, 0.0), st.logged,
                   journal=logged_journal(tmp_path / "j.csv"), scheduler="tcp://127.0.0.1:9",
-                  progress=False)
+                  progress=None)
     assert time.monotonic() - started < 10.0
     assert isinstance(caught.value, ConnectionError)
     assert st.executions(tmp_path, "t00") == 0
@@ -300,7 +300,7 @@ def test_bad_tasks_and_journals_are_errors(tmp_path):
 def test_a_row_with_a_foreign_column_is_a_failed_row(tmp_path):
     journal = Journal(tmp_path / "j.csv", journal_columns(["i", "x"]))  # arithmetic has more
     report = run_tasks([("a", {"i": 1})], st.arithmetic, journal=journal, in_process=True,
-                       progress=False)
+                       progress=None)
     assert report.failed == 1
     assert "that the journal does not have" in journal.done()["a"]["error"]
 
@@ -310,7 +310,7 @@ def test_ctrl_c_in_process_keeps_the_finished_rows(tmp_path):
     tasks[2][1]["interrupt"] = True
     with pytest.raises(KeyboardInterrupt):
         run_tasks(tasks, st.logged, journal=logged_journal(tmp_path / "j.csv"),
-                  in_process=True, progress=False)
+                  in_process=True, progress=None)
     assert (tmp_path / "j.csv").read_text(encoding="utf-8") == HEADER + "t00,ok,,0\nt01,ok,,10\n"
     logged_journal(tmp_path / "j.csv").open().close()  # the lock was released
 
@@ -320,12 +320,10 @@ def test_ctrl_c_in_process_keeps_the_finished_rows(tmp_path):
 
 def start_driver(tmp_path: Path, n: int, sleep: float) -> subprocess.Popen:
     """``run_logged`` on a 2-worker LocalCluster in a new session (its own process group)."""
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        [str(ROOT), str(TESTS), *filter(None, [os.environ.get("PYTHONPATH")])]))
-    code = (f"import study_tasks; study_tasks.run_logged({str(tmp_path / 'j.csv')!r}, "
-            f"{str(tmp_path)!r}, {n}, {sleep}, 2)")
-    return subprocess.Popen([sys.executable, "-c", code], env=env, start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    args = [str(tmp_path / "j.csv"), str(tmp_path), str(n), str(sleep), "2"]
+    return subprocess.Popen([sys.executable, str(TESTS / "study_tasks.py"), *args],
+                            start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
 
 
 def wait_for_rows(tmp_path: Path, driver: subprocess.Popen, count: int) -> set[str]:
@@ -364,7 +362,7 @@ def test_a_killed_run_resumes_without_rerunning_journaled_tasks(tmp_path, schedu
 
     journal = logged_journal(tmp_path / "j.csv")
     report = run_tasks(st.logged_tasks(str(tmp_path), n, 0.2), st.logged, journal=journal,
-                       scheduler=scheduler, progress=False)
+                       scheduler=scheduler, progress=None)
     assert report.skipped >= len(before)
     assert report.skipped + report.finished == n and report.failed == 0
 
@@ -402,10 +400,10 @@ def test_ctrl_c_on_a_cluster_run_keeps_rows_and_stops_the_workers(tmp_path):
 def test_progress_without_a_terminal_is_one_line_per_task(tmp_path, capsys):
     tasks = st.logged_tasks(str(tmp_path), 3, 0.0)
     run_tasks(tasks[:1], st.logged, journal=logged_journal(tmp_path / "j.csv"),
-              in_process=True, progress=False)
+              in_process=True, progress=None)
     assert capsys.readouterr().err == ""
     run_tasks(tasks, st.logged, journal=logged_journal(tmp_path / "j.csv"), in_process=True,
-              label="demo")  # stderr is captured: no terminal
+              progress=task_progress(True), label="demo")  # stderr is captured: no terminal
     lines = capsys.readouterr().err.splitlines()
     assert [line.split(" (")[0] for line in lines] == ["demo: 2/3 t01 ok", "demo: 3/3 t02 ok"]
 

@@ -13,13 +13,12 @@ from pathlib import Path
 
 import pytest
 
-from planner.cli import main
-from studies.spec import load_study, parse_study
-from studies.study import run_study
-from studies.summary import summarize
-from studies.table import read_table
-
-ROOT = Path(__file__).resolve().parents[1]
+from gljmpa.app.cli import main
+from gljmpa.app.study_figures import write_figures
+from gljmpa.studies.spec import DEFAULT_STUDY, load_study, parse_study
+from gljmpa.studies.study import run_study
+from gljmpa.studies.summary import summarize
+from gljmpa.studies.table import read_table
 
 TINY = """
 [study]
@@ -60,7 +59,7 @@ def tiny_file(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def in_process(tiny_file, tmp_path_factory):
     out = tmp_path_factory.mktemp("in_process")
-    return run_study(load_study(tiny_file), out, in_process=True, progress=False)
+    return run_study(load_study(tiny_file), out, in_process=True, progress=None)
 
 
 def test_rejected_targets_are_recorded_and_the_rest_runs(in_process):
@@ -88,22 +87,25 @@ def test_rejected_targets_are_recorded_and_the_rest_runs(in_process):
     for o in optimal:
         assert float(o["opt_length"]) >= float(o["opt_elbow_up_lower_bound"]) * (1 - 1e-9) or \
             float(o["opt_length"]) >= float(o["opt_elbow_down_lower_bound"]) * (1 - 1e-9)
-    assert (in_process.out / "fig_length_ratio.png").stat().st_size > 0
-    assert (in_process.out / "fig_workspace.png").stat().st_size > 0
+
+
+def test_the_study_figures_are_drawn_from_the_rows(in_process, tmp_path):
+    written = write_figures(in_process.rows, tmp_path)
+    assert sorted(p.name for p in written) == ["fig_length_ratio.png", "fig_workspace.png"]
+    assert all(p.stat().st_size > 0 for p in written)
 
 
 def test_local_cluster_gives_the_same_tables(in_process, tiny_file, tmp_path):
-    clustered = run_study(load_study(tiny_file), tmp_path, workers=2, progress=False)
+    clustered = run_study(load_study(tiny_file), tmp_path, workers=2, progress=None)
     assert clustered.plans.workers == 2
     for name in ("cases.csv", "optimal.csv"):
         assert (tmp_path / name).read_bytes() == (in_process.out / name).read_bytes()
 
 
 def test_a_killed_study_resumes_without_recomputing(in_process, tiny_file, tmp_path):
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
     driver = subprocess.Popen(
-        [sys.executable, "-m", "planner.cli", "study", str(tiny_file), "--out", str(tmp_path),
-         "--in-process", "--quiet"], env=env, stdout=subprocess.DEVNULL,
+        [sys.executable, "-m", "gljmpa", "study", str(tiny_file), "--out", str(tmp_path),
+         "--in-process", "--quiet"], cwd=tmp_path, stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL, start_new_session=True)
     journal = tmp_path / "cases.journal.csv"
     deadline = time.monotonic() + 240
@@ -117,7 +119,7 @@ def test_a_killed_study_resumes_without_recomputing(in_process, tiny_file, tmp_p
         driver.wait()
     done_before = journal.read_text().count("\n") - 1
     assert 5 <= done_before < 12, "the driver should be killed half-way"
-    resumed = run_study(load_study(tiny_file), tmp_path, in_process=True, progress=False)
+    resumed = run_study(load_study(tiny_file), tmp_path, in_process=True, progress=None)
     assert resumed.plans.skipped == done_before
     assert resumed.plans.finished == 12 - done_before
     assert (tmp_path / "cases.csv").read_bytes() == (in_process.out / "cases.csv").read_bytes()
@@ -164,9 +166,9 @@ def test_cli_malformed_study_names_the_line(tmp_path, capsys):
 
 
 def test_default_study_parses_and_is_about_a_minute_of_work():
-    spec = load_study(ROOT / "studies" / "default.toml")
+    spec = load_study(DEFAULT_STUDY)
     assert spec.optimizer.enabled and spec.study.seed == 2026
-    from studies.cases import expand_cases
+    from gljmpa.studies.cases import expand_cases
 
     cases = expand_cases(spec)
     assert 100 <= len(cases) <= 300 and not any(c.rejected for c in cases)

@@ -9,8 +9,8 @@ import re
 
 import pytest
 
-from planner import TABLE_I
-from studies.spec import StudyFileError, StudySpec, load_study, parse_study
+from gljmpa.planner import TABLE_I
+from gljmpa.studies.spec import StudyFileError, StudySpec, load_study, parse_study
 
 #: The example of the module docstring / the brief, complete.
 FULL = """\

@@ -11,20 +11,19 @@ import math
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numba
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from oracle import oracle_sweep
 from scipy.integrate import solve_ivp
 
-import planner
-from models import src_robot
-from planner import tableau
-from planner.steps import choose_steps
+import gljmpa.planner as planner
+from gljmpa.models import src_robot
+from gljmpa.planner import tableau
+from gljmpa.planner.oracle import oracle_sweep
+from gljmpa.planner.steps import choose_steps
 
 # -- an admissible state- and time-dependent weighting --------------------------------------
 #    Q = a I_3, S = b [I_2; 0], R = r I_2 with a = 1 + θ2² ≥ 1, |b| ≤ 1/2, r = 1 + sin²θ1/2 ≥ 1:
@@ -40,7 +39,6 @@ def _state_time_weights(t, x, u, A, B):
     return a * np.eye(n), b * np.eye(n, m), r * np.eye(m)
 
 
-ROOT = Path(__file__).resolve().parent.parent
 
 WEIGHTS = {name: planner.named_weights(name) for name in planner.TABLE_I}
 WEIGHTS["state-time"] = planner.function_weights(_state_time_weights, name="state-time")
@@ -224,7 +222,8 @@ def test_numeric_jacobians_match_analytic(paper_problem, src_numeric_jacobians, 
 
 _FRESH_PROCESS_SWEEP = """
 import numpy as np
-import models, planner
+from gljmpa import models, planner
+from gljmpa.planner import tableau  # noqa: F401 (planner.tableau below)
 problem = models.paper_problem()
 sw = planner.run_sweep(problem, planner.named_weights("JP"), problem.lambda0, steps=16,
                        tableau=planner.tableau.DOP853)
@@ -242,10 +241,9 @@ def test_sweep_compiles_with_a_populated_disk_cache(tmp_path):
     object has vanished" once numba's deque of NUMBA_FUNCTION_CACHE_SIZE (default 128) loaded
     functions no longer held them. A cache size of 2 reaches that state with two processes.
     """
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), NUMBA_FUNCTION_CACHE_SIZE="2",
-               PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), NUMBA_FUNCTION_CACHE_SIZE="2")
     for run in (1, 2):
-        proc = subprocess.run([sys.executable, "-c", _FRESH_PROCESS_SWEEP], env=env, cwd=ROOT,
+        proc = subprocess.run([sys.executable, "-c", _FRESH_PROCESS_SWEEP], env=env, cwd=tmp_path,
                               capture_output=True, text=True, timeout=300)
         last = proc.stderr.strip().splitlines()[-1:] or [""]
         assert proc.returncode == 0, f"process {run}: {last[0]}"

@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-import planner
-from planner.warm_start import straight_line_lambda
+import gljmpa.planner as planner
+from gljmpa.planner.warm_start import straight_line_lambda
 
 T = 2.5
 X0 = np.array([0.3, -0.2, 1.0])

@@ -12,9 +12,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-import models
-import planner
-from planner import tableau
+import gljmpa.models as models
+import gljmpa.planner as planner
+from gljmpa.planner import tableau
 
 I2, I3 = np.eye(2), np.eye(3)
 Z32 = np.zeros((3, 2))

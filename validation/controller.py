@@ -16,22 +16,34 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from models.src_mjcf import ARM_JOINTS, BASE_JOINTS
-
 from .momentum import dof_indices, qpos_indices
 from .reference import ReferenceMotion
 
 
-class ComputedTorque:
-    """``mjcb_control`` callback tracking the reference arm motion (states x = (φ, θ1, θ2))."""
+def actuator_indices(model, joints) -> np.ndarray:
+    """The actuator driving each of ``joints`` (ValueError naming a joint without one)."""
+    out = []
+    for name in joints:
+        jid = int(model.joint(name).id)
+        found = [a for a in range(model.nu) if model.actuator_trntype[a]
+                 == mujoco.mjtTrn.mjTRN_JOINT and int(model.actuator_trnid[a, 0]) == jid]
+        if not found:
+            raise ValueError(f"no actuator drives the arm joint {name!r}")
+        out.append(found[0])
+    return np.array(out)
 
-    def __init__(self, model, reference: ReferenceMotion, kp: float, kd: float):
+
+class ComputedTorque:
+    """``mjcb_control`` callback tracking the reference arm motion (the reduced model's state is
+    the base angle and the arm joints, ``robot.state_joints``)."""
+
+    def __init__(self, model, robot, reference: ReferenceMotion, kp: float, kd: float):
         self.reference = reference
         self.kp, self.kd = float(kp), float(kd)
-        self.base = dof_indices(model, BASE_JOINTS)
-        self.arm = dof_indices(model, ARM_JOINTS)
-        self.arm_qpos = qpos_indices(model, ARM_JOINTS)
-        self.actuators = np.array([int(model.actuator(f"tau{i + 1}").id) for i in range(2)])
+        self.base = dof_indices(model, robot.base_joints)
+        self.arm = dof_indices(model, robot.arm_joints)
+        self.arm_qpos = qpos_indices(model, robot.arm_joints)
+        self.actuators = actuator_indices(model, robot.arm_joints)
         self.M = np.zeros((model.nv, model.nv))
 
     def torque(self, model, data) -> np.ndarray:

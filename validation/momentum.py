@@ -10,8 +10,6 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from models.src_mjcf import ARM_JOINTS, BASE_JOINTS
-
 
 def dof_indices(model, names) -> np.ndarray:
     return np.array([int(model.joint(name).dofadr[0]) for name in names])
@@ -32,16 +30,19 @@ def momenta(model, data) -> tuple[np.ndarray, float]:
     return p.copy(), float(data.subtree_angmom[0, 2])
 
 
-def initial_velocities(model, qpos: np.ndarray, arm_rates: np.ndarray, a1: float, a2: float,
-                       a3: float) -> np.ndarray:
+def initial_velocities(model, robot, qpos: np.ndarray, arm_rates: np.ndarray, a1: float,
+                       a2: float, a3: float) -> np.ndarray:
     """qvel with the arm joint rates given and base rates (x', y', φ') solved so that the
     linear momentum is (a1, a2) and the angular momentum about the centre of mass is a3.
+
+    ``model`` is the ``mujoco.MjModel``, ``robot`` the :class:`~gljmpa.models.RobotModel`
+    naming its base and arm joints.
 
     Momenta are linear in qvel at fixed qpos; the map is probed with MuJoCo and solved.
     """
     data = mujoco.MjData(model)
     data.qpos[:] = qpos
-    base, arm = dof_indices(model, BASE_JOINTS), dof_indices(model, ARM_JOINTS)
+    base, arm = dof_indices(model, robot.base_joints), dof_indices(model, robot.arm_joints)
 
     def h(qvel: np.ndarray) -> np.ndarray:
         data.qvel[:] = qvel

@@ -15,9 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.sweep import run_sweep
-from planner.tableau import DOP853
-from planner.weights import named_weights
+from gljmpa.planner.sweep import run_sweep
+from gljmpa.planner.tableau import DOP853
 
 
 @dataclass(frozen=True)
@@ -43,8 +42,7 @@ def reference_motion(problem, lam: np.ndarray, dt: float) -> ReferenceMotion:
         raise ValueError(f"the horizon T = {problem.T:g} s is not a whole number of reference "
                          f"steps dt = {dt:g} s")
     system = problem.system
-    weights = named_weights("JP", system.n, system.m)  # unused: no sensitivities
-    sw = run_sweep(problem, weights, lam, steps=steps, tableau=DOP853, sensitivities=False,
+    sw = run_sweep(problem, None, lam, steps=steps, tableau=DOP853, sensitivities=False,
                    record=True)
     t = np.linspace(0.0, problem.T, steps + 1)
     u = problem.basis.controls(lam, t, system.m)

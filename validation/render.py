@@ -1,7 +1,7 @@
 """Offline rendering of MuJoCo replays to video (H.264 MP4, yuv420p) and GIF previews.
 
 Frames come from MuJoCo's own offscreen renderer (``mujoco.Renderer``), headless (see
-:mod:`validation.gl`). A top-down camera follows the system's centre of mass and keeps the
+:mod:`gljmpa.validation.gl`). A top-down camera follows the system's centre of mass and keeps the
 whole workspace in view; the target is marked, the end effector leaves a trail, and the time,
 base angle and inverse are written on each frame. Frames are streamed to the encoder
 (imageio-ffmpeg's bundled ffmpeg) as they are produced, into a temporary file that is renamed
@@ -40,13 +40,17 @@ def _interpolate(t: np.ndarray, values: np.ndarray, when: float) -> np.ndarray:
 
 
 class SceneRenderer:
-    """Renders frames of one replay: camera, trail, target and text overlay."""
+    """Renders frames of one replay: camera, trail, target and text overlay.
 
-    def __init__(self, model, replay: Replay, width: int, height: int, title: str):
+    ``model`` is the ``mujoco.MjModel``; ``robot`` the :class:`~gljmpa.models.RobotModel` that
+    names its joints and end effector.
+    """
+
+    def __init__(self, model, robot, replay: Replay, width: int, height: int, title: str):
         import mujoco
 
         self.mujoco = mujoco
-        self.model, self.replay, self.title = model, replay, title
+        self.model, self.robot, self.replay, self.title = model, robot, replay, title
         self.data = mujoco.MjData(model)
         offw, offh = model.vis.global_.offwidth, model.vis.global_.offheight
         if width > offw or height > offh:
@@ -63,16 +67,16 @@ class SceneRenderer:
         self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
         self.camera.elevation = -90.0
         self.camera.azimuth = 90.0
-        self.camera.distance = camera_distance(model)
+        self.camera.distance = camera_distance(model, robot)
         self.order = [int(model.joint(name).qposadr[0]) for name in
-                      ("base_x", "base_y", "phi", "theta1", "theta2")]
+                      (*robot.base_joints, *robot.arm_joints)]
         self.trail = self._world_trail()
         self._font = _font(max(12, height // 26))
 
     def _world_trail(self) -> np.ndarray:
         """End-effector positions in the world frame at the recorded times, (K, 3)."""
         mujoco, data = self.mujoco, self.data
-        site = self.model.site("end_effector").id
+        site = self.model.site(self.robot.ee_site).id
         out = np.empty((self.replay.t.size, 3))
         for k, q in enumerate(self.replay.qpos):
             data.qpos[self.order] = q
@@ -112,13 +116,21 @@ class SceneRenderer:
         self.renderer.close()
 
 
-def camera_distance(model) -> float:
+def camera_distance(model, robot) -> float:
     """Distance of the top-down camera that keeps the arm's full reach around the centre of
-    mass in view (vertically, the narrower side of a landscape frame), with a margin."""
-    l1 = float(model.body("link2").pos[0])
-    l2 = float(model.site("end_effector").pos[0])
-    half = float(np.max(model.geom("base").size[:2])) * math.sqrt(2)
-    radius = 1.12 * (l1 + l2 + half)
+    mass in view (vertically, the narrower side of a landscape frame), with a margin.
+
+    The reach is the end effector's distance from the base in the plane with every joint at 0
+    (the arm stretched), plus the base's half-diagonal."""
+    import mujoco
+
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    base = model.body(robot.base_body).id
+    reach = float(np.linalg.norm((data.site(robot.ee_site).xpos - data.xpos[base])[:2]))
+    sizes = [model.geom_size[g][:2] for g in range(model.ngeom) if model.geom_bodyid[g] == base]
+    half = float(np.max(sizes)) * math.sqrt(2) if sizes else 0.0
+    radius = 1.12 * (reach + half)
     fovy = math.radians(model.vis.global_.fovy)
     return radius / math.tan(fovy / 2)
 
@@ -191,26 +203,44 @@ def write_video(path: str | os.PathLike, frames: Iterator[np.ndarray], fps: floa
     return path
 
 
-def render_replay(model, replay: Replay, folder: str | os.PathLike, options: RenderOptions,
-                  *, title: str | None = None, progress: Callable[[float], None] | None = None
-                  ) -> tuple[Path, Path]:
+def _gif_size(options: RenderOptions) -> tuple[int, int]:
+    """The GIF preview's size: ``gif_width`` wide, the video's aspect, even height."""
+    return (options.gif_width,
+            max(16, round(options.gif_width * options.height / options.width / 2) * 2))
+
+
+def render_replay(model, robot, replay: Replay, folder: str | os.PathLike,
+                  options: RenderOptions, *, title: str | None = None,
+                  progress: Callable[[float], None] | None = None) -> tuple[Path, Path]:
     """video_<inverse>.mp4 and its GIF preview for one replay; returns both paths.
 
     The preview is rendered at its own size (not downscaled from the video).
     """
     folder = Path(folder)
     name = replay.inverse
-    title = title or name
-    duration = float(replay.t[-1])
-    gif_size = (options.gif_width,
-                max(16, round(options.gif_width * options.height / options.width / 2) * 2))
     jobs = [(folder / f"video_{name}.mp4", (options.width, options.height), options.fps, False),
-            (folder / f"video_{name}.gif", gif_size, options.gif_fps, True)]
+            (folder / f"video_{name}.gif", _gif_size(options), options.gif_fps, True)]
+    return tuple(_render_jobs(model, robot, replay, jobs, options, title or name, progress))
+
+
+def write_gif(model, robot, replay: Replay, path: str | os.PathLike,
+              options: RenderOptions | None = None, *,
+              progress: Callable[[float], None] | None = None) -> Path:
+    """Only the GIF preview of a replay (``options.gif_width``, ``options.gif_fps``)."""
+    options = options or RenderOptions()
+    job = (Path(path), _gif_size(options), options.gif_fps, True)
+    return _render_jobs(model, robot, replay, [job], options, replay.inverse, progress)[0]
+
+
+def _render_jobs(model, robot, replay: Replay, jobs, options: RenderOptions, title: str,
+                 progress) -> list[Path]:
+    """Render each (path, (width, height), fps, gif) of ``jobs``; one progress over all."""
+    duration = float(replay.t[-1])
     total = sum(frame_times(duration, options, fps=fps).size for _, _, fps, _ in jobs)
     done = 0
     written = []
     for path, (width, height), fps, gif in jobs:
-        scene = SceneRenderer(model, replay, width, height, title)
+        scene = SceneRenderer(model, robot, replay, width, height, title)
 
         def frames(times, scene=scene):
             nonlocal done
@@ -225,10 +255,10 @@ def render_replay(model, replay: Replay, folder: str | os.PathLike, options: Ren
                                        fps, (width, height), gif=gif))
         finally:
             scene.close()
-    return written[0], written[1]
+    return written
 
 
-def render_grid(model, replays: list[Replay], folder: str | os.PathLike,
+def render_grid(model, robot, replays: list[Replay], folder: str | os.PathLike,
                 options: RenderOptions, *, columns: int = 3,
                 progress: Callable[[float], None] | None = None) -> Path:
     """video_grid.mp4: all replays side by side, synchronised in time."""
@@ -236,7 +266,7 @@ def render_grid(model, replays: list[Replay], folder: str | os.PathLike,
     rows = math.ceil(len(replays) / columns)
     tile_w = (options.width // columns) // 2 * 2
     tile_h = (options.height // rows) // 2 * 2
-    scenes = [SceneRenderer(model, rp, tile_w, tile_h, rp.inverse) for rp in replays]
+    scenes = [SceneRenderer(model, robot, rp, tile_w, tile_h, rp.inverse) for rp in replays]
     duration = max(float(rp.t[-1]) for rp in replays)
     times = frame_times(duration, options)
 

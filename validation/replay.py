@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from models.src_mjcf import ARM_JOINTS, BASE_JOINTS, INTEGRATORS, load_model
+from gljmpa.models.robot import INTEGRATORS, RobotModel
 
 from .controller import ComputedTorque
 from .momentum import initial_velocities, momenta, qpos_indices
@@ -107,27 +107,25 @@ class Replay:
         }
 
 
-def _ee_in_base_frame(model, data) -> np.ndarray:
-    base = model.body("base")
-    rel = data.site("end_effector").xpos - data.xpos[base.id]
+def _ee_in_base_frame(model, data, robot: RobotModel) -> np.ndarray:
+    base = model.body(robot.base_body)
+    rel = data.site(robot.ee_site).xpos - data.xpos[base.id]
     R = data.xmat[base.id].reshape(3, 3)
     return (R.T @ rel)[:2]
 
 
-def src_parameters_of(problem):
-    """The SRCParameters a plan was made with (from the system's metadata)."""
-    from models.src_params import SRCParameters
-
-    meta = problem.system.metadata
-    if meta.get("model") != "src":
-        raise ValueError(f"only SRC robot plans can be replayed in MuJoCo, this one is for "
-                         f"{problem.system.name!r}")
-    return SRCParameters(**meta["parameters"]), float(meta["a3"])
+def robot_of(problem) -> RobotModel:
+    """The robot model a problem's system was derived from (ValueError if it has none)."""
+    robot = problem.system.model
+    if not isinstance(robot, RobotModel):
+        raise ValueError(f"only plans of a robot model (gljmpa.models) can be replayed in "
+                         f"MuJoCo; this one is for the system {problem.system.name!r}")
+    return robot
 
 
 def replay(problem, lam: np.ndarray, options: ReplayOptions | None = None, *,
            inverse: str = "plan", progress=None) -> Replay:
-    """Replay the plan λ of ``problem`` (an SRC robot problem) in MuJoCo.
+    """Replay the plan λ of ``problem`` (a problem of a robot model) in MuJoCo.
 
     Parameters
     ----------
@@ -137,11 +135,12 @@ def replay(problem, lam: np.ndarray, options: ReplayOptions | None = None, *,
     Raises
     ------
     ValueError
-        Bad options, a horizon that is not a whole number of steps, a non-SRC problem, or
-        parameters MuJoCo rejects.
+        Bad options, a horizon that is not a whole number of steps, a problem of no robot
+        model, or parameters MuJoCo rejects.
     """
     options = options or ReplayOptions()
-    params, a3 = src_parameters_of(problem)
+    robot = robot_of(problem)
+    a3 = robot.angular_momentum
     lam = np.asarray(lam, dtype=float)
     if lam.shape != (problem.s,) or not np.all(np.isfinite(lam)):
         raise ValueError(f"λ must be a finite vector of shape ({problem.s},), got {lam.shape}")
@@ -154,20 +153,20 @@ def replay(problem, lam: np.ndarray, options: ReplayOptions | None = None, *,
     if steps % every:
         raise ValueError(f"the horizon T = {problem.T:g} s is not a whole number of recording "
                          f"intervals of {options.record_interval:g} s")
-    model = load_model(params, timestep=h, integrator=options.integrator,
-                       target=(float(problem.y_d[1]), float(problem.y_d[2])))
+    model = robot.mujoco_model(target=problem.y_d, timestep=h, integrator=options.integrator)
     reference: ReferenceMotion = reference_motion(problem, lam, h / 2)  # RK4 stages at h/2
     data = mujoco.MjData(model)
     qpos0 = np.zeros(model.nq)
-    qi = qpos_indices(model, ("phi", *ARM_JOINTS))
+    qi = qpos_indices(model, robot.state_joints)
     qpos0[qi] = reference.x[0]
-    qvel0 = initial_velocities(model, qpos0, reference.xdot[0, 1:], options.a1, options.a2, a3)
+    qvel0 = initial_velocities(model, robot, qpos0, reference.xdot[0, 1:], options.a1,
+                               options.a2, a3)
     data.qpos[:] = qpos0
     data.qvel[:] = qvel0
     data.time = 0.0
-    order = qpos_indices(model, (*BASE_JOINTS, *ARM_JOINTS))
-    actuators = [int(model.actuator(f"tau{i + 1}").id) for i in range(2)]
-    controller = ComputedTorque(model, reference, options.kp, options.kd)
+    order = qpos_indices(model, (*robot.base_joints, *robot.arm_joints))
+    controller = ComputedTorque(model, robot, reference, options.kp, options.kd)
+    actuators = controller.actuators
     count = steps // every + 1
     rec = {"t": np.empty(count), "qpos": np.empty((count, 5)), "ee": np.empty((count, 2)),
            "tau": np.empty((count, 2)), "p": np.empty((count, 2)), "L": np.empty(count)}
@@ -177,7 +176,7 @@ def replay(problem, lam: np.ndarray, options: ReplayOptions | None = None, *,
         p, L = momenta(model, data)  # mj_forward: also refreshes ctrl through the callback
         rec["t"][j] = data.time
         rec["qpos"][j] = data.qpos[order]
-        rec["ee"][j] = _ee_in_base_frame(model, data)
+        rec["ee"][j] = _ee_in_base_frame(model, data, robot)
         rec["tau"][j] = data.ctrl[actuators]
         rec["p"][j] = p
         rec["L"][j] = L

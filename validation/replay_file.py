@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.io import atomic_write, read_archive
+from gljmpa.planner.io import atomic_write, read_archive
 
 from .replay import Replay, ReplayOptions
 

@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from planner.figures import save_figure
-from planner.weights import TABLE_I, label_of
+from gljmpa.planner.weights import TABLE_I, label_of
+from gljmpa.studies.summary import summarize
+from gljmpa.studies.table import cell_number as _number
 
-from .summary import summarize
-from .table import cell_number as _number
+from .figure_tools import save_figure
 
 
 def length_ratio_figure(rows: list[Mapping]):

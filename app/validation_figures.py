@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from planner.figures import save_figure, stacked_axes
-from planner.weights import label_of
+from gljmpa.planner.weights import label_of
+from gljmpa.validation.replay import Replay
 
-from .replay import Replay
+from .figure_tools import save_figure, stacked_axes
 
 
 def _colors(n: int):

@@ -14,13 +14,15 @@ import time
 
 import numpy as np
 
-from .iteration import plan
-from .options import PlanOptions
-from .parallel import default_workers, plan_many
-from .steps import choose_steps
-from .sweep import run_sweep
-from .tableau import get_tableau
-from .weights import TABLE_I, named_weights
+from gljmpa.planner.iteration import plan
+from gljmpa.planner.options import PlanOptions
+from gljmpa.planner.parallel import default_workers, plan_many
+from gljmpa.planner.steps import choose_steps
+from gljmpa.planner.sweep import run_sweep
+from gljmpa.planner.tableau import get_tableau
+from gljmpa.planner.weights import TABLE_I, named_weights
+
+from .arguments import add_problem_arguments, options_from_args, problem_from_args
 
 
 def _stats(samples: list[float]) -> dict:
@@ -29,10 +31,10 @@ def _stats(samples: list[float]) -> dict:
 
 
 def time_sweep(problem, inverse: str = "GLJI_AB", *, repeats: int = 7, calls: int = 200,
-               method: str = "dop853") -> dict:
+               integrator: str = "dop853") -> dict:
     """Seconds per sweep at λ0 (step count chosen for 1e-10), median of ``repeats`` batches."""
     weights = named_weights(inverse, problem.system.n, problem.system.m)
-    tableau = get_tableau(method)
+    tableau = get_tableau(integrator)
     lam = problem.lambda0
     steps, estimate, _ = choose_steps(problem, weights, lam, tableau, 1e-10)
     run_sweep(problem, weights, lam, steps=steps, tableau=tableau)  # compile
@@ -42,17 +44,17 @@ def time_sweep(problem, inverse: str = "GLJI_AB", *, repeats: int = 7, calls: in
         for _ in range(calls):
             run_sweep(problem, weights, lam, steps=steps, tableau=tableau)
         batches.append((time.perf_counter() - start) / calls)
-    return {"inverse": inverse, "method": method, "steps": steps,
+    return {"inverse": inverse, "integrator": integrator, "steps": steps,
             "estimated_error": estimate, "seconds": _stats(batches)}
 
 
 def time_oracle(problem, inverse: str = "GLJI_AB", *, repeats: int = 3,
-                method: str = "dop853") -> dict:
+                integrator: str = "dop853") -> dict:
     """Seconds per sweep of the scipy oracle at λ0, and the fast sweep's error against it."""
-    from .oracle import oracle_sweep
+    from gljmpa.planner.oracle import oracle_sweep
 
     weights = named_weights(inverse, problem.system.n, problem.system.m)
-    tableau = get_tableau(method)
+    tableau = get_tableau(integrator)
     lam = problem.lambda0
     steps, _, _ = choose_steps(problem, weights, lam, tableau, 1e-10)
     fast = run_sweep(problem, weights, lam, steps=steps, tableau=tableau)
@@ -91,9 +93,9 @@ def time_experiment(problem, options: PlanOptions, *, repeats: int = 5,
 _COLD_SCRIPT = """
 import time
 start = time.perf_counter()
-from models import paper_problem
-from planner import TABLE_I, plan
-from planner.parallel import plan_many
+from gljmpa.models import paper_problem
+from gljmpa.planner import TABLE_I, plan
+from gljmpa.planner.parallel import plan_many
 plan_many(plan, paper_problem(), TABLE_I, None)
 print(time.perf_counter() - start)
 """
@@ -143,10 +145,34 @@ def format_bench(result: dict) -> str:
         f"  cold start, new process, empty kernel cache (compiles): "
         f"{compiling['process_seconds']:.2f} s",
         f"  first run in this process: {e['first_run_seconds']:.2f} s",
-        f"one sweep ({s['inverse']}, {s['method']}, N = {s['steps']}, est. error "
+        f"one sweep ({s['inverse']}, {s['integrator']}, N = {s['steps']}, est. error "
         f"{s['estimated_error']:.1e}): median {t['median'] * 1e3:.4f} ms "
         f"(min {t['min'] * 1e3:.4f}, max {t['max'] * 1e3:.4f}, {t['runs']} batches)",
         f"scipy DOP853 oracle (rtol 1e-12): median {o['seconds']['median'] * 1e3:.1f} ms per "
         f"sweep, {o['ratio_to_fast']:.0f}x the fast sweep; fast vs oracle: |dx(T)| = "
         f"{o['x_T_error']:.1e}, |dZ(T)| = {o['Z_T_error']:.1e}",
     ])
+
+
+def add_parser(subparsers):
+    """Register ``gljmpa bench``."""
+    b = subparsers.add_parser("bench", help="time per sweep and of the six-inverse experiment")
+    add_problem_arguments(b)
+    b.add_argument("--repeats", type=int, default=5, help="timed repeats (default: 5)")
+    b.add_argument("--json", action="store_true", help="print the figures as JSON")
+    b.set_defaults(func=run)
+    return b
+
+
+def run(args) -> int:
+    import json
+    import sys
+
+    result = bench(problem_from_args(args), options_from_args(args), repeats=args.repeats,
+                   workers=args.workers)
+    if args.json:
+        json.dump(result, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        print(format_bench(result))
+    return 0

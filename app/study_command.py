@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-DEFAULT_STUDY = Path(__file__).resolve().parent / "default.toml"
+from gljmpa.studies.spec import DEFAULT_STUDY
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -32,16 +32,20 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .spec import load_study
-    from .study import run_study
-    from .summary import format_summary
+    from gljmpa.studies.spec import load_study
+    from gljmpa.studies.study import run_study
+    from gljmpa.studies.summary import format_summary
+
+    from .progress import task_progress
+    from .study_figures import write_figures
 
     spec = load_study(args.file)
     out = Path(args.out) if args.out else Path(f"study_{spec.study.name}")
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     result = run_study(spec, out, scheduler=args.scheduler, workers=args.workers,
-                       in_process=args.in_process, progress=not args.quiet)
+                       in_process=args.in_process, progress=task_progress(not args.quiet))
+    write_figures(result.rows, out)
     if args.json:
         json.dump(result.summary, sys.stdout, indent=2)
         sys.stdout.write("\n")

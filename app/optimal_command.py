@@ -3,7 +3,7 @@
 Plans the paper's problem (or the one given by the problem options) with the inverses of
 Table I, then minimises the trajectory length (or the control energy, or ∫‖x'‖² dt) subject to
 k(x(T)) = y_d from the problem's λ0, every GLJMPA solution, a straight-line warm start per
-inverse-kinematics branch and seeded random starts (:func:`planner.optimal.optimize`). Prints
+inverse-kinematics branch and seeded random starts (:func:`gljmpa.planner.optimal.optimize`). Prints
 per branch the best length, the straight-line lower bound, the starts that ended there and the
 distinct local minima, beside the GLJMPA lengths; ``--json`` prints the same as JSON and
 ``--out DIR`` writes it to ``DIR/optimal.json``.
@@ -18,13 +18,14 @@ from pathlib import Path
 
 import numpy as np
 
-from models.src_branches import is_src, src_branches
+from gljmpa.planner.io import write_json
+from gljmpa.planner.optimal import OBJECTIVES, OPTIMIZERS, OptimalOptions, OptimalResult, optimize
+from gljmpa.planner.problem import PlanningProblem
 
-from .cli import add_problem_arguments, problem_from_args, run_plans, warm_up
-from .io import write_json
-from .optimal import METHODS, OBJECTIVES, OptimalOptions, OptimalResult, optimize
-from .problem import PlanningProblem
+from .arguments import add_problem_arguments, problem_from_args
+from .plan_command import run_plans, warm_up
 from .progress import FractionProgress
+from .report import method_line, problem_line, text_table
 
 
 def _count(value: str) -> int:
@@ -66,7 +67,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     g.add_argument("--objective", choices=OBJECTIVES, default="length",
                    help="what to minimise subject to k(x(T)) = y_d: the length ∫‖x'‖dt "
                         "(smoothed), the energy ∫‖u‖²dt or ∫‖x'‖²dt (default: length)")
-    g.add_argument("--optimizer", choices=METHODS, default="SLSQP",
+    g.add_argument("--optimizer", choices=OPTIMIZERS, default="SLSQP",
                    help="scipy.optimize.minimize method (default: SLSQP)")
     g.add_argument("--random-starts", type=_count, default=4,
                    help="seeded random starts besides λ0, the plans and the branch warm "
@@ -108,11 +109,9 @@ def _plan_branch(result, branch_of) -> str:
 
 def optimal_table(problem: PlanningProblem, result: OptimalResult, plans, branch_of) -> str:
     """The readable report: per branch the optimum; then the GLJMPA lengths."""
-    a3 = problem.system.metadata.get("a3")
     eps = f" (ε = {result.smoothing:.3g})" if result.objective == "length" else ""
-    lines = [f"{problem.name}: y_d = {problem.y_d.tolist()}, T = {problem.T:g} s"
-             + (f", a3 = {a3:g}" if a3 is not None else ""),
-             f"minimise {result.objective}{eps} subject to k(x(T)) = y_d, {result.method}, "
+    lines = [problem_line(problem),
+             f"minimise {result.objective}{eps} subject to k(x(T)) = y_d, {result.optimizer}, "
              f"{len(result.starts)} starts ({result.failed} failed), {result.sweeps} sweeps, "
              f"{result.wall_time:.1f} s"]
     columns = ["branch", "best length", "lower bound", "starts", "distinct minima"]
@@ -129,34 +128,21 @@ def optimal_table(problem: PlanningProblem, result: OptimalResult, plans, branch
         found = {o.objective: o for o in b.also}
         row += [f"{found[obj].value:.6f}" if obj in found else "-" for obj in also]
         rows.append(row + [b.best_start, _state(b.x_T)])
-    lines += ["", _table(columns, rows)]
+    lines += ["", _aligned_table(columns, rows)]
     if result.unreached:
         lines.append(f"no converged start ended in: {', '.join(result.unreached)}")
     if plans:
-        method = ("the flow's limit (12)" if plans[0].method == "flow"
-                  else f"iteration (13), γ = {plans[0].gamma:g}")
-        lines += ["", f"GLJMPA, {method}, for comparison:",
-                  _table(["inverse", "status", "length", "branch", "x(T)"],
+        lines += ["", f"GLJMPA, {method_line(plans, plans[0].gamma)}, for comparison:",
+                  _aligned_table(["inverse", "status", "length", "branch", "x(T)"],
                          [[r.inverse, r.status.value, f"{r.length:.6f}",
                            _plan_branch(r, branch_of), _state(r.trajectory.x[-1])]
                           for r in plans])]
     return "\n".join(lines)
 
 
-def _state(x: np.ndarray) -> str:
-    return "(" + ", ".join(f"{v:.3f}" for v in np.where(np.abs(x) < 5e-4, 0.0, x)) + ")"
-
-
-def _table(columns: list[str], rows: list[list[str]]) -> str:
-    widths = [max(len(c), *(len(r[i]) for r in rows)) if rows else len(c)
-              for i, c in enumerate(columns)]
-
-    def line(cells):
-        return "  ".join(cell.ljust(w) if i == 0 or not _numeric(cell) else cell.rjust(w)
-                         for i, (cell, w) in enumerate(zip(cells, widths, strict=True)))
-
-    return "\n".join([line(columns), "  ".join("-" * w for w in widths),
-                      *(line(r) for r in rows)])
+def _aligned_table(columns: list[str], rows: list[list[str]]) -> str:
+    """Numeric cells right-aligned, the first column and text left-aligned."""
+    return text_table(columns, rows, right=lambda i, cell: i > 0 and _numeric(cell))
 
 
 def _numeric(cell: str) -> bool:
@@ -167,6 +153,10 @@ def _numeric(cell: str) -> bool:
     return True
 
 
+def _state(x: np.ndarray) -> str:
+    return "(" + ", ".join(f"{v:.3f}" for v in np.where(np.abs(x) < 5e-4, 0.0, x)) + ")"
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``gljmpa optimal``; 0 when some start converged, 1 otherwise."""
     show = not args.quiet
@@ -175,11 +165,11 @@ def run(args: argparse.Namespace) -> int:
         warm_up(problem)
     else:
         problem, _, plans = run_plans(args, show_progress=show)
-    tools = src_branches(problem, args.lifts) if is_src(problem) else None
+    tools = problem.system.model.branch_tools(problem, args.lifts)
     branch_of = tools.branch_of if tools else None
     starts = {r.inverse: r.lam for r in plans if r.converged}
     starts.update(tools.lift_starts if tools else {})
-    options = OptimalOptions(method=args.optimizer, smoothing=args.smoothing,
+    options = OptimalOptions(optimizer=args.optimizer, smoothing=args.smoothing,
                              integrator=args.integrator, steps=args.steps)
     bar = FractionProgress(f"optimal ({args.objective})", enabled=show)
     status = "failed"

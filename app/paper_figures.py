@@ -9,28 +9,12 @@ import os
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .io import atomic_write
-from .result import PlanResult
-from .weights import label_of
+from gljmpa.planner.result import PlanResult
+from gljmpa.planner.weights import label_of
 
-
-def save_figure(fig: Figure, path: Path) -> Path:
-    FigureCanvasAgg(fig)
-
-    def write(tmp: str) -> None:
-        fig.savefig(tmp, format=path.suffix.lstrip(".") or "png", dpi=130)
-
-    return atomic_write(path, write)
-
-
-def stacked_axes(rows: int, title: str) -> tuple[Figure, np.ndarray]:
-    fig = Figure(figsize=(8, 2.2 * rows + 0.8), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(rows, 1, sharex=True))
-    fig.suptitle(title)
-    return fig, axes
+from .figure_tools import save_figure, stacked_axes
 
 
 def _time_series_figure(results: list[PlanResult], labels, values, title: str) -> Figure:

@@ -63,3 +63,36 @@ class FractionProgress(_Progress):
 
     def __call__(self, fraction: float) -> None:
         self._advance(fraction)
+
+
+class TaskProgress:
+    """A tqdm bar over a study's tasks on a terminal; elsewhere (logs, CI) one stderr line per
+    finished task. Made by :func:`task_progress` for :func:`gljmpa.studies.engine.run_tasks`."""
+
+    def __init__(self, label: str, total: int, skipped: int, *, enabled: bool = True):
+        self.label, self.total, self.enabled = label, total, enabled
+        self.done, self.failed = skipped, 0  # a resumed study counts from where it stopped
+        self.started = time.perf_counter()
+        # disable=None: tqdm switches itself off when stderr is not a terminal.
+        self.bar = tqdm(total=total, initial=skipped, desc=label, unit="task",
+                        disable=None if enabled else True, leave=True, mininterval=0.1)
+
+    def __call__(self, key: str, status: str) -> None:
+        self.done += 1
+        self.failed += status != "ok"
+        self.bar.update(1)
+        if self.failed:
+            self.bar.set_postfix_str(f"{self.failed} failed", refresh=False)
+        if self.enabled and self.bar.disable:
+            print(f"{self.label}: {self.done}/{self.total} {key} {status} "
+                  f"({time.perf_counter() - self.started:.1f} s)", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def task_progress(enabled: bool):
+    """The engine's progress factory: a :class:`TaskProgress` per run, or None when off."""
+    if not enabled:
+        return None
+    return lambda label, total, skipped: TaskProgress(label, total, skipped)

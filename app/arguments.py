@@ -1,0 +1,90 @@
+"""Command-line options shared by the commands that plan: the problem and the iteration."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from gljmpa.planner.options import PlanOptions
+from gljmpa.planner.tableau import TABLEAUS
+from gljmpa.planner.weights import TABLE_I
+
+
+def inverses(value: str) -> list[str]:
+    """``--inverse``: a Table I name, a comma-separated list, or ``all``."""
+    if value.lower() == "all":
+        return list(TABLE_I)
+    names = [v.strip().upper() for v in value.split(",") if v.strip()]
+    unknown = [v for v in names if v not in TABLE_I]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(
+            f"unknown inverse {', '.join(unknown) or value!r}; choose from {', '.join(TABLE_I)} "
+            "or 'all'")
+    return names
+
+
+def finite(value: str) -> float:
+    """A finite float (argparse type)."""
+    try:
+        number = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{value!r} is not a number") from None
+    if not math.isfinite(number):
+        raise argparse.ArgumentTypeError(f"{value!r} is not a finite number")
+    return number
+
+
+def add_problem_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options that define the planning problem and the iteration (shared by subcommands)."""
+    from gljmpa.models import paper
+
+    g = parser.add_argument_group("problem (defaults: the paper's experiment, Sec. V)")
+    g.add_argument("--target", nargs=3, type=finite, metavar=("PHI", "XE", "YE"),
+                   default=list(paper.Y_D), help="desired output y_d (default: 0 0.6 0)")
+    g.add_argument("--x0", nargs=3, type=finite, metavar=("PHI", "TH1", "TH2"),
+                   default=list(paper.X0), help="initial state (default: 0 0 pi/8)")
+    g.add_argument("--a3", type=finite, default=paper.A3,
+                   help="angular momentum a3 [kg m^2/s] (default: 0.02)")
+    g.add_argument("--horizon", type=finite, default=paper.T, help="horizon T [s] (default 20)")
+    g.add_argument("--harmonics", type=int, default=paper.HARMONICS,
+                   help="Fourier harmonics per control (default: 2)")
+    g.add_argument("--orthonormal", action="store_true",
+                   help="use the orthonormal Fourier basis (λ0 mapped to the same u0)")
+    a = parser.add_argument_group("iteration (13)")
+    a.add_argument("--inverse", type=inverses, default=list(TABLE_I),
+                   help="a Table I name, a comma-separated list, or 'all' (default: all)")
+    a.add_argument("--gamma", type=finite, default=paper.GAMMA, help="γ (default: 0.02)")
+    a.add_argument("--tol", type=finite, default=1e-6, help="stop at ‖e‖ <= tol (1e-6)")
+    a.add_argument("--max-iter", type=int, default=PlanOptions.max_iter,
+                   help="iteration cap (default: %(default)s)")
+    a.add_argument("--method", choices=("euler", "flow"), default="euler",
+                   help="euler: the paper's iteration (13) with γ; flow: the limit of the "
+                        "continuation flow (12), independent of γ (default: euler)")
+    a.add_argument("--flow-rtol", type=finite, default=1e-8,
+                   help="tolerance of the flow's adaptive path integration (1e-8)")
+    a.add_argument("--integrator", choices=sorted(TABLEAUS), default=PlanOptions.integrator,
+                   help="fixed-step Runge-Kutta scheme of the sweep (default: dop853)")
+    a.add_argument("--steps", type=int, default=None,
+                   help="sweep steps N (default: chosen for 1e-10 accuracy)")
+    a.add_argument("--workers", type=int, default=None,
+                   help="inverses planned in parallel threads (default: one per core)")
+
+
+def problem_from_args(args: argparse.Namespace):
+    from gljmpa.models import paper_problem
+
+    return paper_problem(a3=args.a3, T=args.horizon, x0=args.x0, y_d=args.target,
+                         harmonics=args.harmonics, orthonormal=args.orthonormal)
+
+
+def options_from_args(args: argparse.Namespace) -> PlanOptions:
+    return PlanOptions(gamma=args.gamma, tol=args.tol, max_iter=args.max_iter,
+                       integrator=args.integrator, steps=args.steps)
+
+
+def add_output_arguments(parser: argparse.ArgumentParser, *, json_help: str | None) -> None:
+    """--out, --json, --quiet (``json_help`` None hides --json)."""
+    parser.add_argument("--out", default="out", help="output folder (default: out/)")
+    parser.add_argument("--json", action="store_true",
+                        help=json_help if json_help is not None else argparse.SUPPRESS)
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")

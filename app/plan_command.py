@@ -1,0 +1,97 @@
+"""``gljmpa plan``: plan with the inverses of Table I; table, JSON summary, NPZ plans, Figs. 3–6."""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import sys
+from pathlib import Path
+
+from gljmpa.planner.io import save_plan, write_json
+
+from .arguments import (
+    add_output_arguments,
+    add_problem_arguments,
+    options_from_args,
+    problem_from_args,
+)
+from .report import plan_report, summary
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "plan", help="plan with the inverses of Table I; table, JSON, NPZ, figures")
+    add_problem_arguments(p)
+    add_output_arguments(p, json_help="print the JSON summary to stdout")
+    p.add_argument("--no-figures", action="store_true", help="skip Figs. 3-6")
+    p.set_defaults(func=run)
+    return p
+
+
+def warm_up(problem) -> None:
+    """Compile (or load) the sweep kernel for ``problem`` now, so plan timings exclude it."""
+    from gljmpa.planner.sweep import run_sweep
+    from gljmpa.planner.tableau import RK4
+
+    run_sweep(problem, None, problem.lambda0, steps=1, tableau=RK4)
+
+
+def run_plans(args: argparse.Namespace, *, show_progress: bool):
+    """Plan every requested inverse; returns (problem, options, results)."""
+    from gljmpa.planner.flow import FlowOptions, plan_flow
+    from gljmpa.planner.iteration import plan
+    from gljmpa.planner.parallel import plan_many
+
+    from .progress import ErrorProgress
+
+    problem = problem_from_args(args)
+    options = options_from_args(args)
+    solve = (functools.partial(plan_flow, flow=FlowOptions(rtol=args.flow_rtol))
+             if args.method == "flow" else plan)
+    if show_progress:
+        print("loading the compiled kernels (the first run on a machine compiles them, "
+              "~10 s; later runs load them from the disk cache) ...", file=sys.stderr,
+              flush=True)
+    warm_up(problem)
+
+    def solve_with_bar(problem, name, options, progress=None):
+        bar = ErrorProgress(name, options.tol, enabled=show_progress,
+                            position=args.inverse.index(name))
+        status = "failed"
+        try:
+            result = solve(problem, name, options, progress=bar)
+            status = result.status.value
+        finally:
+            bar.close(status)
+        return result
+
+    results = plan_many(solve_with_bar, problem, args.inverse, options, workers=args.workers)
+    return problem, options, results
+
+
+def write_plan_outputs(out: Path, problem, options, results, *, figures: bool) -> dict:
+    """summary.json, plan_<INVERSE>.npz and (optionally) Figs. 3–6 into ``out``."""
+    data = summary(problem, options, results)
+    write_json(out / "summary.json", data)
+    for result in results:
+        save_plan(out / f"plan_{result.inverse}.npz", problem, result)
+    if figures:
+        from .paper_figures import write_figures
+
+        write_figures(results, problem, out)
+    return data
+
+
+def run(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    problem, options, results = run_plans(args, show_progress=not args.quiet)
+    data = write_plan_outputs(out, problem, options, results, figures=not args.no_figures)
+    if args.json:
+        json.dump(data, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        print(plan_report(problem, options, results))
+        print(f"wrote {out}/summary.json, plan_*.npz" +
+              ("" if args.no_figures else ", fig3..fig6 *.png"))
+    return 0 if all(r.converged for r in results) else 1

@@ -1,0 +1,71 @@
+"""Text and JSON reports: the planning table, the validation table, the JSON summary."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from gljmpa.planner.result import PlanResult
+
+_PLAN_COLUMNS = ("inverse", "status", "iterations", "sweeps", "error", "length", "time [s]")
+_VALIDATION_COLUMNS = ("inverse", "phi err T", "max |dphi|", "ee err T", "max |dee|",
+                       "joint err", "|L - a3|", "|p - a|", "wall [s]")
+
+
+def text_table(columns, rows, *, left: int = 1,
+               right: Callable[[int, str], bool] | None = None) -> str:
+    """Columns padded to their widest cell, a rule under the header. The first ``left`` columns
+    are left-aligned, the rest right-aligned; or ``right(i, cell)`` decides per cell."""
+    widths = [max(len(c), *(len(row[i]) for row in rows)) if rows else len(c)
+              for i, c in enumerate(columns)]
+    right = right or (lambda i, cell: i >= left)
+
+    def line(cells) -> str:
+        return "  ".join(cell.rjust(w) if right(i, cell) else cell.ljust(w)
+                         for i, (cell, w) in enumerate(zip(cells, widths, strict=True)))
+
+    return "\n".join([line(columns), "  ".join("-" * w for w in widths), *map(line, rows)])
+
+
+def results_table(results: list[PlanResult]) -> str:
+    """The results table: inverse, status, iterations, final ‖e‖, trajectory length ∫‖x'‖dt."""
+    rows = [(r.inverse, r.status.value, str(r.iterations), str(r.sweeps), f"{r.error_norm:.3e}",
+             f"{r.length:.6f}", f"{r.wall_time:.2f}") for r in results]
+    return text_table(_PLAN_COLUMNS, rows, left=2)
+
+
+def method_line(results: list[PlanResult], gamma: float) -> str:
+    """Which GLJMPA answer the results are: the flow's limit or the iteration with its γ."""
+    if results and results[0].method == "flow":
+        return "the flow's limit (12)"
+    return f"iteration (13), γ = {gamma:g}"
+
+
+def problem_line(problem) -> str:
+    """The problem in one line: its name, target, horizon and the robot's momentum."""
+    model = problem.system.model
+    about = f", {model.describe()}" if model is not None else ""
+    return f"{problem.name}: y_d = {problem.y_d.tolist()}, T = {problem.T:g} s{about}"
+
+
+def plan_report(problem, options, results: list[PlanResult]) -> str:
+    """The problem in one line, then the results table."""
+    return (f"{problem_line(problem)}, {method_line(results, options.gamma)}\n"
+            + results_table(results))
+
+
+def validation_table(metrics: list[dict]) -> str:
+    """Per replay: agreement of MuJoCo with the planner, momentum drift, wall time."""
+    rows = [(m["inverse"], *(f"{m[k]:.2e}" for k in (
+        "phi_error", "max_phi_deviation", "ee_error", "max_ee_deviation",
+        "joint_tracking_error", "angular_momentum_drift", "linear_momentum_drift")),
+        f"{m['wall_time']:.2f}") for m in metrics]
+    return text_table(_VALIDATION_COLUMNS, rows)
+
+
+def summary(problem, options, results: list[PlanResult]) -> dict:
+    """The JSON summary: ``{"problem": …, "options": …, "results": […]}``."""
+    return {
+        "problem": problem.to_dict(),
+        "options": {k: getattr(options, k) for k in options.__dataclass_fields__},
+        "results": [r.to_dict() for r in results],
+    }

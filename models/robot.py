@@ -1,0 +1,166 @@
+"""A robot as data: what every layer above the planner may ask of a robot model.
+
+A :class:`RobotModel` owns its reduced model (a :class:`~gljmpa.planner.ControlAffineSystem`
+whose ``model`` is the robot), builds planning problems for it, saves and loads itself, knows its
+MuJoCo model and the names of its joints and sites, and, where it has them, its inverse-kinematics
+branches. Code above this layer asks the model, never a string tag. Saved plans and replays store
+``to_dict()``; :func:`model_from_dict` is the one place a stored ``kind`` picks the class.
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from gljmpa.planner.basis import FourierBasis
+from gljmpa.planner.problem import PlanningProblem
+from gljmpa.planner.system import ControlAffineSystem
+
+#: MuJoCo's integrators, as an MJCF ``<option integrator=…>`` names them.
+INTEGRATORS = ("RK4", "Euler", "implicit", "implicitfast")
+
+
+@dataclass(frozen=True)
+class BranchTools:
+    """What the optimizer and the studies need about a robot's inverse-kinematics branches.
+
+    branch_of : callable (x_T) -> str     the branch a state lies in
+    lower_bound : callable (branch) -> float   a lower bound on the length in that branch
+    branch_starts : dict branch → λ       a warm start aimed at each branch
+    lift_starts : dict label → λ          warm starts to the other windings of the joints
+    """
+
+    branch_of: Callable[[np.ndarray], str]
+    lower_bound: Callable[[str], float]
+    branch_starts: dict[str, np.ndarray]
+    lift_starts: dict[str, np.ndarray]
+
+
+class RobotModel(abc.ABC):
+    """The interface of a robot model (see the module docstring).
+
+    Joint names refer to the robot's MJCF: ``base_joints`` move the free-floating base,
+    ``arm_joints`` are the actuated joints, ``state_joints`` are the joints whose positions are
+    the reduced model's state x, in order; ``ee_site`` is the end effector and ``base_body``
+    the body whose frame the output is expressed in.
+    """
+
+    kind: ClassVar[str]
+    base_joints: ClassVar[tuple[str, ...]]
+    arm_joints: ClassVar[tuple[str, ...]]
+    state_joints: ClassVar[tuple[str, ...]]
+    ee_site: ClassVar[str]
+    base_body: ClassVar[str]
+
+    @property
+    @abc.abstractmethod
+    def system(self) -> ControlAffineSystem:
+        """The reduced model; its ``model`` is this robot."""
+
+    @property
+    @abc.abstractmethod
+    def angular_momentum(self) -> float:
+        """The angular momentum about the centre of mass the reduced model assumes."""
+
+    @abc.abstractmethod
+    def to_dict(self) -> dict:
+        """JSON-ready description, ``{"kind": …, …}``, that :meth:`from_dict` reads back."""
+
+    @classmethod
+    @abc.abstractmethod
+    def from_dict(cls, data: dict) -> RobotModel:
+        """The model described by ``data`` (ValueError naming what is wrong)."""
+
+    @abc.abstractmethod
+    def mjcf(self, *, target: np.ndarray, timestep: float, integrator: str) -> str:
+        """MJCF text of the robot, with a marker at the output ``target``."""
+
+    def mujoco_model(self, *, target: np.ndarray, timestep: float = 0.001,
+                     integrator: str = "RK4"):
+        """The compiled ``mujoco.MjModel`` of :meth:`mjcf` (ValueError if MuJoCo rejects it)."""
+        import mujoco
+
+        try:
+            return mujoco.MjModel.from_xml_string(
+                self.mjcf(target=target, timestep=timestep, integrator=integrator))
+        except ValueError as exc:
+            raise ValueError(f"MuJoCo rejected the model of the {self.system.name}: {exc}"
+                             ) from None
+
+    def describe(self) -> str:
+        """A few words for report headers."""
+        return self.system.name
+
+    def problem(self, *, x0, y_d, T: float, harmonics: int = 2, orthonormal: bool = False,
+                lambda0=None, name: str = "problem") -> PlanningProblem:
+        """A planning problem for this robot with the Fourier basis of (11)."""
+        basis = FourierBasis(T=T, harmonics=harmonics, orthonormal=orthonormal)
+        return PlanningProblem(system=self.system, x0=x0, y_d=y_d, basis=basis, lambda0=lambda0,
+                               name=name)
+
+    def branch_tools(self, problem: PlanningProblem, lifts: int = 1) -> BranchTools | None:
+        """Inverse-kinematics branches of ``problem``'s target, or None when unknown."""
+        return None
+
+
+_KINDS: dict[str, type[RobotModel]] = {}
+
+
+def register(cls: type[RobotModel]) -> type[RobotModel]:
+    """Class decorator: make ``cls`` loadable by :func:`model_from_dict` under ``cls.kind``."""
+    _KINDS[cls.kind] = cls
+    return cls
+
+
+def model_from_dict(data) -> RobotModel:
+    """The robot model a saved ``to_dict()`` describes.
+
+    Raises
+    ------
+    ValueError
+        ``data`` is not a mapping with a known ``kind``, or the model rejects its contents.
+    """
+    if not isinstance(data, dict):
+        raise ValueError(f"a robot model must be described by a JSON object, got "
+                         f"{type(data).__name__}")
+    kind = data.get("kind")
+    if kind not in _KINDS:
+        raise ValueError(f"unknown robot model kind {kind!r}; known: {', '.join(sorted(_KINDS))}")
+    return _KINDS[kind].from_dict(data)
+
+
+def problem_from_dict(data) -> PlanningProblem:
+    """Rebuild a planning problem from ``PlanningProblem.to_dict()`` of a robot's problem.
+
+    Plans saved by gljmpa 0.1 describe the SRC robot under ``metadata`` instead of ``model``;
+    they are read too.
+
+    Raises
+    ------
+    ValueError
+        Not a robot problem, or an incomplete or invalid description (the message says which).
+    """
+    if not isinstance(data, dict):
+        raise ValueError(f"the problem description must be a JSON object, got "
+                         f"{type(data).__name__}")
+    described = data.get("model")
+    legacy = data.get("metadata")
+    if described is None and isinstance(legacy, dict) and legacy.get("model") == "src":
+        described = {"kind": "src", "parameters": legacy.get("parameters"),
+                     "a3": legacy.get("a3")}
+    if described is None:
+        raise ValueError(f"the problem of system {data.get('system', '?')!r} names no robot "
+                         "model, so it cannot be rebuilt")
+    model = model_from_dict(described)
+    try:
+        basis = data["basis"]
+        return model.problem(x0=data["x0"], y_d=data["y_d"], T=float(data["T"]),
+                             harmonics=int(basis["harmonics"]),
+                             orthonormal=bool(basis["orthonormal"]),
+                             lambda0=data["lambda0"], name=str(data.get("name", "problem")))
+    except (KeyError, TypeError) as exc:
+        raise ValueError(f"incomplete problem description: missing or malformed {exc}") from None
