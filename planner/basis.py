@@ -2,7 +2,7 @@
 
 The paper's basis is the truncated Fourier series
 ``P_b(t) = (1, sin ωt, cos ωt, …, sin pωt, cos pωt)``, ω = 2π/T. It is used *as listed* by
-default (NOTES.md point 1), so λ0 = (0, 0.04, 0, 0, 0, 0, 0.04, 0, 0, 0) means
+default (docs/conventions.md §1), so λ0 = (0, 0.04, 0, 0, 0, 0, 0.04, 0, 0, 0) means
 u1 = u2 = 0.04 sin ωt. The orthonormal variant scales the functions by 1/√T and √(2/T) so that
 ∫ P_bᵀ P_b dt = I.
 

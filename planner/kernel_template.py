@@ -1,9 +1,9 @@
-"""Source of the compiled kernels, instantiated per system by :mod:`planner.kernels`.
+"""Source of the compiled kernels, instantiated per system by :mod:`gljmpa.planner.kernels`.
 
 This file is a template, not a module to import for its functions: the names bound in the
 block below are replaced, for each system, by the system's compiled functions and its
 dimensions (compile-time constants, so numba unrolls the small loops). Everything after the
-``KERNEL SOURCE`` marker is the kernel text; see :mod:`planner.sweep` for the notation and
+``KERNEL SOURCE`` marker is the kernel text; see :mod:`gljmpa.planner.sweep` for the notation and
 the equations.
 """
 

@@ -1,4 +1,4 @@
-"""Compiled kernels per system: :mod:`planner.kernel_template` instantiated and cached on disk.
+"""Compiled kernels per system: :mod:`~gljmpa.planner.kernel_template` instantiated, cached on disk.
 
 The sweep kernel calls the system's compiled functions (f, g, A, k, C), the basis and the
 weight update. Passed as arguments, numba would type them as first-class functions, whose

@@ -1,6 +1,6 @@
-"""A slow, obviously-correct sweep: the equations of NOTES.md integrated by scipy's DOP853.
+"""A slow, obviously-correct sweep: the equations of docs/conventions.md by scipy's DOP853.
 
-The test suite's oracle for the compiled kernel (``tests/oracle.py``), and the reference of
+The test suite's oracle for the compiled kernel, and the reference of
 ``gljmpa bench``. It shares no code with the kernel: the weights (Q, S, R) are evaluated from
 their definitions with numpy and P(t) is an explicit block-diagonal matrix.
 """

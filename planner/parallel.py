@@ -33,7 +33,7 @@ def plan_many(solve: Solver, problem, inverses: Sequence, options, *,
     Parameters
     ----------
     solve : callable
-        :func:`planner.plan` or :func:`planner.plan_flow` (or a partial of them).
+        :func:`gljmpa.planner.plan` or :func:`gljmpa.planner.plan_flow` (or a partial of them).
     inverses : sequence of str or LagrangianWeights
     workers : int, optional
         Threads (default: one per available core, at most ``len(inverses)``); 1 runs in turn.

@@ -12,7 +12,7 @@ produces that velocity at each instant, with the drift subtracted, is the least-
     λ0 = argmin_λ ∫_0^T ‖P(t) λ − u*(t)‖² dt
        ⟺  (∫ P_bᵀ P_b dt) Λ_i = ∫ P_bᵀ u*_i dt      for each input i
 
-with Λ_i the coefficients of u_i (λ input-major, λ[i·nb + k], see :mod:`planner.sweep`). The
+with Λ_i the coefficients of u_i (λ input-major, λ[i·nb + k], see :mod:`gljmpa.planner.sweep`). The
 Gram matrix is the basis' exact one; the right-hand side is integrated by Gauss–Legendre
 quadrature on [0, T].
 

@@ -1,9 +1,9 @@
 """Studies: many independent planning cases, described, run on Dask, and tabulated.
 
-- :mod:`studies.spec` — the study file (TOML): :func:`load_study`, :func:`parse_study`;
-- :mod:`studies.cases` — its expansion into :class:`Case` objects: :func:`expand_cases`;
-- :mod:`studies.sampler` — random admissible weightings, the AB family, JSON weighting specs;
-- :mod:`studies.engine`, :mod:`studies.table` — running tasks and writing their results.
+- :mod:`gljmpa.studies.spec` — the study file (TOML): :func:`load_study`, :func:`parse_study`;
+- :mod:`gljmpa.studies.cases` — its expansion into :class:`Case` objects: :func:`expand_cases`;
+- :mod:`gljmpa.studies.sampler` — random admissible weightings, the AB family, JSON weighting specs;
+- :mod:`gljmpa.studies.engine`, :mod:`gljmpa.studies.table` — running tasks, writing their rows.
 """
 
 from .cases import Case, expand_cases, problem_keys

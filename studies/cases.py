@@ -19,7 +19,7 @@ or weightings:
 
 ==========  ======================================================================
 stream 0    random targets (``[targets] kind = "random"``)
-stream 1    random weightings (:func:`studies.sampler.sample_weights`)
+stream 1    random weightings (:func:`gljmpa.studies.sampler.sample_weights`)
 stream 2    random guess k: ``default_rng([seed, 2, k])``, the same vector for every problem
             (of the same size s)
 ==========  ======================================================================
@@ -82,7 +82,7 @@ class Case:
     x0 : (3,) tuple            initial state (φ, θ1, θ2)
     a3, T : float              angular momentum, horizon
     harmonics : int            Fourier harmonics per input
-    weighting : dict           :func:`studies.sampler.weighting_spec` (read-only)
+    weighting : dict           :func:`gljmpa.studies.sampler.weighting_spec` (read-only)
     weighting_name : str
     method : str               ``"euler"`` or ``"flow"``
     gamma : float or None      Euler step γ (None for the flow)
@@ -266,7 +266,7 @@ def expand_cases(spec: StudySpec) -> list[Case]:
     Parameters
     ----------
     spec : StudySpec
-        From :func:`studies.spec.load_study` or :func:`studies.spec.parse_study`.
+        From :func:`gljmpa.studies.spec.load_study` or :func:`gljmpa.studies.spec.parse_study`.
 
     Returns
     -------

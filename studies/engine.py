@@ -11,7 +11,7 @@ returns a row (a dict of column → value), and the engine adds three columns of
            single spaces), empty otherwise; the row's other columns are then empty
 =========  ======================================================================
 
-Every finished task is appended to a :class:`~studies.table.Journal` at once, so a run killed
+Every finished task is appended to a :class:`~gljmpa.studies.table.Journal` at once, so a run killed
 at any moment resumes where it stopped: tasks whose key is in the journal are not run again.
 The engine adds no randomness of its own: a row depends on its payload only, whichever mode
 ran it and in whatever order tasks finished.

@@ -1,6 +1,6 @@
 """Weightings for studies: random admissible constant weights, the AB family, JSON specs.
 
-Admissible weights (Sec. III, :func:`planner.weights.check_admissible`)::
+Admissible weights (Sec. III, :func:`gljmpa.planner.weights.check_admissible`)::
 
     Q = Qᵀ ≥ 0,    R = Rᵀ > 0,    Q − S R⁻¹ Sᵀ ≥ 0          (⟺ Ω = [[Q, S], [Sᵀ, R]] ≥ 0)
 
@@ -109,8 +109,8 @@ def sample_weights(rng: np.random.Generator, n: int, m: int, count: int, *,
       form with K = Q^{+1/2} S R^{-1/2}, ‖K‖ ≤ 1 (Ω ≥ 0 forces range S ⊂ range Q), so the
       draws cover the cone, within the eigenvalue range, up to its boundary ‖K‖ = 1.
 
-    Each weighting is checked by :func:`planner.weights.constant_weights`; a draw that round-off
-    pushes past the check's tolerance (not observed in 10⁵ draws) is redrawn.
+    Each weighting is checked by :func:`~gljmpa.planner.weights.constant_weights`; a draw that
+    round-off pushes past the check's tolerance (not observed in 10⁵ draws) is redrawn.
 
     Parameters
     ----------
@@ -153,7 +153,7 @@ def sample_weights(rng: np.random.Generator, n: int, m: int, count: int, *,
 def ab_family_function(alpha: float):
     """(t, x, u, A, B) -> (α AᵀA, α AᵀB, BᵀB), compiled by numba with α a constant.
 
-    The AB family as general function weights (:func:`planner.weights.function_weights`):
+    The AB family as general function weights (:func:`gljmpa.planner.weights.function_weights`):
     a second, independent route to the weights that :func:`family_weights` computes in the
     sweep directly; the tests compare the two.
     """
@@ -204,7 +204,7 @@ def family_weights(family: str, alpha: float) -> LagrangianWeights:
     as I − α Π_B has eigenvalues 1 and 1 − α. α = 0 is JP with the control measured by
     ‖B u‖ = ‖g(x) u‖ (Q = S = 0); α = 1 is GLJI(AB) (Table I, J_4).
 
-    The sweep computes these weights directly (:func:`planner.weights.ab_weights`: W' =
+    The sweep computes these weights directly (:func:`gljmpa.planner.weights.ab_weights`: W' =
     α Z'ᵀZ' + (1 − α)(BP)ᵀ(BP)), so every α shares the compiled kernel; objects are cached
     per (family, α). :func:`ab_family_function` is the same family as general function
     weights, for cross-checks.

@@ -58,6 +58,17 @@ def test_planning_problem_rejects_bad_fields(paper_problem, field, value, match)
         planner.PlanningProblem(**kwargs)
 
 
+@pytest.mark.parametrize("harmonics, s", [(0, 2)])
+def test_too_small_a_basis_is_rejected(harmonics, s):
+    """s = m · (2 · harmonics + 1) coefficients cannot steer r = 3 outputs when s < 3: J is
+    r × s, M = J W⁻¹ Jᵀ is singular for every λ. Rejected before any sweep (it used to run
+    and report singular)."""
+    from gljmpa.models import paper_problem
+
+    with pytest.raises(ValueError, match=rf"the basis is too small: s = m \* 1 = {s} .*r = 3"):
+        paper_problem(harmonics=harmonics)
+
+
 def test_planning_problem_needs_a_system(paper_problem):
     with pytest.raises(TypeError, match="system must be a ControlAffineSystem, got str"):
         planner.PlanningProblem(system="SRC", x0=paper_problem.x0, y_d=paper_problem.y_d,
@@ -163,7 +174,7 @@ def test_rank_deficient_system_is_reported_singular(singular_system):
 
 
 def test_stretched_src_arm_is_reported_singular():
-    # NOTES.md point 8.  With a3 = 0 there is no drift; with u2 ≡ 0 and θ2(0) = 0 the arm stays
+    # docs/conventions.md §7. With a3 = 0 there is no drift; with u2 ≡ 0 and θ2(0) = 0 the arm stays
     # stretched, θ2(T) = 0, where det ∂(x_e, y_e)/∂(θ1, θ2) = l1 l2 sin θ2 = 0: rank J <= 2 < 3.
     lam0 = np.array([0.0, 0.04, 0, 0, 0, 0, 0, 0, 0, 0])
     problem = models.paper_problem(a3=0.0, x0=(0.0, 0.0, 0.0), lambda0=lam0)

@@ -93,3 +93,11 @@ def test_plan_method_flow_json(tmp_path, capsys):
     (entry,) = data["results"]
     assert entry["method"] == "flow" and entry["status"] == "converged"
     assert entry["error"] <= 1e-10 and entry["max_defect"] >= 0.0
+
+
+def test_harmonics_zero_is_rejected_before_planning(tmp_path, capsys):
+    code = main(["plan", "--harmonics", "0", "--out", str(tmp_path / "run"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.startswith("gljmpa: error: the basis is too small") and err.count("\n") == 1
+    assert not (tmp_path / "run").exists()  # nothing was planned or written

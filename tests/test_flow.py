@@ -70,7 +70,7 @@ def test_two_tolerances_give_the_same_limit(paper_flows):
 
 
 def test_flow_limit_differs_from_the_euler_iterate(paper_flows, paper_problem):
-    # NOTES.md point 6: with γ = 0.02 the Euler iteration lands elsewhere than the flow's limit.
+    # docs/conventions.md §6: with γ = 0.02 the Euler iteration lands elsewhere than the limit.
     euler = planner.plan(paper_problem, "GLJI_AB")
     fine = paper_flows[1e-9]
     assert np.linalg.norm(euler.lam - fine.lam) > 1e-2 * np.linalg.norm(fine.lam)
@@ -95,3 +95,43 @@ def test_flow_on_a_singular_system_reports_singular(singular_system):
     assert "sigma_min" in result.message
     for array in (result.lam, result.error, result.history.error_norm):
         assert np.all(np.isfinite(array))
+
+
+# -- the same statuses and caps as the Euler iteration --------------------------------------------
+
+
+def test_flow_honours_max_steps(paper_problem):
+    """The paper's GLJI3 path needs N = 256 steps part of the way (for the flow's 1e-12
+    sweep accuracy, 128 at λ0): a cap of 128 stops it as inaccurate, naming where, as Euler
+    does. (Before: the cap was ignored and the path refined to 256.)"""
+    result = plan_flow(paper_problem, "GLJI3", planner.PlanOptions(max_steps=128))
+    assert result.status is planner.Status.INACCURATE, result.message
+    assert "max_steps = 128" in result.message and "at s = " in result.message
+    assert result.steps == 128
+    for array in (result.lam, result.error, result.history.error_norm):
+        assert np.all(np.isfinite(array))
+
+
+def test_a_refinement_that_cannot_reach_its_target_stops_the_plan(paper_problem):
+    """refine_steps' SweepAccuracyError becomes the status inaccurate (it used to escape from
+    plan_flow as an exception): an unreachable target with N <= 200 < 256 steps."""
+    from gljmpa.planner.grid import SweepGrid
+    from gljmpa.planner.result import PlanStop
+
+    grid = SweepGrid(paper_problem, planner.named_weights("JP"),
+                     planner.PlanOptions(max_steps=200), paper_problem.lambda0)
+    ev = grid.evaluate(paper_problem.lambda0, "at lambda0")
+    grid.tol = 1e-30  # no step count reaches this
+    with pytest.raises(PlanStop) as stop:
+        grid.refine(ev, 1.0, "at s = 0.5")
+    assert stop.value.status is planner.Status.INACCURATE
+    assert "at s = 0.5" in stop.value.detail and "N <= 200" in stop.value.detail
+
+
+def test_a_spent_path_budget_has_its_own_status(paper_problem):
+    result = plan_flow(paper_problem, "JP", flow=FlowOptions(max_path_sweeps=20))
+    assert result.status is planner.Status.PATH_BUDGET
+    assert result.message.startswith("stopped: the flow's path spent its sweep budget")
+    assert "more than 20 sweeps before s = 1" in result.message
+    assert "iteration cap" not in result.message
+    assert result.gamma is None and result.to_dict()["gamma"] is None

@@ -2,7 +2,7 @@
 
 GLJMPA (13) returns *a* solution of k(x_λ(T)) = y_d, and which one depends on the Jacobian
 inverse. To compare, this module finds the best solution an optimiser can find in the same
-control space u = P(t) λ: for a :class:`~planner.problem.PlanningProblem` it solves
+control space u = P(t) λ: for a :class:`~gljmpa.planner.problem.PlanningProblem` it solves
 
     minimise  J(λ)   over λ ∈ R^s   subject to   e(λ) = k(x_λ(T)) − y_d = 0
 
@@ -13,7 +13,7 @@ with one of the objectives
     "kinetic"  K(λ)   = ∫ ‖x'‖² dt             the state's 'kinetic energy'
 
 by SLSQP (default) or trust-constr, with exact gradients: ∂ℓ_ε/∂λ and ∂K/∂λ come from the
-sweep (:func:`planner.sweep.run_sweep`, the derivatives of the discrete sweep), ∂E/∂λ = 2 G λ,
+sweep (:func:`~gljmpa.planner.sweep.run_sweep`, derivatives of the discrete sweep), ∂E/∂λ = 2 G λ,
 and the constraint Jacobian is ∂e/∂λ = C(x(T)) Z(T) (eq. (5)). One sweep per point serves the
 objective, the constraint and both gradients.
 
@@ -46,9 +46,9 @@ A start *fails* — it is counted, not used as a minimum — when the optimiser 
 success, when ‖e‖₂ at its end exceeds ``constraint_tol``, when a sweep is not finite, or when the
 sweep's step count cannot be verified accurate at its end.
 
-**Step count.** N is chosen per start by step doubling (:func:`planner.steps.choose_steps`,
+**Step count.** N is chosen per start by step doubling (:func:`gljmpa.planner.steps.choose_steps`,
 target ``sweep_tol``) and re-verified at the optimum (N against 2N: the end values of
-:func:`planner.steps.richardson_error` and the objective, relative, with the length's slack);
+:func:`gljmpa.planner.steps.richardson_error` and the objective, relative, with the length's slack);
 when the estimate exceeds 10 × ``sweep_tol``, N is refined and the optimisation resumed from
 there. Reported values come from the 2N-step sweep.
 
