@@ -36,7 +36,7 @@ def test_step_cap_stops_as_inaccurate(paper_problem):
 
 
 def test_round_off_floor_stops_refinement_with_a_warning(paper_problem, monkeypatch):
-    import planner.steps as steps_module
+    import gljmpa.planner.steps as steps_module
 
     # An estimate that stops shrinking (as round-off does) from 2^8 steps on.
     monkeypatch.setattr(steps_module, "richardson_error",

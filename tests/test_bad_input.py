@@ -147,7 +147,8 @@ def test_glji_step_raises_on_singular_inputs():
     assert info.value.sigma_min == 0.0
     with pytest.raises(planner.SingularStepError, match="W is not positive definite"):
         planner.glji_step(np.eye(2, 3), np.diag([1.0, 0.0, -1.0]), np.ones(2), 0.1, 1e-9)
-    with pytest.raises(planner.SingularStepError, match="singular"):  # r > s: rank < r
+    # r > s: rank J < r whatever J is ("singular" alone would match any of the messages)
+    with pytest.raises(planner.SingularStepError, match="J is 3 x 2, more outputs than"):
         planner.glji_step(np.ones((3, 2)), np.eye(2), np.ones(3), 0.1, 1e-9)
     # nearly singular: σ_min/σ_max = 1e-12 below singular_tol
     J = np.diag([1.0, 1e-12])
@@ -225,8 +226,10 @@ def test_escape_before_T_at_lambda0_with_default_options(riccati):
     # Same failure with the default (automatic) step selection: the message must say that the
     # sweep is not finite, not blame the integration accuracy.
     problem = _riccati_problem(riccati, 2.0, 1.0)
-    with pytest.raises(ValueError, match=r"not finite|non-finite"):
+    not_finite = r"the sweep (at lambda0 |at this λ )?is not finite"
+    with pytest.raises(ValueError, match=not_finite) as info:
         planner.plan(problem, "JP")
+    assert "accura" not in str(info.value)
 
 
 @pytest.mark.parametrize("steps", [None, 200])

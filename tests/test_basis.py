@@ -1,4 +1,5 @@
-"""The Fourier control basis (11) and the basis-scaling invariance of GLJMPA (NOTES.md point 1).
+"""The Fourier control basis (11) and the basis-scaling invariance of GLJMPA
+(docs/conventions.md §1).
 
 References: the functions (1, sin ωt, cos ωt, …) written out here; their Gram matrices by
 adaptive quadrature and in closed form (∫ sin² = ∫ cos² = T/2 over whole periods). Invariance:

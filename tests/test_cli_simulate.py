@@ -30,7 +30,7 @@ def test_simulate_plans_replays_and_writes(simulated, capsys):
     data = json.loads((out / "validation.json").read_text())
     (entry,) = data["results"]
     assert entry["inverse"] == "GLJI_AB"
-    # The figures for RK4 at 1 ms (NOTES.md: physics reproduces the plan to ~1e-7).
+    # RK4 at 1 ms (docs/conventions.md §12: physics reproduces the plan to ~1e-7).
     assert entry["phi_error"] <= 1e-5 and entry["ee_error"] <= 1e-5
     assert entry["angular_momentum_drift"] <= 1e-9 and entry["linear_momentum_drift"] <= 1e-9
     for name in ("summary.json", "plan_GLJI_AB.npz", "replay_GLJI_AB.npz",

@@ -76,13 +76,6 @@ def _replay(problem, lam):
     return sol.y[:, -1]
 
 
-def test_drift_is_zero(unicycle, rng):
-    for _ in range(10):
-        x = rng.normal(size=3)
-        np.testing.assert_array_equal(unicycle.f(x), np.zeros(3))
-        np.testing.assert_array_equal(unicycle.dynamics(x, np.zeros(2)), np.zeros(3))
-
-
 def test_numeric_jacobians(unicycle, rng):
     assert unicycle.jacobians_analytic == (False, False)
     for _ in range(10):

@@ -6,7 +6,7 @@ Independent sources:
   of mass is at (x, y), orientation φ; joint θ1 at the base's centre of mass; link 1's centre
   of mass at d1 along it; joint θ2 at l1 along link 1; link 2's centre of mass at d2 and the
   end effector at l2 along link 2; link inertias I1, I2 about the links' centres of mass
-  (NOTES.md point 3). The Jacobians of these positions are taken by complex-step
+  (docs/conventions.md §4). The Jacobians of these positions are taken by complex-step
   differentiation (exact to round-off), so the planar mass matrix Σ m_i J_iᵀ J_i +
   Σ I_i j_ωᵀ j_ω and the momenta come from the positions alone, not from the code under test;
 - the paper's F, G, H of (16) (typed in) and the barycentric constants of (15);
@@ -124,7 +124,7 @@ def point_mass_momenta(p, q, qdot, mujoco_like: bool = False, about=None):
 
 
 def barycentric(p, mujoco_like: bool = False):
-    """A, B, C, D of (15), with I1 → B and I2 → C (NOTES.md point 3)."""
+    """A, B, C, D of (15), with I1 → B and I2 → C (docs/conventions.md §4)."""
     mt = p.M + p.m1 + p.m2
     _, I1, I2 = inertias(p, mujoco_like)
     B = (p.m1 * p.m2 * (p.l1 - p.d1) ** 2 + p.M * (p.m1 * p.d1**2 + p.m2 * p.l1**2)) / mt + I1
@@ -264,7 +264,7 @@ def test_masses_and_inertias(I1, I2):
         assert b.mass[0] == mass, body
         assert b.inertia[2] == inertia, body  # about z, the only axis that turns
     assert m.body_subtreemass[0] == pytest.approx(p.M + p.m1 + p.m2, rel=1e-15)
-    assert TINY_INERTIA <= 1e-9  # NOTES.md point 3
+    assert TINY_INERTIA <= 1e-9  # docs/conventions.md §4
 
 
 def test_no_gravity_contacts_or_joint_losses(paper_model):
@@ -365,7 +365,7 @@ def test_mass_matrix_random_parameters_with_link_inertias(rng):
             want = mass_matrix(p, q)
             np.testing.assert_allclose(mujoco_mass_matrix(m, d, q), want, rtol=0,
                                        atol=1e-13 * np.abs(want).max())
-            # MuJoCo's kinetic energy ½ q'ᵀ M q' is (15) (typo fixed, NOTES.md point 2)
+            # MuJoCo's kinetic energy ½ q'ᵀ M q' is (15) (typo fixed, docs/conventions.md §9)
             qdot = rng.normal(size=5)
             _, _, phid, t1d, t2d = qdot
             w1, w12 = phid + t1d, phid + t1d + t2d
@@ -393,7 +393,7 @@ def test_angular_momentum_about_the_centre_of_mass_is_F_G_H(case, linear, rng):
 
     About the centre of mass, L_c = F φ' + G θ1' + H θ2' whatever the linear momentum (the
     centre of mass's own velocity carries no angular momentum about it). About another point
-    O, L_O = L_c + (c − O) × p: the same only when p = 0 (NOTES.md point 4).
+    O, L_O = L_c + (c − O) × p: the same only when p = 0 (docs/conventions.md §5).
     """
     params = [PAPER] if case == "paper" else [random_parameters(rng) for _ in range(4)]
     for p in params:

@@ -2,7 +2,8 @@
 
 References, none computed by the code under test:
 
-* gradients: central differences of the values ``run_sweep`` returns;
+* gradients: central differences of the values ``run_sweep`` returns; the values and the
+  constraint themselves: scipy's DOP853 on the state and the integrands;
 * energy of u = P λ: ∫ ‖u‖² dt = λᵀ G λ, G = blockdiag(diag(T, T/2, …, T/2)) for the basis as
   listed (∫ 1 = T, ∫ sin² jωt = ∫ cos² jωt = T/2 over whole periods);
 * a linear system x' = A x + B u, y = C x: x(T) = e^{AT} x0 + M' λ is affine in λ, so the
@@ -20,11 +21,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 
 import numba
 import numpy as np
 import pytest
 import scipy.linalg
+from scipy.integrate import solve_ivp
 
 import gljmpa.planner as planner
 from gljmpa.app.optimal_command import add_parser
@@ -144,6 +147,23 @@ def _central_difference(fun, lam, h):
     return np.array(cols).T
 
 
+def scipy_integrals(problem, lam, smoothing):
+    """x(T) and the three objectives' integrals ∫ √(‖x'‖² + ε²), ∫ ‖x'‖², ∫ ‖u‖² dt, by scipy's
+    adaptive DOP853 on x' = f(x) + g(x) P(t) λ augmented with the integrands (not the sweep)."""
+    system, basis, n = problem.system, problem.basis, problem.system.n
+
+    def rhs(t, z):
+        u = basis.P(t, system.m) @ lam
+        xdot = system.f(z[:n]) + system.g(z[:n]) @ u
+        return [*xdot, math.sqrt(xdot @ xdot + smoothing**2), xdot @ xdot, u @ u]
+
+    sol = solve_ivp(rhs, (0.0, problem.T), [*problem.x0, 0.0, 0.0, 0.0], method="DOP853",
+                    rtol=1e-12, atol=1e-13)
+    assert sol.success, sol.message
+    z = sol.y[:, -1]
+    return z[:n], {"length": z[n], "kinetic": z[n + 1], "energy": z[n + 2]}
+
+
 @pytest.mark.parametrize("objective, smoothing", [("length", 4.7e-6), ("length", 0.02),
                                                   ("energy", 0.0), ("kinetic", 0.0)])
 def test_gradients_match_central_differences(paper_problem, objective, smoothing):
@@ -162,7 +182,11 @@ def test_gradients_match_central_differences(paper_problem, objective, smoothing
     h = 1e-6
     fd = _central_difference(lambda x: np.array(getattr(sweep(x), field)), lam, h)
     ev = fns.evaluate(lam)
-    assert ev.value == pytest.approx(getattr(sweep(lam), field), rel=1e-12)
+    # the value and the constraint against scipy's adaptive integration of the integrands
+    x_T, integrals = scipy_integrals(paper_problem, lam, smoothing)
+    assert ev.value == pytest.approx(integrals[objective], rel=1e-8)
+    np.testing.assert_allclose(fns.constraint(lam), paper_problem.system.k(x_T) - paper_problem.y_d,
+                               rtol=0, atol=1e-10)
     assert np.linalg.norm(ev.gradient - fd) <= 1e-5 * np.linalg.norm(fd)
     np.testing.assert_allclose(ev.gradient, fd, rtol=1e-5, atol=1e-5 * np.abs(fd).max())
 
@@ -170,9 +194,6 @@ def test_gradients_match_central_differences(paper_problem, objective, smoothing
         lambda x: paper_problem.system.k(sweep(x).x_T) - paper_problem.y_d, lam, h)
     np.testing.assert_allclose(fns.jacobian(lam), fd_jac, rtol=1e-5,
                                atol=1e-5 * np.abs(fd_jac).max())
-    np.testing.assert_allclose(fns.constraint(lam),
-                               paper_problem.system.k(sweep(lam).x_T) - paper_problem.y_d,
-                               rtol=0, atol=1e-15)
 
 
 def test_energy_is_the_gram_form_and_smoothing_brackets_the_length(paper_problem):
@@ -358,13 +379,18 @@ def test_cli_table_lists_the_gljmpa_lengths(capsys):
     assert any(line.startswith("GLJI_AB") and "18.429449" in line for line in text.splitlines())
 
 
-def test_cli_rejects_bad_options():
-    with pytest.raises(SystemExit):
-        _cli(["--objective", "speed"])
-    with pytest.raises(SystemExit):
-        _cli(["--random-starts", "-1"])
-    with pytest.raises(SystemExit):
-        _cli(["--smoothing", "-1e-3"])
+@pytest.mark.parametrize("argv, message", [
+    (["--objective", "speed"], "argument --objective: invalid choice: 'speed'"),
+    (["--random-starts", "-1"], "argument --random-starts: '-1' must be >= 0"),
+    # "--smoothing -1e-3" would be refused as a missing argument ("-1e-3" looks like an
+    # option to argparse), never reaching the check of the value
+    (["--smoothing=-1e-3"], "argument --smoothing: smoothing must be a finite number >= 0"),
+])
+def test_cli_rejects_bad_options(capsys, argv, message):
+    with pytest.raises(SystemExit) as exit_:
+        _cli(argv)
+    assert exit_.value.code == 2
+    assert message in capsys.readouterr().err
 
 
 # -- bad input ----------------------------------------------------------------------------------
@@ -387,7 +413,7 @@ def test_bad_input_is_a_value_error(lti_problem):
         OptimalOptions(smoothing=-1e-4)
     with pytest.raises(ValueError, match="random_starts"):
         optimize(lti_problem, random_starts=-1)
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="unexpected keyword argument 'tolerance'"):
         OptimalOptions(tolerance=1e-3)  # unknown options are an error
 
 

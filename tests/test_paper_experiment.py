@@ -37,7 +37,7 @@ def test_the_problem_is_the_papers(paper_problem):
     assert paper_problem.basis.harmonics == 2 and not paper_problem.basis.orthonormal
     assert paper_problem.system.params[4] == A3  # p = (I, B, C, D, a3, l1, l2)
     assert planner.PlanOptions().gamma == GAMMA
-    assert planner.PlanOptions().tol == 1e-6  # NOTES.md point 5
+    assert planner.PlanOptions().tol == 1e-6  # docs/conventions.md §3
 
 
 @pytest.mark.parametrize("orthonormal", [False, True])

@@ -19,7 +19,6 @@ from gljmpa.validation.render import SceneRenderer, camera_distance, render_repl
 from gljmpa.validation.replay import replay  # noqa: E402
 from gljmpa.validation.video_options import RenderOptions, check_writable, parse_size  # noqa: E402
 
-
 #: The robot model naming the joints and sites of the rendered MJCF (the paper's SRC robot).
 ROBOT = models.SRCModel()
 
@@ -105,7 +104,7 @@ def test_interrupted_render_keeps_an_earlier_video(tmp_path):
         yield np.zeros((32, 32, 3), np.uint8)
         raise RuntimeError("renderer died")
 
-    with pytest.raises(RuntimeError):
+    with pytest.raises(RuntimeError, match="renderer died"):
         write_video(target, failing(), 10, (32, 32))
     assert target.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["video.mp4"]

@@ -11,7 +11,7 @@ Independent sources:
   (no external force), so the centre of mass moves uniformly, c(t) = c(0) + p t / (M + m12);
   the arm's motion relative to the centre of mass does not depend on p (Sec. IV: the
   barycentric coordinates decouple);
-- NOTES.md, "What full physics says": RK4 at 1 ms reproduces the planner to about 1e-7 over
+- docs/conventions.md §12: RK4 at 1 ms reproduces the planner to about 1e-7 over
   20 s and conserves the momenta to round-off; Euler at the same step is far worse.
 
 The replays use short horizons (T = 2–3 s) to keep the suite fast.
@@ -93,7 +93,8 @@ def params_of(problem) -> models.SRCParameters:
 
 
 def paper_basis(t: float, T: float, harmonics: int = 2) -> np.ndarray:
-    """P_b(t) = (1, sin ωt, cos ωt, sin 2ωt, cos 2ωt, …), ω = 2π/T, as listed (NOTES.md 1)."""
+    """P_b(t) = (1, sin ωt, cos ωt, sin 2ωt, cos 2ωt, …), ω = 2π/T, as listed
+    (docs/conventions.md §1)."""
     w = 2 * math.pi / T
     out = [1.0]
     for j in range(1, harmonics + 1):
@@ -328,7 +329,7 @@ def test_bad_replay_options(options, match):
 
 
 def test_unknown_replay_option_is_an_error():
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="unexpected keyword argument 'time_step'"):
         ReplayOptions(time_step=0.001)
 
 

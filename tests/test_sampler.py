@@ -4,8 +4,9 @@ Admissibility (Sec. III) is recomputed here with numpy's eigvalsh, with the tole
 planner.weights (ADMISSIBILITY_RTOL relative to max |Ω|): Q = Qᵀ ≥ 0, R = Rᵀ > 0,
 Q − S R⁻¹ Sᵀ ≥ 0, and, by the Schur-complement lemma, the equivalent Ω = [[Q, S], [Sᵀ, R]] ≥ 0.
 The AB family is checked along a real trajectory of the paper's problem, with A and B taken from
-the model and the weights formed here by hand, and by one real sweep at α = 1 whose W must equal
-the kernel's own GLJI(AB) W.
+the model and the weights formed here by hand, and by real sweeps: against the same weights as
+general function weights, and at α = 1 against the scipy oracle (planner.oracle), which forms
+Table I's J_4 = (AᵀA, AᵀB, BᵀB) from its definition and shares no code with the kernel.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from hypothesis import strategies as st
 
 import gljmpa.models as models
 import gljmpa.planner as planner
+from gljmpa.planner.oracle import oracle_sweep
 from gljmpa.planner.sweep import run_sweep
 from gljmpa.planner.tableau import get_tableau
 from gljmpa.planner.weights import ADMISSIBILITY_RTOL, WeightKind
@@ -121,20 +123,14 @@ def trajectory():
 def test_ab_family_is_admissible_along_a_trajectory(trajectory):
     _, t, xs, u, As, Bs = trajectory
     for alpha in np.linspace(0.0, 1.0, 11):
-        function = ab_family_function(alpha).py_func  # the compiled code's source
+        function = ab_family_function(alpha)  # compiled, as the sweep calls it
         for ti, x, ui, A, B in zip(t, xs, u, As, Bs, strict=True):
             Q, S, R = function(ti, x, ui, A, B)
+            # against the family's formula, formed here with numpy
             np.testing.assert_allclose(Q, alpha * A.T @ A, rtol=1e-14, atol=1e-300)
             np.testing.assert_allclose(S, alpha * A.T @ B, rtol=1e-14, atol=1e-300)
             np.testing.assert_allclose(R, B.T @ B, rtol=1e-14)
             assert_admissible(0.5 * (Q + Q.T), S, R)
-    # the compiled function agrees with its source
-    compiled = ab_family_function(0.5)
-    for k in (0, 32, 64):
-        for got, want in zip(compiled(t[k], xs[k], u[k], As[k], Bs[k]),
-                             compiled.py_func(t[k], xs[k], u[k], As[k], Bs[k]),
-                             strict=True):
-            np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-300)
     # α > 1 is rejected, and rightly: by hand, Q − S R⁻¹ Sᵀ = α Aᵀ(I − α Π_B)A loses
     # positivity on this very trajectory already at α = 1.01, by far more than the sweep's
     # tolerance ADMISSIBILITY_RTOL (planner.sweep._raise_if_inadmissible)
@@ -163,9 +159,11 @@ def test_ab_family_on_a_real_sweep(trajectory, alpha):
     np.testing.assert_allclose(sweep.W, reference.W, rtol=1e-12,
                                atol=1e-12 * np.abs(reference.W).max())
     if alpha == 1.0:
-        built_in = run_sweep(problem, planner.named_weights("GLJI_AB"), problem.lambda0,
-                             steps=64, tableau=tab)
-        np.testing.assert_array_equal(sweep.W, built_in.W)
+        # α = 1 is GLJI(AB), Table I's J_4: W from the oracle's adaptive DOP853 on the
+        # augmented system with Ω = [[AᵀA, AᵀB], [BᵀA, BᵀB]] formed from its definition
+        _, _, W_oracle, _, _ = oracle_sweep(problem, planner.named_weights("GLJI_AB"),
+                                            problem.lambda0)
+        assert np.linalg.norm(sweep.W - W_oracle) <= 1e-10 * np.linalg.norm(W_oracle)
 
 
 @pytest.mark.parametrize("family, alpha, match", [("XY", 0.5, "unknown weighting family"),

@@ -4,11 +4,11 @@ Independent sources:
 
 - the geometry of Lagrangian (14): a base (mass M, inertia I) at (x, y) with orientation φ,
   joint θ1 at the base's centre of mass, link 1's centre of mass at d1 along it, link 2's at l1
-  along link 1 plus d2 along link 2 (plus link inertias I1, I2, NOTES.md point 3). From the
+  along link 1 plus d2 along link 2 (plus link inertias I1, I2, docs/conventions.md §4). From the
   positions and velocities of these bodies the angular momentum about the system's centre of
   mass and the kinetic energy are computed directly and compared with (16) and (15);
-- the paper's formulas for F, G, H, N, system (17) and the brackets of (18) (NOTES.md point 7),
-  typed in here;
+- the paper's formulas for F, G, H, N, system (17) and the brackets of (18)
+  (docs/conventions.md §11), typed in here;
 - central differences for derivatives.
 """
 
@@ -29,7 +29,8 @@ import gljmpa.planner as planner
 
 
 def barycentric_constants(p: models.SRCParameters):
-    """A, B, C, D of (15) from the masses and lengths, plus I1 → B and I2 → C (NOTES.md 3)."""
+    """A, B, C, D of (15) from the masses and lengths, plus I1 → B and I2 → C
+    (docs/conventions.md §4)."""
     mt = p.M + p.m1 + p.m2
     B = (p.m1 * p.m2 * (p.l1 - p.d1) ** 2 + p.M * (p.m1 * p.d1**2 + p.m2 * p.l1**2)) / mt
     C = (p.M + p.m1) * p.m2 * p.d2**2 / mt
@@ -134,7 +135,7 @@ def test_angular_momentum_about_the_centre_of_mass_is_F_G_H(rng, inertias):
             np.testing.assert_allclose((masses[:, None] * v).sum(axis=0), 0, atol=1e-13)
             com = (masses[:, None] * r).sum(axis=0) / masses.sum()
             L_com = angular_momentum_about(params, q, qdot, com)
-            # with zero linear momentum it is the same about any point (NOTES.md point 4)
+            # with zero linear momentum it is the same about any point (docs/conventions.md §5)
             L_far = angular_momentum_about(params, q, qdot, np.array([3.0, -7.0]))
             assert L_far == pytest.approx(L_com, rel=1e-12, abs=1e-13)
             F, G, H, _ = models.FGHN(q[4], params)
@@ -147,7 +148,7 @@ def test_angular_momentum_about_the_centre_of_mass_is_F_G_H(rng, inertias):
 
 @pytest.mark.parametrize("inertias", [False, True])
 def test_kinetic_energy_is_lagrangian_15(rng, inertias):
-    # (15) with the typo fixed (NOTES.md point 2): ½ A (x̄'² + ȳ'²) + ½ I φ'² + ½ B (φ' + θ1')²
+    # (15) with the typo fixed (docs/conventions.md §9): ½ A (x̄'² + ȳ'²) + ½ I φ'² + ½ B (φ' + θ1')²
     # + ½ C (φ' + θ12')² + D c2 (φ' + θ1')(φ' + θ12'), for any linear momentum.
     for _ in range(5):
         params = random_parameters(rng, inertias)
@@ -239,7 +240,7 @@ def test_momentum_identity_holds_for_every_state_and_control(src_params, x, u, a
         a3, abs=1e-13 * (1 + np.abs(u).sum()))
 
 
-# -- Lie brackets and controllability of (18) (NOTES.md point 7) ------------------------------
+# -- Lie brackets and controllability of (18) (docs/conventions.md §11) -----------------------
 
 
 def _fields(p):
@@ -369,7 +370,8 @@ def test_parameter_validation(field, value, match):
 def test_parameter_edges_are_accepted(src_params):
     # d at the ends of [0, l] and zero link inertias are admissible
     p = replace(src_params, d1=0.0, d2=src_params.l2, I1=0.0)
-    assert p.d1 == 0.0 and p.d2 == p.l2
+    # ... and give the barycentric constants of (15) there, typed in above
+    assert (p.A, p.B, p.C, p.D) == pytest.approx(barycentric_constants(p), rel=1e-14)
 
 
 def test_src_system_rejects_a_non_finite_a3():

@@ -1,8 +1,8 @@
 """A study expanded into cases (studies.cases): deterministic, complete, seeded by purpose.
 
 Expected counts are the products of the axis lengths written in the texts below; the reach of the
-paper's arm is [|l1 − l2|, l1 + l2] = [0.019, 1.219] m (Sec. IV); random guesses are redrawn here
-from np.random.default_rng([seed, 2, k]) as the module documents.
+paper's arm is [|l1 − l2|, l1 + l2] = [0.019, 1.219] m (Sec. IV), its λ0 that of Sec. V; random
+guesses are redrawn here from np.random.default_rng([seed, 2, k]) as the module documents.
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ import pickle
 import numpy as np
 import pytest
 
-import gljmpa.models as models
 from gljmpa.studies.cases import Case, expand_cases, problem_keys
 from gljmpa.studies.spec import parse_study
 
@@ -184,7 +183,8 @@ def test_case_builds_its_problem_weights_and_guesses(grid_cases):
     assert problem.T == case.T and problem.basis.harmonics == case.harmonics
     assert problem.system.model.a3 == 0.0
     assert case.weights().name == case.weighting_name
-    np.testing.assert_array_equal(case.lambda0(problem), models.paper_lambda0(2))
+    # the paper's λ0 (Sec. V): u1 = u2 = 0.04 sin ωt
+    np.testing.assert_array_equal(case.lambda0(problem), [0, 0.04, 0, 0, 0, 0, 0.04, 0, 0, 0])
     by_guess = {c.guess: c for c in grid_cases if c.problem_key == case.problem_key
                 and c.weighting_name == case.weighting_name and c.gamma == case.gamma}
     np.testing.assert_array_equal(by_guess["zero"].lambda0(problem), np.zeros(10))

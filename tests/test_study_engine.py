@@ -10,6 +10,7 @@ journal.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import logging
@@ -411,6 +412,6 @@ def test_progress_without_a_terminal_is_one_line_per_task(tmp_path, capsys):
 def test_run_report_is_frozen():
     report = RunReport(total=1, skipped=0, finished=1, failed=0, wall_time=1.0, workers=1,
                        tasks_per_second=1.0)
-    with pytest.raises(AttributeError):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         report.total = 2  # type: ignore[misc]
     assert report.ok == 1

@@ -85,8 +85,9 @@ def test_rejected_targets_are_recorded_and_the_rest_runs(in_process):
     optimal = read_table(in_process.out / "optimal.csv")
     assert len(optimal) == 2  # the two reachable targets
     for o in optimal:
-        assert float(o["opt_length"]) >= float(o["opt_elbow_up_lower_bound"]) * (1 - 1e-9) or \
-            float(o["opt_length"]) >= float(o["opt_elbow_down_lower_bound"]) * (1 - 1e-9)
+        # the best is no shorter than the straight-line bound of the branch it ends in
+        stem = "opt_" + o["opt_branch"].replace("-", "_")
+        assert float(o["opt_length"]) >= float(o[f"{stem}_lower_bound"]) * (1 - 1e-9)
 
 
 def test_the_study_figures_are_drawn_from_the_rows(in_process, tmp_path):

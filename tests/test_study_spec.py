@@ -186,7 +186,8 @@ def test_alpha_error_names_the_line_of_its_entry():
     text = FULL.replace('families = [{ family = "AB", alpha = [0.25, 0.5] }]',
                         'families = [\n  { family = "AB", alpha = [0.5] },\n'
                         '  { family = "AB", alpha = [2.0] },\n]')
-    with pytest.raises(StudyFileError, match=r"line (\d+)") as info:
+    with pytest.raises(StudyFileError, match=r"alpha of family 'AB' in \[weightings\] must lie "
+                                             r"in \[0, 1\]") as info:
         parse_study(text, "s.toml")
     assert info.value.line == line_of(text, "alpha = [2.0]")
 

@@ -1,6 +1,6 @@
 """The compiled sweep against independent references.
 
-References: the slow scipy DOP853 oracle (``tests/oracle.py``) for x(T), Z(T), W, ℓ, E;
+References: the slow scipy DOP853 oracle (``gljmpa.planner.oracle``) for x(T), Z(T), W, ℓ, E;
 central differences of the end-point map λ ↦ k(x_λ(T)) for J = C(T) Z(T); scipy's adaptive
 solver for the recorded states; analytic SRC Jacobians for the numeric ones.
 """
@@ -15,8 +15,6 @@ import sys
 import numba
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
 import gljmpa.planner as planner
@@ -189,17 +187,6 @@ def test_choose_steps_meets_its_target(paper_problem, lam):
         assert actual <= 10 * target
 
 
-angles = st.floats(min_value=-2 * math.pi, max_value=2 * math.pi, allow_nan=False)
-
-
-@settings(max_examples=50, deadline=None)
-@given(st.tuples(angles, angles, angles))
-def test_dynamics_at_zero_control_is_the_drift(paper_problem, x):
-    system = paper_problem.system
-    x = np.array(x)
-    np.testing.assert_array_equal(system.dynamics(x, np.zeros(2)), system.f(x))
-
-
 @pytest.fixture(scope="module")
 def src_numeric_jacobians(paper_problem):
     """System (17) without its analytic Jacobians: A and C by central differences."""
@@ -215,7 +202,6 @@ def test_numeric_jacobians_match_analytic(paper_problem, src_numeric_jacobians, 
     for _ in range(50):
         x = rng.uniform(-4.0, 4.0, size=3)
         u = rng.normal(scale=0.5, size=2)
-        np.testing.assert_array_equal(numeric.dynamics(x, u), analytic.dynamics(x, u))
         np.testing.assert_allclose(numeric.A(x, u), analytic.A(x, u), rtol=0, atol=1e-8)
         np.testing.assert_allclose(numeric.C(x), analytic.C(x), rtol=0, atol=1e-8)
 

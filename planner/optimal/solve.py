@@ -25,7 +25,7 @@ from .branches import branch_optima, with_also
 from .objective import NonFiniteSweepError, ObjectiveFunctions, gram_matrix
 from .options import OBJECTIVES, OptimalOptions, check_count
 from .result import START_MESSAGE, OptimalResult, StartOutcome, StartStatus
-from .starts import seeded_starts, start_vector
+from .starts import given_starts, seeded_starts
 
 #: Relative smoothing of the length: ε = SMOOTHING_FACTOR · (mean speed at λ0).
 SMOOTHING_FACTOR = 1e-4
@@ -97,37 +97,14 @@ def optimize(problem: PlanningProblem, objective: str = "length",
                              f"{', '.join(OBJECTIVES)}")
     check_count("random_starts", random_starts, 0)
     check_count("seed", seed, 0)
-    given = [("lambda0", problem.lambda0.copy())]
-    items = (starts.items() if isinstance(starts, Mapping)
-             else ((f"start {i}", lam) for i, lam in enumerate(starts)))
-    given += [(str(label), start_vector(problem, lam, f"start {str(label)!r}"))
-              for label, lam in items]
-    aimed = dict(branch_starts or {})
-    given += [(f"branch {b}", start_vector(problem, lam, f"branch start {b!r}"))
-              for b, lam in aimed.items()]
+    given = given_starts(problem, starts, branch_starts)
     tableau = get_tableau(options.integrator)
-
-    # The step count at λ0, the objective's scale and ε: a problem that fails here is an error.
-    try:
-        if options.steps is None:
-            steps0, _, sweeps = choose_steps(problem, None, problem.lambda0, tableau,
-                                             options.sweep_tol)
-        else:
-            steps0, sweeps = options.steps, 0
-        sw0 = run_sweep(problem, None, problem.lambda0, steps=steps0, tableau=tableau)
-        sweeps += 1
-    except ValueError as exc:
-        raise ValueError(f"problem {name!r}: {exc}") from None
-    if not (math.isfinite(sw0.length) and np.all(np.isfinite(sw0.x_T))):
-        raise ValueError(f"problem {name!r}: the sweep at lambda0 is not finite; check x0, "
-                         "lambda0 and the system's functions")
+    steps0, sw0, sweeps = _sweep_at_lambda0(problem, options, tableau)
     mean_speed = sw0.length / problem.T
     smoothing = (options.smoothing if options.smoothing is not None
                  else SMOOTHING_FACTOR * (mean_speed if mean_speed > 0 else 1.0))
-
-    gram = gram_matrix(problem)
-    given += seeded_starts(problem, gram, [lam for _, lam in given], random_starts, seed,
-                            options.random_scale)
+    given += seeded_starts(problem, gram_matrix(problem), [lam for _, lam in given],
+                           random_starts, seed, options.random_scale)
     total = len(given) * len(objectives)
     done = 0
     outcomes: dict[str, list[StartOutcome]] = {}
@@ -152,13 +129,33 @@ def optimize(problem: PlanningProblem, objective: str = "length",
     reached = {b.branch for b in branches}
     return OptimalResult(
         problem=name, objective=objective, optimizer=options.optimizer,
-        smoothing=float(smoothing),
-        branches=tuple(branches), unreached=tuple(b for b in aimed if b not in reached),
+        smoothing=float(smoothing), branches=tuple(branches),
+        unreached=tuple(b for b in (branch_starts or {}) if b not in reached),
         starts=tuple(outcomes[objective]),
         also_starts=tuple(o for obj in also for o in outcomes[obj]), sweeps=sweeps,
         wall_time=time.perf_counter() - started)
 
 
+
+
+def _sweep_at_lambda0(problem: PlanningProblem, options: OptimalOptions, tableau
+                      ) -> tuple[int, SweepResult, int]:
+    """(N, the sweep, sweeps used) at the problem's λ0, which sets the objective's scale and ε:
+    a problem whose sweep fails there is an error (ValueError naming it)."""
+    name = problem.name
+    try:
+        if options.steps is None:
+            steps0, _, sweeps = choose_steps(problem, None, problem.lambda0, tableau,
+                                             options.sweep_tol)
+        else:
+            steps0, sweeps = options.steps, 0
+        sw0 = run_sweep(problem, None, problem.lambda0, steps=steps0, tableau=tableau)
+    except ValueError as exc:
+        raise ValueError(f"problem {name!r}: {exc}") from None
+    if not (math.isfinite(sw0.length) and np.all(np.isfinite(sw0.x_T))):
+        raise ValueError(f"problem {name!r}: the sweep at lambda0 is not finite; check x0, "
+                         "lambda0 and the system's functions")
+    return steps0, sw0, sweeps + 1
 
 
 def _solve_start(problem, objective, label, lam, options, tableau, smoothing, scale,

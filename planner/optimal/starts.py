@@ -10,6 +10,7 @@ E = σ_u² m T instead; E = m T (unit RMS control) when every given start is zer
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -53,3 +54,17 @@ def seeded_starts(problem: PlanningProblem, gram: np.ndarray, given: list[np.nda
     return [(f"random {i}", lams[i].copy()) for i in range(count)]
 
 
+
+
+def given_starts(problem: PlanningProblem, starts: Mapping | Sequence,
+                 branch_starts: Mapping | None) -> list[tuple[str, np.ndarray]]:
+    """Labelled starts: the problem's λ0, then ``starts`` (labelled by key or ``"start <i>"``),
+    then ``branch_starts`` (``"branch <name>"``), each checked."""
+    given = [("lambda0", problem.lambda0.copy())]
+    items = (starts.items() if isinstance(starts, Mapping)
+             else ((f"start {i}", lam) for i, lam in enumerate(starts)))
+    given += [(str(label), start_vector(problem, lam, f"start {str(label)!r}"))
+              for label, lam in items]
+    given += [(f"branch {b}", start_vector(problem, lam, f"branch start {b!r}"))
+              for b, lam in (branch_starts or {}).items()]
+    return given
