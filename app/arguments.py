@@ -6,6 +6,7 @@ import argparse
 import math
 
 from gljmpa.planner.options import PlanOptions
+from gljmpa.planner.problem import MAX_COEFFICIENTS
 from gljmpa.planner.tableau import TABLEAUS
 from gljmpa.planner.weights import TABLE_I
 
@@ -50,8 +51,11 @@ def add_problem_arguments(parser: argparse.ArgumentParser) -> None:
                    help="Fourier harmonics per control (default: 2)")
     g.add_argument("--orthonormal", action="store_true",
                    help="use the orthonormal Fourier basis (λ0 mapped to the same u0)")
+    g.add_argument("--max-coefficients", type=int, default=MAX_COEFFICIENTS,
+                   help="the largest number of control coefficients s accepted "
+                        "(default %(default)s)")
     a = parser.add_argument_group("iteration (13)")
-    a.add_argument("--inverse", type=inverses, default=list(TABLE_I),
+    a.add_argument("--inverse", type=inverses, default=None,
                    help="a Table I name, a comma-separated list, or 'all' (default: all)")
     a.add_argument("--gamma", type=finite, default=paper.GAMMA, help="γ (default: 0.02)")
     a.add_argument("--tol", type=finite, default=1e-6, help="stop at ‖e‖ <= tol (1e-6)")
@@ -66,6 +70,8 @@ def add_problem_arguments(parser: argparse.ArgumentParser) -> None:
                    help="fixed-step Runge-Kutta scheme of the sweep (default: dop853)")
     a.add_argument("--steps", type=int, default=None,
                    help="sweep steps N (default: chosen for 1e-10 accuracy)")
+    a.add_argument("--max-steps", type=int, default=PlanOptions.max_steps,
+                   help="cap of the sweep's step count (default %(default)s)")
     a.add_argument("--workers", type=int, default=None,
                    help="inverses planned in parallel threads (default: one per core)")
 
@@ -74,12 +80,13 @@ def problem_from_args(args: argparse.Namespace):
     from gljmpa.models import paper_problem
 
     return paper_problem(a3=args.a3, T=args.horizon, x0=args.x0, y_d=args.target,
-                         harmonics=args.harmonics, orthonormal=args.orthonormal)
+                         harmonics=args.harmonics, orthonormal=args.orthonormal,
+                         max_coefficients=args.max_coefficients)
 
 
 def options_from_args(args: argparse.Namespace) -> PlanOptions:
     return PlanOptions(gamma=args.gamma, tol=args.tol, max_iter=args.max_iter,
-                       integrator=args.integrator, steps=args.steps)
+                       integrator=args.integrator, steps=args.steps, max_steps=args.max_steps)
 
 
 def add_output_arguments(parser: argparse.ArgumentParser, *, json_help: str | None) -> None:

@@ -4,7 +4,10 @@ in MuJoCo (``gljmpa simulate``)."""
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+
+from gljmpa.planner.weights import TABLE_I
 
 from . import (
     bench,
@@ -32,7 +35,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that partial files are removed as on Ctrl-C."""
+
+
+def _terminate(signum, frame) -> None:
+    raise Terminated()
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line; the exit status: 0 success, 1 a result that failed its check
+    (a plan that did not converge, a replay off its target), 2 bad input or an error,
+    130 interrupted (Ctrl-C), 143 terminated (SIGTERM)."""
     argv = sys.argv[1:] if argv is None else argv
     parser = build_parser()
     if not argv:
@@ -41,11 +59,32 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
+    if hasattr(args, "inverse"):  # None: not given, all of Table I
+        args.inverse_given = args.inverse is not None
+        args.inverse = args.inverse or list(TABLE_I)
+    previous = signal.signal(signal.SIGTERM, _terminate) if _main_thread() else None
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError, TypeError, RuntimeError) as exc:
-        print(f"gljmpa: error: {exc}", file=sys.stderr)
+    except KeyboardInterrupt:
+        print("gljmpa: interrupted; finished files are kept, partial ones removed",
+              file=sys.stderr)
+        return 130
+    except Terminated:
+        print("gljmpa: terminated; finished files are kept, partial ones removed",
+              file=sys.stderr)
+        return 143
+    except (ValueError, OSError, TypeError, RuntimeError) as exc:
+        print(f"gljmpa: error: {_one_line(exc)}", file=sys.stderr)
         return 2
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from gljmpa.planner.io import atomic_write
+from gljmpa.planner.atomic import atomic_write
 
 
 def save_figure(fig: Figure, path: Path) -> Path:

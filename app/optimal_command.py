@@ -18,11 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from gljmpa.planner.io import write_json
+from gljmpa.planner.atomic import write_json
 from gljmpa.planner.optimal import OBJECTIVES, OPTIMIZERS, OptimalOptions, OptimalResult, optimize
 from gljmpa.planner.problem import PlanningProblem
 
-from .arguments import add_problem_arguments, problem_from_args
+from .arguments import add_problem_arguments, options_from_args, problem_from_args
+from .outputs import prepare_output_folder
 from .plan_command import run_plans, warm_up
 from .progress import FractionProgress
 from .report import method_line, problem_line, text_table
@@ -160,17 +161,20 @@ def _state(x: np.ndarray) -> str:
 def run(args: argparse.Namespace) -> int:
     """Run ``gljmpa optimal``; 0 when some start converged, 1 otherwise."""
     show = not args.quiet
+    problem, plan_options = problem_from_args(args), options_from_args(args)
+    options = OptimalOptions(optimizer=args.optimizer, smoothing=args.smoothing,
+                             integrator=args.integrator, steps=args.steps)
+    if args.out is not None:
+        prepare_output_folder(args.out)
     if args.no_plans:
-        problem, plans = problem_from_args(args), []
+        plans = []
         warm_up(problem)
     else:
-        problem, _, plans = run_plans(args, show_progress=show)
+        plans = run_plans(args, problem, plan_options, show_progress=show)
     tools = problem.system.model.branch_tools(problem, args.lifts)
     branch_of = tools.branch_of if tools else None
     starts = {r.inverse: r.lam for r in plans if r.converged}
     starts.update(tools.lift_starts if tools else {})
-    options = OptimalOptions(optimizer=args.optimizer, smoothing=args.smoothing,
-                             integrator=args.integrator, steps=args.steps)
     bar = FractionProgress(f"optimal ({args.objective})", enabled=show)
     status = "failed"
     try:

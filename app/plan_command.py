@@ -8,7 +8,8 @@ import json
 import sys
 from pathlib import Path
 
-from gljmpa.planner.io import save_plan, write_json
+from gljmpa.planner.atomic import write_json
+from gljmpa.planner.io import save_plan
 
 from .arguments import (
     add_output_arguments,
@@ -16,6 +17,7 @@ from .arguments import (
     options_from_args,
     problem_from_args,
 )
+from .outputs import RunManifest, prepare_output_folder
 from .report import plan_report, summary
 
 
@@ -37,16 +39,14 @@ def warm_up(problem) -> None:
     run_sweep(problem, None, problem.lambda0, steps=1, tableau=RK4)
 
 
-def run_plans(args: argparse.Namespace, *, show_progress: bool):
-    """Plan every requested inverse; returns (problem, options, results)."""
+def run_plans(args: argparse.Namespace, problem, options, *, show_progress: bool):
+    """Plan every requested inverse of ``problem``; returns the results."""
     from gljmpa.planner.flow import FlowOptions, plan_flow
     from gljmpa.planner.iteration import plan
     from gljmpa.planner.parallel import plan_many
 
     from .progress import ErrorProgress
 
-    problem = problem_from_args(args)
-    options = options_from_args(args)
     solve = (functools.partial(plan_flow, flow=FlowOptions(rtol=args.flow_rtol))
              if args.method == "flow" else plan)
     if show_progress:
@@ -66,32 +66,35 @@ def run_plans(args: argparse.Namespace, *, show_progress: bool):
             bar.close(status)
         return result
 
-    results = plan_many(solve_with_bar, problem, args.inverse, options, workers=args.workers)
-    return problem, options, results
+    return plan_many(solve_with_bar, problem, args.inverse, options, workers=args.workers)
 
 
-def write_plan_outputs(out: Path, problem, options, results, *, figures: bool) -> dict:
+def write_plan_outputs(out: Path, problem, options, results, manifest: RunManifest, *,
+                       figures: bool) -> dict:
     """summary.json, plan_<INVERSE>.npz and (optionally) Figs. 3–6 into ``out``."""
     data = summary(problem, options, results)
-    write_json(out / "summary.json", data)
+    manifest.add(write_json(out / "summary.json", data))
     for result in results:
-        save_plan(out / f"plan_{result.inverse}.npz", problem, result)
+        manifest.add(save_plan(out / f"plan_{result.inverse}.npz", problem, result))
     if figures:
         from .paper_figures import write_figures
 
-        write_figures(results, problem, out)
+        manifest.add(*write_figures(results, problem, out))
     return data
 
 
 def run(args: argparse.Namespace) -> int:
-    out = Path(args.out)
-    problem, options, results = run_plans(args, show_progress=not args.quiet)
-    data = write_plan_outputs(out, problem, options, results, figures=not args.no_figures)
+    problem, options = problem_from_args(args), options_from_args(args)  # bad input fails first
+    out = prepare_output_folder(args.out)
+    with RunManifest(out, "plan") as manifest:
+        results = run_plans(args, problem, options, show_progress=not args.quiet)
+        data = write_plan_outputs(out, problem, options, results, manifest,
+                                  figures=not args.no_figures)
     if args.json:
         json.dump(data, sys.stdout, indent=2)
         sys.stdout.write("\n")
     else:
         print(plan_report(problem, options, results))
         print(f"wrote {out}/summary.json, plan_*.npz" +
-              ("" if args.no_figures else ", fig3..fig6 *.png"))
+              ("" if args.no_figures else ", fig3..fig6 *.png") + ", manifest.json")
     return 0 if all(r.converged for r in results) else 1

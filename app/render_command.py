@@ -5,10 +5,18 @@ from __future__ import annotations
 import argparse
 import time
 
-from .arguments import add_output_arguments, add_problem_arguments, finite
+from .arguments import (
+    add_output_arguments,
+    add_problem_arguments,
+    finite,
+    options_from_args,
+    problem_from_args,
+)
+from .outputs import RunManifest, prepare_output_folder
 from .simulate_command import (
     add_simulate_arguments,
-    plans_to_replay,
+    planned,
+    plans_from_files,
     replay_all,
     replay_options_from_args,
 )
@@ -29,58 +37,88 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         "takes 20 s)")
     g.add_argument("--no-grid", action="store_true",
                    help="skip the side-by-side video of all inverses")
+    g.add_argument("--max-frames", type=int, default=100_000,
+                   help="frames a video may have at most (default 100000)")
     add_output_arguments(r, json_help=None)
     r.set_defaults(func=run)
     return r
 
 
+def _replays_from_files(args: argparse.Namespace) -> list:
+    """(Replay, problem) of each ``--replay`` file; ``--inverse``, if given, selects."""
+    from gljmpa.validation.replay_file import load_replay
+
+    loaded = [load_replay(path, max_mib=args.max_archive_mib) for path in args.replay]
+    if not args.inverse_given:
+        return loaded
+    chosen = [(rp, problem) for rp, problem in loaded
+              if rp.inverse.split("-")[0] in set(args.inverse)]
+    if not chosen:
+        held = ", ".join(f"{path} holds {rp.inverse}"
+                         for path, (rp, _) in zip(args.replay, loaded, strict=True))
+        raise ValueError(f"no replay of {', '.join(args.inverse)} among the files given "
+                         f"({held})")
+    return chosen
+
+
 def run(args: argparse.Namespace) -> int:
     from gljmpa.validation.gl import select_backend
-    from gljmpa.validation.video_options import RenderOptions, check_writable, parse_size
+    from gljmpa.validation.video_options import RenderOptions, parse_size
 
     width, height = parse_size(args.size)
-    options = RenderOptions(width=width, height=height, fps=args.fps, speed=args.speed)
-    out = check_writable(args.out)
+    options = RenderOptions(width=width, height=height, fps=args.fps, speed=args.speed,
+                            max_frames=args.max_frames)
+    show = not args.quiet
+    pairs = _replays_from_files(args) if args.replay else None
+    plans = plans_from_files(args) if pairs is None and args.plan else None
+    replay_options = replay_options_from_args(args)
+    if pairs is not None:
+        durations = [float(rp.t[-1]) for rp, _ in pairs]
+    else:
+        problem, plan_options = ((None, None) if plans is not None
+                                 else (problem_from_args(args), options_from_args(args)))
+        horizons = [p.problem.T for p in plans] if plans is not None else [problem.T]
+        for T in horizons:
+            replay_options.steps_for(T)
+        durations = horizons
+    for duration in durations:
+        options.frame_count(duration)  # a video too long to render fails here, not midway
+    out = prepare_output_folder(args.out)
     select_backend()  # before MuJoCo is imported
-    from gljmpa.models.robot import problem_from_dict
     from gljmpa.validation.render import render_grid, render_replay
-    from gljmpa.validation.replay_file import load_replay
 
     from .progress import FractionProgress
 
-    show = not args.quiet
-    if args.replay:
-        loaded = [(rp, problem_from_dict(prob)) for rp, prob in map(load_replay, args.replay)]
-        wanted = set(args.inverse)
-        pairs = [(rp, prob) for rp, prob in loaded if rp.inverse in wanted] or loaded
-    else:
-        plans = plans_to_replay(args, show_progress=show)
-        replays = replay_all(plans, replay_options_from_args(args), out, show=show)
-        pairs = [(rp, problem) for rp, (problem, _, _) in zip(replays, plans, strict=True)]
-    started = time.perf_counter()
-    video_seconds = 0.0
-    written = []
-    for rp, problem in pairs:
-        robot = problem.system.model
-        bar = FractionProgress(f"render {rp.inverse}", enabled=show)
-        try:
-            written += render_replay(robot.mujoco_model(target=problem.y_d), robot, rp, out,
-                                     options, progress=bar)
-        finally:
-            bar.close()
-        video_seconds += float(rp.t[-1]) / options.speed
-    if len(pairs) > 1 and not args.no_grid:
-        bar = FractionProgress("render grid", enabled=show)
-        problem = pairs[0][1]
-        robot = problem.system.model
-        try:
-            written.append(render_grid(robot.mujoco_model(target=problem.y_d), robot,
-                                       [rp for rp, _ in pairs], out, options, progress=bar))
-        finally:
-            bar.close()
-    elapsed = time.perf_counter() - started
-    for path in written:
-        print(f"wrote {path}")
+    with RunManifest(out, "render") as manifest:
+        if pairs is None:
+            if plans is None:
+                plans = planned(args, problem, plan_options, manifest, show_progress=show)
+            replays = replay_all(plans, replay_options, out, manifest, show=show)
+            pairs = [(rp, p.problem) for rp, p in zip(replays, plans, strict=True)]
+        started = time.perf_counter()
+        video_seconds = 0.0
+        for rp, problem in pairs:
+            robot = problem.system.model
+            bar = FractionProgress(f"render {rp.inverse}", enabled=show)
+            try:
+                manifest.add(*render_replay(robot.mujoco_model(target=problem.y_d), robot, rp,
+                                            out, options, progress=bar))
+            finally:
+                bar.close()
+            video_seconds += float(rp.t[-1]) / options.speed
+        if len(pairs) > 1 and not args.no_grid:
+            bar = FractionProgress("render grid", enabled=show)
+            problem = pairs[0][1]
+            robot = problem.system.model
+            try:
+                manifest.add(render_grid(robot.mujoco_model(target=problem.y_d), robot,
+                                         [rp for rp, _ in pairs], out, options, progress=bar))
+            finally:
+                bar.close()
+        elapsed = time.perf_counter() - started
+    for name in manifest.files:
+        if name.startswith("video_"):
+            print(f"wrote {out / name}")
     if video_seconds > 0:
         print(f"rendered {video_seconds:.1f} s of {width}x{height} video (plus previews"
               f"{'' if args.no_grid or len(pairs) < 2 else ' and the grid'}) in {elapsed:.1f} s")

@@ -7,8 +7,9 @@ from collections.abc import Callable
 from gljmpa.planner.result import PlanResult
 
 _PLAN_COLUMNS = ("inverse", "status", "iterations", "sweeps", "error", "length", "time [s]")
-_VALIDATION_COLUMNS = ("inverse", "phi err T", "max |dphi|", "ee err T", "max |dee|",
-                       "joint err", "|L - a3|", "|p - a|", "wall [s]")
+_VALIDATION_COLUMNS = ("plan", "converged", "phi err T", "max |dphi|", "ee err T", "max |dee|",
+                       "joint err", "|phi - phi_d|", "|ee - ee_d|", "|L - a3|", "|p - a|",
+                       "wall [s]")
 
 
 def text_table(columns, rows, *, left: int = 1,
@@ -54,12 +55,16 @@ def plan_report(problem, options, results: list[PlanResult]) -> str:
 
 
 def validation_table(metrics: list[dict]) -> str:
-    """Per replay: agreement of MuJoCo with the planner, momentum drift, wall time."""
-    rows = [(m["inverse"], *(f"{m[k]:.2e}" for k in (
-        "phi_error", "max_phi_deviation", "ee_error", "max_ee_deviation",
-        "joint_tracking_error", "angular_momentum_drift", "linear_momentum_drift")),
-        f"{m['wall_time']:.2f}") for m in metrics]
-    return text_table(_VALIDATION_COLUMNS, rows)
+    """Per replay: whether the plan converged; MuJoCo against the planner (errors at T, largest
+    deviations, joint tracking) and against the target y_d; momentum drift; wall time."""
+    rows = [(m.get("label", m["inverse"]),
+             "yes" if m.get("plan_status", "converged") == "converged" else "NO",
+             *(f"{m[k]:.2e}" for k in (
+                 "phi_error", "max_phi_deviation", "ee_error", "max_ee_deviation",
+                 "joint_tracking_error", "target_phi_error", "target_ee_error",
+                 "angular_momentum_drift", "linear_momentum_drift")),
+             f"{m['wall_time']:.2f}") for m in metrics]
+    return text_table(_VALIDATION_COLUMNS, rows, left=2)
 
 
 def summary(problem, options, results: list[PlanResult]) -> dict:

@@ -1,16 +1,48 @@
-"""``gljmpa simulate``: plan (or load plans), replay each in MuJoCo, report and plot."""
+"""``gljmpa simulate``: plan (or load plans), replay each in MuJoCo, report and plot.
+
+Every plan is judged twice: MuJoCo against the planner (does the reduced model hold?) and
+against the target y_d (does the plan do its job?). A plan read from a file is re-evaluated by
+the planner against the target its file names, so a plan that stopped early, or whose target was
+edited, is marked ``not converged``. The exit status is 0 only when every plan converged and
+every replay ends within ``--target-tol`` of the target; ``--no-require-converged`` replays and
+reports unconverged plans without failing on them.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
 import sys
+from collections import Counter
+from dataclasses import dataclass
 from pathlib import Path
 
-from gljmpa.planner.io import write_json
+import numpy as np
 
-from .arguments import add_output_arguments, add_problem_arguments, finite
+from gljmpa.planner.atomic import write_json
+
+from .arguments import (
+    add_output_arguments,
+    add_problem_arguments,
+    finite,
+    options_from_args,
+    problem_from_args,
+)
+from .outputs import RunManifest, prepare_output_folder
 from .report import plan_report, validation_table
+
+
+@dataclass(frozen=True)
+class PlanToReplay:
+    """One plan and what the planner says of it: converged, and its error ‖e‖ at λ."""
+
+    problem: object
+    lam: np.ndarray
+    inverse: str
+    label: str  # unique in the run: the inverse, with -2, -3, … for repeats
+    status: str
+    error: float
+    source: str | None  # the plan file, if it came from one
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -36,50 +68,86 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--a2", type=finite, default=0.0, help="linear momentum y [kg m/s] (0)")
     g.add_argument("--kp", type=finite, default=100.0, help="joint tracking P gain (100)")
     g.add_argument("--kd", type=finite, default=20.0, help="joint tracking D gain (20)")
+    g.add_argument("--require-converged", action=argparse.BooleanOptionalAction, default=True,
+                   help="exit 1 if a plan did not converge (default; --no-require-converged "
+                        "replays and reports such plans without failing)")
+    g.add_argument("--target-tol", type=finite, default=1e-5,
+                   help="exit 1 if a replay ends farther than this from the target y_d, in φ "
+                        "[rad] or the end effector [m] (default 1e-5)")
+    g.add_argument("--max-replay-steps", type=int, default=10_000_000,
+                   help="MuJoCo steps a replay may take at most (default 1e7)")
+    g.add_argument("--max-archive-mib", type=finite, default=512,
+                   help="largest plan or replay file read, uncompressed [MiB] (default 512)")
 
 
 def replay_options_from_args(args: argparse.Namespace):
     from gljmpa.validation.replay import ReplayOptions
 
     return ReplayOptions(timestep=args.timestep, integrator=args.mj_integrator, a1=args.a1,
-                         a2=args.a2, kp=args.kp, kd=args.kd)
+                         a2=args.a2, kp=args.kp, kd=args.kd, max_steps=args.max_replay_steps)
 
 
-def plans_to_replay(args: argparse.Namespace, *, show_progress: bool):
-    """[(problem, λ, inverse)] from --plan files, or by planning (writing the plan outputs)."""
-    if args.plan:
-        from gljmpa.validation.plan_file import load_plan_file
+def _labels(inverses: list[str]) -> list[str]:
+    """Unique labels: repeats of an inverse become JP, JP-2, JP-3, …"""
+    seen: Counter[str] = Counter()
+    out = []
+    for name in inverses:
+        seen[name] += 1
+        out.append(name if seen[name] == 1 else f"{name}-{seen[name]}")
+    return out
 
-        return [load_plan_file(path) for path in args.plan]
+
+def plans_from_files(args: argparse.Namespace) -> list[PlanToReplay]:
+    """The plans of ``--plan``, each re-evaluated against its file's target."""
+    from gljmpa.planner import PlanOptions, plan
+    from gljmpa.validation.plan_file import load_plan_file
+
+    loaded = [load_plan_file(path, max_mib=args.max_archive_mib) for path in args.plan]
+    plans = []
+    for (problem, lam, inverse), label, path in zip(loaded, _labels([x[2] for x in loaded]),
+                                                    args.plan, strict=True):
+        check = plan(problem, "JP", PlanOptions(max_iter=0, tol=args.tol), lambda0=lam)
+        plans.append(PlanToReplay(problem, lam, inverse, label,
+                                  "converged" if check.converged else "not converged",
+                                  check.error_norm, str(path)))
+    return plans
+
+
+def planned(args: argparse.Namespace, problem, plan_options, manifest: RunManifest, *,
+            show_progress: bool) -> list[PlanToReplay]:
+    """New plans of ``problem`` (their plan outputs written)."""
     from .plan_command import run_plans, write_plan_outputs
 
-    problem, options, results = run_plans(args, show_progress=show_progress)
-    write_plan_outputs(Path(args.out), problem, options, results, figures=True)
+    options, results = plan_options, run_plans(args, problem, plan_options,
+                                               show_progress=show_progress)
+    write_plan_outputs(Path(args.out), problem, options, results, manifest, figures=True)
     if not args.json:
         print(plan_report(problem, options, results))
         print()
-    for r in results:
-        if not r.converged:
-            print(f"gljmpa: {r.inverse} did not converge ({r.message}); replaying its last "
-                  "iterate", file=sys.stderr)
-    return [(problem, r.lam, r.inverse) for r in results]
+    return [PlanToReplay(problem, r.lam, r.inverse, r.inverse,
+                         "converged" if r.converged else "not converged", r.error_norm, None)
+            for r in results]
 
 
-def replay_all(plans, options, out: Path, *, show: bool) -> list:
-    """Replay every (problem, λ, inverse) in MuJoCo, saving replay_<inverse>.npz in ``out``."""
+def replay_all(plans: list[PlanToReplay], options, out: Path, manifest: RunManifest, *,
+               show: bool) -> list:
+    """Replay every plan in MuJoCo, saving replay_<label>.npz in ``out``."""
     from gljmpa.validation.replay import replay
     from gljmpa.validation.replay_file import save_replay
 
     from .progress import FractionProgress
 
     replays = []
-    for problem, lam, inverse in plans:
-        bar = FractionProgress(f"MuJoCo {inverse}", enabled=show)
+    for p in plans:
+        if p.status != "converged":
+            print(f"gljmpa: {p.label} did not converge (‖e‖ = {p.error:.3g}); replaying it "
+                  "all the same", file=sys.stderr)
+        bar = FractionProgress(f"MuJoCo {p.label}", enabled=show)
         try:
-            rp = replay(problem, lam, options, inverse=inverse, progress=bar)
+            rp = replay(p.problem, p.lam, options, inverse=p.label, progress=bar)
         finally:
             bar.close()
-        save_replay(out / f"replay_{inverse}.npz", rp, problem)
+        manifest.add(save_replay(out / f"replay_{p.label}.npz", rp, p.problem))
         replays.append(rp)
     return replays
 
@@ -87,17 +155,33 @@ def replay_all(plans, options, out: Path, *, show: bool) -> list:
 def run(args: argparse.Namespace) -> int:
     from .validation_figures import write_validation_figures
 
-    out = Path(args.out)
     show = not args.quiet
-    options = replay_options_from_args(args)  # bad options fail before any planning
-    plans = plans_to_replay(args, show_progress=show)
-    replays = replay_all(plans, options, out, show=show)
-    metrics = [rp.metrics() for rp in replays]
-    data = {"problem": plans[0][0].to_dict(), "replay": {
-        "timestep": options.timestep, "integrator": options.integrator, "a1": options.a1,
-        "a2": options.a2, "kp": options.kp, "kd": options.kd}, "results": metrics}
-    write_json(out / "validation.json", data)
-    write_validation_figures(replays, out, target=plans[0][0].y_d[1:])
+    options = replay_options_from_args(args)  # bad input fails before any work is done
+    if not args.target_tol > 0:
+        raise ValueError(f"--target-tol must be > 0, got {args.target_tol:g}")
+    plans = plans_from_files(args) if args.plan else None
+    problem = plan_options = None
+    if plans is None:
+        problem, plan_options = problem_from_args(args), options_from_args(args)
+    for T in [p.problem.T for p in plans] if plans else [problem.T]:
+        options.steps_for(T)  # a time step that does not fit the horizon fails here too
+    out = prepare_output_folder(args.out)
+    with RunManifest(out, "simulate") as manifest:
+        if plans is None:
+            plans = planned(args, problem, plan_options, manifest, show_progress=show)
+        replays = replay_all(plans, options, out, manifest, show=show)
+        metrics = [{**rp.metrics(), "label": p.label, "inverse": p.inverse,
+                    "plan_status": p.status, "plan_error": p.error, "plan_file": p.source}
+                   for p, rp in zip(plans, replays, strict=True)]
+        data = {"problem": plans[0].problem.to_dict(), "replay": {
+            "timestep": options.timestep, "integrator": options.integrator, "a1": options.a1,
+            "a2": options.a2, "kp": options.kp, "kd": options.kd},
+            "target_tol": args.target_tol, "results": metrics}
+        manifest.add(write_json(out / "validation.json", data))
+        manifest.add(*write_validation_figures(replays, out, target=plans[0].problem.y_d[1:]))
+    unconverged = [m["label"] for m in metrics if m["plan_status"] != "converged"]
+    missed = [m["label"] for m in metrics
+              if max(m["target_phi_error"], m["target_ee_error"]) > args.target_tol]
     if args.json:
         json.dump(data, sys.stdout, indent=2)
         sys.stdout.write("\n")
@@ -105,5 +189,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"MuJoCo replay: {options.integrator}, time step {options.timestep:g} s, "
               f"a3 = {replays[0].a3:g}, (a1, a2) = ({options.a1:g}, {options.a2:g})")
         print(validation_table(metrics))
-        print(f"wrote {out}/validation.json, replay_*.npz, mujoco_*.png")
-    return 0
+        print(f"wrote {out}/validation.json, replay_*.npz, mujoco_*.png, manifest.json")
+    if missed:
+        print(f"gljmpa: the replays of {', '.join(missed)} end farther than --target-tol "
+              f"{args.target_tol:g} from the target", file=sys.stderr)
+    if unconverged and args.require_converged:
+        print(f"gljmpa: not converged: {', '.join(unconverged)} (--no-require-converged "
+              "replays such plans without failing)", file=sys.stderr)
+    return 1 if missed or (unconverged and args.require_converged) else 0

@@ -5,9 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
 from gljmpa.studies.spec import DEFAULT_STUDY
+
+from .outputs import prepare_output_folder
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -25,6 +26,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="worker processes of the local cluster (default: one per core)")
     p.add_argument("--in-process", action="store_true",
                    help="run every case in this process, in turn (no Dask)")
+    p.add_argument("--add", action="store_true",
+                   help="add this study's cases to a --out folder made by another study "
+                        "(without it, such a folder is refused)")
+    p.add_argument("--worker-timeout", type=float, default=60.0,
+                   help="seconds the Dask cluster may have no worker before the study stops "
+                        "with an error (default: 60)")
     p.add_argument("--json", action="store_true", help="print summary.json to stdout")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=run)
@@ -40,11 +47,14 @@ def run(args: argparse.Namespace) -> int:
     from .study_figures import write_figures
 
     spec = load_study(args.file)
-    out = Path(args.out) if args.out else Path(f"study_{spec.study.name}")
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    if not args.worker_timeout > 0:
+        raise ValueError(f"--worker-timeout must be > 0 seconds, got {args.worker_timeout:g}")
+    out = prepare_output_folder(args.out or f"study_{spec.study.name}")
     result = run_study(spec, out, scheduler=args.scheduler, workers=args.workers,
-                       in_process=args.in_process, progress=task_progress(not args.quiet))
+                       in_process=args.in_process, progress=task_progress(not args.quiet),
+                       add=args.add, worker_timeout=args.worker_timeout)
     write_figures(result.rows, out)
     if args.json:
         json.dump(result.summary, sys.stdout, indent=2)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from gljmpa.planner.basis import FourierBasis
-from gljmpa.planner.problem import PlanningProblem
+from gljmpa.planner.problem import MAX_COEFFICIENTS, PlanningProblem
 
 from .src_model import SRCModel
 from .src_params import SRCParameters
@@ -32,14 +32,14 @@ def paper_lambda0(harmonics: int = HARMONICS) -> np.ndarray:
 
 def paper_problem(*, params: SRCParameters | None = None, a3: float = A3, T: float = T,
                   x0=X0, y_d=Y_D, harmonics: int = HARMONICS, orthonormal: bool = False,
-                  lambda0=None) -> PlanningProblem:
+                  lambda0=None, max_coefficients: int = MAX_COEFFICIENTS) -> PlanningProblem:
     """The paper's planning problem; every quantity can be overridden.
 
     With ``orthonormal=True`` the default λ0 is mapped so that u(t) is the paper's.
     """
     model = SRCModel(params or SRCParameters(), a3)
-    if lambda0 is None:
+    if lambda0 is None and 2 * (2 * harmonics + 1) <= max_coefficients:
         basis = FourierBasis(T=T, harmonics=harmonics, orthonormal=orthonormal)
         lambda0 = paper_lambda0(harmonics) / np.tile(basis.scale, 2)
     return model.problem(x0=x0, y_d=y_d, T=T, harmonics=harmonics, orthonormal=orthonormal,
-                         lambda0=lambda0, name=NAME)
+                         lambda0=lambda0, name=NAME, max_coefficients=max_coefficients)

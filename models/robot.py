@@ -17,7 +17,7 @@ from typing import ClassVar
 import numpy as np
 
 from gljmpa.planner.basis import FourierBasis
-from gljmpa.planner.problem import PlanningProblem
+from gljmpa.planner.problem import MAX_COEFFICIENTS, PlanningProblem
 from gljmpa.planner.system import ControlAffineSystem
 
 #: MuJoCo's integrators, as an MJCF ``<option integrator=…>`` names them.
@@ -96,11 +96,12 @@ class RobotModel(abc.ABC):
         return self.system.name
 
     def problem(self, *, x0, y_d, T: float, harmonics: int = 2, orthonormal: bool = False,
-                lambda0=None, name: str = "problem") -> PlanningProblem:
+                lambda0=None, name: str = "problem",
+                max_coefficients: int = MAX_COEFFICIENTS) -> PlanningProblem:
         """A planning problem for this robot with the Fourier basis of (11)."""
         basis = FourierBasis(T=T, harmonics=harmonics, orthonormal=orthonormal)
         return PlanningProblem(system=self.system, x0=x0, y_d=y_d, basis=basis, lambda0=lambda0,
-                               name=name)
+                               name=name, max_coefficients=max_coefficients)
 
     def branch_tools(self, problem: PlanningProblem, lifts: int = 1) -> BranchTools | None:
         """Inverse-kinematics branches of ``problem``'s target, or None when unknown."""

@@ -6,18 +6,17 @@ compiled code it cannot cache across processes. Instead the template's text is b
 system, to those functions by name and to the dimensions n, m, nb as compile-time constants:
 
 * every bound function importable (defined at module level in an importable module): the
-  kernel source is written to ``<cache dir>/gljmpa_kernels_<hash>.py`` and imported, so
-  numba's ``cache=True`` stores the machine code beside it and later processes load it
-  instead of compiling;
+  kernel source is written to ``<cache dir>/gljmpa_kernels_<hash>.py`` and executed as that
+  module, so numba's ``cache=True`` stores the machine code beside it and later processes load
+  it instead of compiling;
 * otherwise (functions defined in ``__main__``, in closures, numeric Jacobians): the same
   text is executed in memory, compiled once per process, not cached.
 
 The hash covers the template, the bound names and dimensions, the source files of the bound
 functions' modules, and the numba and Python versions, so editing a model or the template
 gives a new file rather than stale machine code (numba itself does not notice changes in
-called functions). The cache directory is ``$GLJMPA_CACHE_DIR``, else
-``$XDG_CACHE_HOME/gljmpa`` or ``~/.cache/gljmpa``; if it is not writable the kernels are
-compiled in memory.
+called functions). Where the cache lives and what it trusts: :mod:`gljmpa.planner.kernel_cache`
+(a folder that is not private to the user is not used).
 """
 
 from __future__ import annotations
@@ -26,7 +25,6 @@ import hashlib
 import importlib
 import importlib.util
 import inspect
-import os
 import sys
 import threading
 import types
@@ -35,6 +33,7 @@ from pathlib import Path
 import numba
 
 from . import kernel_template
+from .kernel_cache import load_module, trusted_cache_dir, write_source
 from .weights import no_weight_update
 
 MARKER = "# ---- KERNEL SOURCE ----"
@@ -42,15 +41,6 @@ BOUND = ("f", "g", "dfgu", "k", "dk", "basis", "wupdate")
 
 _loaded: dict[tuple, types.ModuleType] = {}
 _lock = threading.Lock()
-
-
-def cache_dir() -> Path:
-    """Where generated kernel modules and their numba caches live."""
-    explicit = os.environ.get("GLJMPA_CACHE_DIR")
-    if explicit:
-        return Path(explicit)
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "gljmpa"
 
 
 def _template_body() -> str:
@@ -107,40 +97,12 @@ def _build(functions, n: int, m: int, nb: int) -> types.ModuleType:
         digest_input = "\n".join([source, numba.__version__, sys.version,
                                   *(_module_digest(mod) for mod, _ in paths)])
         name = "gljmpa_kernels_" + hashlib.sha256(digest_input.encode()).hexdigest()[:20]
-        path = _write_once(cache_dir() / f"{name}.py", source)
-        if path is not None:
-            return _import_file(name, path)
+        folder = trusted_cache_dir()
+        path = folder / f"{name}.py" if folder is not None else None
+        if path is not None and write_source(path, source):
+            return load_module(name, path, source)
     namespace = dict(zip(BOUND, functions, strict=True))
     module = types.ModuleType("gljmpa_kernels_uncached")
     module.__dict__.update(namespace)
     exec(compile(dims + "CACHE = False\n" + body, "<gljmpa kernels>", "exec"), module.__dict__)
-    return module
-
-
-def _write_once(path: Path, source: str) -> Path | None:
-    """Write ``source`` to ``path`` unless it is there already (its mtime keys numba's cache).
-
-    Atomic (temporary file, then rename), so concurrent processes never see half a file.
-    None when the directory is not writable.
-    """
-    try:
-        if path.is_file() and path.read_text() == source:
-            return path
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
-        tmp.write_text(source)
-        os.replace(tmp, path)
-        return path
-    except OSError:
-        return None
-
-
-def _import_file(name: str, path: Path) -> types.ModuleType:
-    module = sys.modules.get(name)
-    if module is not None:
-        return module
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
     return module

@@ -52,6 +52,9 @@ class PlanOptions:
             _count("steps", self.steps, 1)
         _positive("sweep_tol", self.sweep_tol)
         _count("max_steps", self.max_steps, 8)
+        if self.steps is not None and self.steps > self.max_steps:
+            raise ValueError(f"steps = {self.steps} exceeds max_steps = {self.max_steps}; raise "
+                             "max_steps (--max-steps) if this is meant")
         _positive("singular_tol", self.singular_tol, upper=1.0, closed=False)
         _positive("divergence", self.divergence)
         if self.divergence <= 1:

@@ -10,6 +10,10 @@ from .basis import FourierBasis
 from .checks import finite_vector
 from .system import ControlAffineSystem
 
+#: Coefficients s = m · nb a problem may have unless ``max_coefficients`` says more: W alone
+#: holds s² numbers, and every sweep step O(n s²) operations.
+MAX_COEFFICIENTS = 2000
+
 
 def _vector(value, size: int, what: str) -> np.ndarray:
     arr = finite_vector(value, size, what)
@@ -29,12 +33,14 @@ class PlanningProblem:
     basis : FourierBasis          control basis; its horizon is T
     lambda0 : (s,) array_like     initial guess λ0 (default: zeros), s = m · basis.size
     name : str                    a short name for reports
+    max_coefficients : int        the largest s accepted (default :data:`MAX_COEFFICIENTS`)
 
     Raises
     ------
     ValueError
         Wrong shapes, non-finite values, a basis too small for J (r × s) to have full rank r
-        (s < r), or a target the system rejects (``target_check``).
+        (s < r) or larger than ``max_coefficients``, or a target the system rejects
+        (``target_check``).
     """
 
     system: ControlAffineSystem
@@ -43,6 +49,7 @@ class PlanningProblem:
     basis: FourierBasis
     lambda0: np.ndarray | None = None
     name: str = "problem"
+    max_coefficients: int = MAX_COEFFICIENTS
     s: int = field(init=False)
 
     def __post_init__(self) -> None:
@@ -56,6 +63,11 @@ class PlanningProblem:
                 f"the basis is too small: s = m * {self.basis.size} = {self.s} coefficients "
                 f"cannot steer r = {sys_.r} outputs (the Jacobian J is {sys_.r} x {self.s}, so "
                 f"M = J W^-1 J^T is always singular); use more basis functions (harmonics)")
+        if self.s > self.max_coefficients:
+            raise ValueError(
+                f"the basis is too large: s = {self.s} coefficients, above the limit of "
+                f"{self.max_coefficients} (W alone would hold {self.s**2:.3g} numbers); raise "
+                "max_coefficients (--max-coefficients) if this is meant")
         set_(self, "x0", _vector(self.x0, sys_.n, "x0"))
         set_(self, "y_d", _vector(self.y_d, sys_.r, "target y_d"))
         lam0 = np.zeros(self.s) if self.lambda0 is None else self.lambda0

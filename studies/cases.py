@@ -40,7 +40,7 @@ import numpy as np
 from gljmpa.models.paper import paper_lambda0, paper_problem
 from gljmpa.models.src_ik import BRANCHES, ik_solutions, nearest_lift
 from gljmpa.models.src_params import SRCParameters
-from gljmpa.planner.problem import PlanningProblem
+from gljmpa.planner.problem import MAX_COEFFICIENTS, PlanningProblem
 from gljmpa.planner.warm_start import straight_line_lambda
 from gljmpa.planner.weights import LagrangianWeights, named_weights
 
@@ -114,6 +114,7 @@ class Case:
     guess_seed: int | None = None
     guess_scale: float | None = None
     rejected: str | None = None
+    max_coefficients: int = MAX_COEFFICIENTS  # a size guard only: not part of the key
 
     def __hash__(self) -> int:  # the weighting dict is unhashable; the key stands for it all
         return hash(self.key)
@@ -146,7 +147,7 @@ class Case:
         if self.rejected is not None:
             raise ValueError(f"case {self.key} is rejected: {self.rejected}")
         return paper_problem(a3=self.a3, T=self.T, x0=self.x0, y_d=self.target,
-                             harmonics=self.harmonics)
+                             harmonics=self.harmonics, max_coefficients=self.max_coefficients)
 
     def weights(self) -> LagrangianWeights:
         """The weighting, rebuilt from its spec."""
@@ -273,6 +274,9 @@ def expand_cases(spec: StudySpec) -> list[Case]:
     list of Case
         Cases of unreachable targets included, with ``rejected`` set.
     """
+    if spec.case_count > spec.study.max_cases:  # a spec built in code, not parsed
+        raise ValueError(f"the study expands to {spec.case_count:,} cases, above the limit of "
+                         f"{spec.study.max_cases:,} (StudyInfo.max_cases raises it)")
     params = SRCParameters()
     seed = spec.study.seed
     targets = _targets(spec, params)
@@ -305,7 +309,8 @@ def expand_cases(spec: StudySpec) -> list[Case]:
                                     guess_seed=seed if random else None,
                                     guess_scale=(float(spec.initial_guess.scale) if random
                                                  else None),
-                                    rejected=rejected)
+                                    rejected=rejected,
+                                    max_coefficients=spec.problem.max_coefficients)
                                 cases.append(replace(case, key=_digest(case.parameters())))
     return cases
 

@@ -38,6 +38,10 @@ ENGINE_COLUMNS = ("key", "status", "error")
 
 #: Seconds to wait for an existing scheduler (``scheduler=``) to answer.
 CONNECT_TIMEOUT = 5.0
+#: Seconds a cluster may have no worker before a run stops with an error (``worker_timeout``).
+WORKER_TIMEOUT = 60.0
+#: Seconds between looks at the task queue while no result is ready.
+_POLL = 0.02
 
 #: Seconds between looks at the cluster's thread count (it sizes the window of tasks in flight).
 _WINDOW_REFRESH = 1.0
@@ -219,7 +223,43 @@ def _client(scheduler: str | None, workers: int | None, retries: int) -> Iterato
             client.close()
 
 
-def _run_on_cluster(todo, fn, journal, client, retries, label, progress) -> tuple[int, int]:
+def _wait_for_a_worker(client, address: str, timeout: float) -> None:
+    """Return once the cluster has a worker; StudyEngineError after ``timeout`` s without."""
+    try:
+        client.wait_for_workers(1, timeout=timeout)
+    except (TimeoutError, OSError):
+        raise StudyEngineError(
+            f"the Dask scheduler at {address} has {len(client.nthreads())} workers after "
+            f"{timeout:g} s; start workers (dask worker {address}) or raise --worker-timeout"
+        ) from None
+
+
+class _WorkerWatch:
+    """Raises StudyEngineError when the cluster has had no worker for ``timeout`` seconds."""
+
+    def __init__(self, client, address: str, timeout: float):
+        self.client, self.address, self.timeout = client, address, timeout
+        self.looked, self.alone_since = time.monotonic(), None
+
+    def check(self, waiting: int, finished: int) -> None:
+        now = time.monotonic()
+        if now - self.looked < 1.0:
+            return
+        self.looked = now
+        if self.client.nthreads():
+            self.alone_since = None
+            return
+        self.alone_since = self.alone_since or now
+        if now - self.alone_since >= self.timeout:
+            raise StudyEngineError(
+                f"the Dask scheduler at {self.address} has had 0 workers for "
+                f"{now - self.alone_since:.0f} s with {waiting} tasks waiting ({finished} rows "
+                "were journaled this time; a rerun resumes); start workers (dask worker "
+                f"{self.address}) or raise --worker-timeout")
+
+
+def _run_on_cluster(todo, fn, journal, client, retries, label, progress, address: str,
+                    worker_timeout: float) -> tuple[int, int]:
     """Submit the tasks, keeping as many in flight as the cluster has threads; journal each."""
     from distributed import as_completed
     from distributed.scheduler import KilledWorker
@@ -247,9 +287,15 @@ def _run_on_cluster(todo, fn, journal, client, retries, label, progress) -> tupl
             queue.add(future)
 
     lost = []
+    watch = _WorkerWatch(client, address, worker_timeout)
     try:
         fill()
-        for future in queue:
+        while not queue.is_empty():
+            if not queue.has_ready():
+                watch.check(len(in_flight), finished)  # no workers for too long: an error
+                time.sleep(_POLL)
+                continue
+            future = next(queue)
             key, _ = in_flight.pop(future.key)
             if future.status == "finished":
                 try:
@@ -286,7 +332,8 @@ def _run_on_cluster(todo, fn, journal, client, retries, label, progress) -> tupl
 def run_tasks(tasks: Sequence[tuple[str, Any]], fn: Callable[[Any], Mapping[str, Any]], *,
               journal: Journal, scheduler: str | None = None, workers: int | None = None,
               in_process: bool = False, retries: int = 1,
-              progress: ProgressFactory | None = None, label: str = "study") -> RunReport:
+              progress: ProgressFactory | None = None, label: str = "study",
+              worker_timeout: float = WORKER_TIMEOUT) -> RunReport:
     """Run ``fn(payload)`` for every task not yet in ``journal``, journaling each row at once.
 
     Parameters
@@ -319,6 +366,9 @@ def run_tasks(tasks: Sequence[tuple[str, Any]], fn: Callable[[Any], Mapping[str,
         (:data:`ProgressFactory`); default: none.
     label : str
         Name of the run in the progress output and in Dask's task keys.
+    worker_timeout : float
+        Seconds the cluster may have no worker (none joined yet, or all of them died) before
+        the run stops with an error naming the scheduler (default :data:`WORKER_TIMEOUT`).
 
     Returns
     -------
@@ -362,6 +412,9 @@ def run_tasks(tasks: Sequence[tuple[str, Any]], fn: Callable[[Any], Mapping[str,
     if workers is not None and (in_process or scheduler is not None):
         raise ValueError("workers= sizes the LocalCluster; it does not apply with "
                          "scheduler= or in_process=True")
+    if not (isinstance(worker_timeout, int | float) and worker_timeout > 0):
+        raise ValueError(f"worker_timeout must be a number of seconds > 0, got "
+                         f"{worker_timeout!r}")
     if workers is not None and (not isinstance(workers, int) or workers < 1):
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
     if scheduler is not None and not isinstance(scheduler, str):
@@ -382,9 +435,11 @@ def run_tasks(tasks: Sequence[tuple[str, Any]], fn: Callable[[Any], Mapping[str,
                 else:
                     _check_picklable(fn)
                     with _client(scheduler, workers, retries) as client:
+                        address = scheduler or client.scheduler.address
+                        _wait_for_a_worker(client, address, worker_timeout)
                         n_workers = len(client.scheduler_info()["workers"])
                         finished, failed = _run_on_cluster(todo, fn, journal, client, retries,
-                                                           label, bar)
+                                                           label, bar, address, worker_timeout)
             finally:
                 bar.close()
     wall = time.perf_counter() - started

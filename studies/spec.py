@@ -6,12 +6,15 @@ default shown. A list-valued key also takes a single value, meaning a one-elemen
 must not be empty nor repeat a value (repeats would be the same case twice)::
 
     [study]
-    name = "default"           # required; names the study in reports
+    name = "default"           # required; names the study in reports and its default folder
+                               # study_<name>: letters, digits, '.', '_', '-' only
     seed = 2026                # required, integer >= 0; all randomness derives from it
+    max_cases = 100000         # the study may expand to at most this many cases
 
     [problem]
     model = "src"              # only "src" (the SRC space robot, models.src_robot) for now
     harmonics = 2              # Fourier harmonics per input, integer >= 0
+    max_coefficients = 2000    # s = m (2 harmonics + 1) may be at most this
     x0 = [[0.0, 0.0, 0.39269908169872414]]   # initial states (φ, θ1, θ2); one [φ, θ1, θ2] is
                                              # one state. Default: the paper's (0, 0, π/8)
     a3 = [0.02]                # angular momenta [kg m²/s]
@@ -70,6 +73,7 @@ from pathlib import Path
 from gljmpa.models.paper import A3, HARMONICS, X0
 from gljmpa.models.paper import T as PAPER_T
 from gljmpa.planner.options import PlanOptions
+from gljmpa.planner.problem import MAX_COEFFICIENTS
 from gljmpa.planner.weights import TABLE_I
 
 from .sampler import FAMILIES
@@ -84,8 +88,8 @@ GUESS_KINDS = ("paper", "zero", "random", "elbow-up", "elbow-down")
 
 #: The keys of each table; per target kind, the keys that kind takes.
 TABLE_KEYS = {
-    "study": ("name", "seed"),
-    "problem": ("model", "harmonics", "x0", "a3", "T"),
+    "study": ("name", "seed", "max_cases"),
+    "problem": ("model", "harmonics", "max_coefficients", "x0", "a3", "T"),
     "targets": ("kind", "x", "y", "phi", "count", "phi_range", "points"),
     "weightings": ("named", "random", "families"),
     "method": ("kind", "gamma", "tol", "max_iter", "max_steps"),
@@ -122,16 +126,25 @@ class StudyFileError(ValueError):
 # -- the description --------------------------------------------------------------------------
 
 
+#: Cases a study may have unless ``[study] max_cases`` says more.
+MAX_CASES = 100_000
+
+#: A study's name names its default output folder study_<name>: a plain name only.
+PLAIN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
+
+
 @dataclass(frozen=True)
 class StudyInfo:
-    name: str  # the study's name
+    name: str  # the study's name: letters, digits, '.', '_', '-' (it names a folder)
     seed: int  # root of all randomness, >= 0
+    max_cases: int = MAX_CASES  # the expansion may have at most this many cases
 
 
 @dataclass(frozen=True)
 class ProblemAxes:
     model: str = "src"  # the system, one of MODELS
     harmonics: int = HARMONICS  # Fourier harmonics per input, >= 0
+    max_coefficients: int = MAX_COEFFICIENTS  # s = m (2 harmonics + 1) may be at most this
     x0: tuple[tuple[float, ...], ...] = (tuple(X0),)  # initial states, each (n,)
     a3: tuple[float, ...] = (A3,)  # angular momenta [kg m²/s]
     T: tuple[float, ...] = (PAPER_T,)  # horizons [s], > 0
@@ -197,6 +210,22 @@ class StudySpec:
     initial_guess: GuessAxes = GuessAxes()
     optimizer: OptimizerSpec = OptimizerSpec()
     source: str = "<string>"  # where it was read from
+
+    @property
+    def case_count(self) -> int:
+        """How many cases the study expands to (:func:`gljmpa.studies.cases.expand_cases`),
+        counted without building them."""
+        t = self.targets
+        targets = {"grid": len(t.phi) * len(t.x) * len(t.y), "list": len(t.points),
+                   "random": t.count * (1 if t.phi_range is not None else len(t.phi))}[t.kind]
+        w = self.weightings
+        weightings = len(w.named) + w.random + sum(len(f.alpha) for f in w.families)
+        methods = sum(len(self.method.gamma) if kind == "euler" else 1
+                      for kind in self.method.kind)
+        guesses = sum(self.initial_guess.random if kind == "random" else 1
+                      for kind in self.initial_guess.kinds)
+        p = self.problem
+        return targets * len(p.x0) * len(p.a3) * len(p.T) * weightings * methods * guesses
 
     def to_dict(self) -> dict:
         """JSON-able: nested dicts, tuples as lists (for recording the study with its results)."""
@@ -395,7 +424,13 @@ def _study(rd: _Reader) -> StudyInfo:
     name = rd.string(tab["name"], "study", "name")
     if not name.strip():
         raise rd.fail("name in [study] must not be empty", "study", "name")
-    return StudyInfo(name=name, seed=rd.integer(tab["seed"], "study", "seed", 0))
+    if not PLAIN_NAME.fullmatch(name):
+        raise rd.fail(f"name in [study] must be a plain name (letters, digits, '.', '_', '-', "
+                      f"not starting with '.' or '-'): it names the output folder "
+                      f"study_<name>, got {name!r}", "study", "name")
+    max_cases = rd.integer(tab.get("max_cases", MAX_CASES), "study", "max_cases", 1)
+    return StudyInfo(name=name, seed=rd.integer(tab["seed"], "study", "seed", 0),
+                     max_cases=max_cases)
 
 
 def _problem(rd: _Reader) -> ProblemAxes:
@@ -403,6 +438,12 @@ def _problem(rd: _Reader) -> ProblemAxes:
     default = ProblemAxes()
     model = rd.string(tab.get("model", default.model), "problem", "model", MODELS)
     harmonics = rd.integer(tab.get("harmonics", default.harmonics), "problem", "harmonics", 0)
+    limit = rd.integer(tab.get("max_coefficients", MAX_COEFFICIENTS), "problem",
+                       "max_coefficients", 1)
+    if 2 * (2 * harmonics + 1) > limit:  # the SRC robot has m = 2 inputs
+        raise rd.fail(f"harmonics = {harmonics} gives s = {2 * (2 * harmonics + 1)} "
+                      f"coefficients, above the limit of {limit} ([problem] max_coefficients "
+                      "raises it)", "problem", "harmonics")
     x0 = (rd.vectors(tab["x0"], "problem", "x0", 3, "the SRC state (φ, θ1, θ2)")
           if "x0" in tab else default.x0)
     a3 = rd.numbers(tab["a3"], "problem", "a3") if "a3" in tab else default.a3
@@ -410,7 +451,8 @@ def _problem(rd: _Reader) -> ProblemAxes:
     for value in T:
         if value <= 0:
             raise rd.fail(f"T in [problem] must be > 0, got {value!r}", "problem", "T")
-    return ProblemAxes(model=model, harmonics=harmonics, x0=x0, a3=a3, T=T)
+    return ProblemAxes(model=model, harmonics=harmonics, max_coefficients=limit, x0=x0, a3=a3,
+                       T=T)
 
 
 def _targets(rd: _Reader) -> TargetAxes:
@@ -614,9 +656,14 @@ def parse_study(text: str, source: str = "<string>") -> StudySpec:
             raise StudyFileError(source, rd.locate.header(name),
                                  f"unknown {what}; expected the tables "
                                  f"{', '.join(f'[{t}]' for t in TABLE_KEYS)}")
-    return StudySpec(study=_study(rd), targets=_targets(rd), problem=_problem(rd),
+    spec = StudySpec(study=_study(rd), targets=_targets(rd), problem=_problem(rd),
                      weightings=_weightings(rd), method=_method(rd),
                      initial_guess=_initial_guess(rd), optimizer=_optimizer(rd), source=source)
+    if spec.case_count > spec.study.max_cases:
+        raise rd.fail(f"the study expands to {spec.case_count:,} cases, above the limit of "
+                      f"{spec.study.max_cases:,} ([study] max_cases raises it)", "study",
+                      "max_cases" if "max_cases" in data.get("study", {}) else None)
+    return spec
 
 
 def load_study(path: str | Path) -> StudySpec:

@@ -2,6 +2,8 @@
 
 Output folder (every file but the journals written atomically)::
 
+    study.json            the study file's settings (studies.fingerprint): a rerun resumes only
+                          the same study, unless asked to add to the folder
     cases.journal.csv     plan rows as they finish (append-only; a rerun resumes from it)
     optimal.journal.csv   optimizer rows as they finish
     cases.csv             the final table: one row per case, in expansion order, with the
@@ -25,10 +27,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from gljmpa.planner.io import write_json
+from gljmpa.planner.atomic import write_json
 
 from .cases import Case, expand_cases
-from .engine import ProgressFactory, RunReport, journal_columns, run_tasks
+from .engine import WORKER_TIMEOUT, ProgressFactory, RunReport, journal_columns, run_tasks
+from .fingerprint import check_folder
 from .spec import StudySpec
 from .table import Journal, write_table
 from .table import cell_number as _number
@@ -55,7 +58,8 @@ def optimal_tasks(spec: StudySpec, cases: list[Case], plans: Mapping[str, Mappin
     """One optimizer task per problem, started (besides λ0, the branch warm starts and the
     random starts) from the ``plan_starts`` shortest converged GLJMPA solutions of that
     problem in each IK branch they reached (labelled ``weighting/guess/method``; identical
-    λ counted once; ties broken by case order)."""
+    λ counted once; ties broken by case order). A task's key digests everything that decides
+    its row (:attr:`OptimalTask.key`), so a row is reused only for the same work."""
     by_problem: dict[str, list[Case]] = {}
     for case in cases:
         if case.rejected is None:
@@ -82,9 +86,10 @@ def optimal_tasks(spec: StudySpec, cases: list[Case], plans: Mapping[str, Mappin
                     seen.add(lam)
                     starts.append((label, lam))
                     chosen += 1
-        tasks.append((key, OptimalTask(case=members[0], starts=tuple(starts),
-                                       random_starts=spec.optimizer.random_starts,
-                                       seed=spec.study.seed, lifts=spec.optimizer.lifts)))
+        task = OptimalTask(case=members[0], starts=tuple(starts),
+                           random_starts=spec.optimizer.random_starts, seed=spec.study.seed,
+                           lifts=spec.optimizer.lifts)
+        tasks.append((task.key, task))
     return tasks
 
 
@@ -125,7 +130,8 @@ TABLE_COLUMNS = (
 
 def run_study(spec: StudySpec, out: str | Path, *, scheduler: str | None = None,
               workers: int | None = None, in_process: bool = False,
-              progress: ProgressFactory | None = None) -> StudyRun:
+              progress: ProgressFactory | None = None, add: bool = False,
+              worker_timeout: float = WORKER_TIMEOUT) -> StudyRun:
     """Run (or resume) ``spec`` into the folder ``out``; see the module docstring.
 
     Parameters
@@ -137,15 +143,26 @@ def run_study(spec: StudySpec, out: str | Path, *, scheduler: str | None = None,
         Run every task here, in turn (the reference; no Dask).
     progress : callable, optional
         The engine's progress factory (:data:`gljmpa.studies.engine.ProgressFactory`).
+    add : bool
+        Add this study's cases to a folder made by another study (else that is an error).
+    worker_timeout : float
+        Seconds the cluster may have no worker before the run stops with an error.
+
+    Raises
+    ------
+    StudyFolderError
+        ``out`` was made by a different study (the message names the settings that differ)
+        and ``add`` is False.
     """
     from .summary import summarize
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
+    check_folder(spec, out, add=add)
     cases = expand_cases(spec)
     engine = {"scheduler": scheduler, "workers": workers, "in_process": in_process,
-              "progress": progress}
+              "progress": progress, "worker_timeout": worker_timeout}
     plan_journal = Journal(out / "cases.journal.csv", journal_columns(PLAN_COLUMNS))
     plans_report = run_tasks([(c.key, c) for c in cases], run_plan_case, journal=plan_journal,
                              label="plans", **engine)
@@ -153,9 +170,11 @@ def run_study(spec: StudySpec, out: str | Path, *, scheduler: str | None = None,
     optimal_report, optimal = None, {}
     if spec.optimizer.enabled:
         opt_journal = Journal(out / "optimal.journal.csv", journal_columns(OPTIMAL_COLUMNS))
-        optimal_report = run_tasks(optimal_tasks(spec, cases, plans), run_optimal_task,
-                                   journal=opt_journal, label="optimizer", **engine)
-        optimal = {row["key"]: row for row in opt_journal.done().values()}
+        tasks = optimal_tasks(spec, cases, plans)
+        optimal_report = run_tasks(tasks, run_optimal_task, journal=opt_journal,
+                                   label="optimizer", **engine)
+        done = opt_journal.done()
+        optimal = {task.case.problem_key: done[key] for key, task in tasks if key in done}
         write_table(out / "optimal.csv", optimal.values(), journal_columns(OPTIMAL_COLUMNS),
                     "key")
     rows = final_rows(cases, plans, optimal)

@@ -30,7 +30,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from gljmpa.planner.io import atomic_write
+from gljmpa.planner.atomic import atomic_write
 
 __all__ = ["Journal", "JournalError", "format_value", "format_row", "write_table", "read_table",
            "cell_number"]

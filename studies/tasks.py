@@ -8,6 +8,7 @@ times are not in the rows (they would make two runs' tables differ); the run rep
 from __future__ import annotations
 
 import functools
+import hashlib
 import json
 import math
 from dataclasses import dataclass
@@ -97,6 +98,17 @@ class OptimalTask:
     random_starts: int
     seed: int
     lifts: int = 1
+
+    @property
+    def key(self) -> str:
+        """``opt-<digest>`` of everything that decides the row: the problem, the step cap, the
+        starts and the optimizer's settings."""
+        content = json.dumps({"problem": self.case.problem_key, "max_steps": self.case.max_steps,
+                              "starts": [[label, [float(v) for v in lam]]
+                                         for label, lam in self.starts],
+                              "random_starts": self.random_starts, "seed": self.seed,
+                              "lifts": self.lifts}, sort_keys=True)
+        return "opt-" + hashlib.sha256(content.encode()).hexdigest()[:16]
 
 
 @single_threaded_blas

@@ -38,7 +38,7 @@ def test_simulate_plans_replays_and_writes(simulated, capsys):
                  "mujoco_momentum.png", "fig3_controls.png"):
         assert (out / name).is_file(), name
     replay, problem = load_replay(out / "replay_GLJI_AB.npz")
-    assert problem["y_d"] == [0.0, 0.6, 0.0]
+    assert problem.y_d.tolist() == [0.0, 0.6, 0.0]
     # The recorded end effector reaches the target (base frame) within the planner's tol.
     np.testing.assert_allclose(replay.ee_base[-1], [0.6, 0.0], atol=2e-6)
     assert replay.t[-1] == pytest.approx(20.0)

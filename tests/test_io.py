@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gljmpa.planner.io import atomic_write, load_plan, write_json
+from gljmpa.planner.atomic import atomic_write, write_json
+from gljmpa.planner.io import load_plan
 
 
 def test_atomic_write_keeps_old_file_on_failure(tmp_path):
@@ -47,5 +48,5 @@ def test_foreign_npz_is_not_a_plan(tmp_path):
 def test_text_file_is_not_a_plan(tmp_path):
     other = tmp_path / "plan.npz"
     other.write_text("hello")
-    with pytest.raises(ValueError, match="corrupt or truncated"):
+    with pytest.raises(ValueError, match="is not a gljmpa plan file .not an NPZ archive"):
         load_plan(other)

@@ -15,9 +15,10 @@ from test_mjcf_model import load_model  # noqa: E402
 
 import gljmpa.models as models  # noqa: E402
 from gljmpa.app.cli import main  # noqa: E402
+from gljmpa.app.outputs import prepare_output_folder  # noqa: E402
 from gljmpa.validation.render import SceneRenderer, camera_distance, render_replay, write_video  # noqa: E402
 from gljmpa.validation.replay import replay  # noqa: E402
-from gljmpa.validation.video_options import RenderOptions, check_writable, parse_size  # noqa: E402
+from gljmpa.validation.video_options import RenderOptions, parse_size  # noqa: E402
 
 #: The robot model naming the joints and sites of the rendered MJCF (the paper's SRC robot).
 ROBOT = models.SRCModel()
@@ -136,8 +137,8 @@ def test_bad_render_options(kwargs, message):
 def test_unwritable_output_folder(tmp_path):
     blocker = tmp_path / "a-file"
     blocker.write_text("")
-    with pytest.raises(ValueError, match="not writable"):
-        check_writable(blocker / "videos")
+    with pytest.raises(ValueError, match="cannot be created: a part of its path is a file"):
+        prepare_output_folder(blocker / "videos")
 
 
 def test_frames_larger_than_the_offscreen_buffer_are_rejected(short_replay, model):
@@ -164,7 +165,7 @@ def test_cli_rejects_an_unwritable_folder(tmp_path, capsys):
     blocker.write_text("")
     code = main(["render", "--out", str(blocker / "sub"), "--quiet"])
     assert code == 2
-    assert "not writable" in capsys.readouterr().err
+    assert "a part of its path is a file" in capsys.readouterr().err
 
 
 def test_offscreen_buffer_fits_1280x720(model):

@@ -34,11 +34,16 @@ def _works(backend: str) -> bool:
 def select_backend() -> str:
     """Set and return ``MUJOCO_GL``; raise ``RuntimeError`` saying what to install if none works.
 
+    A ``MUJOCO_GL`` the user set is probed too, so that a backend missing here (say
+    ``osmesa`` without libOSMesa) is reported with what to install before any work starts.
     Must run before ``mujoco`` is imported to have an effect; if it already was, the backend
     it was imported with is kept.
     """
-    if os.environ.get("MUJOCO_GL"):
-        return os.environ["MUJOCO_GL"]
+    chosen = os.environ.get("MUJOCO_GL")
+    if chosen:
+        if chosen.lower() in BACKENDS and not _works(chosen.lower()):
+            raise RuntimeError(f"MUJOCO_GL={chosen} does not work here: {INSTALL_HINT}")
+        return chosen
     if "mujoco" in sys.modules:  # too late to choose; MuJoCo picked its default
         return os.environ.get("MUJOCO_GL", "")
     for backend in BACKENDS:

@@ -7,10 +7,10 @@ import os
 import numpy as np
 
 from gljmpa.models.robot import problem_from_dict
-from gljmpa.planner.io import load_plan
+from gljmpa.planner.io import MAX_ARCHIVE_MIB, load_plan
 
 
-def load_plan_file(path: str | os.PathLike):
+def load_plan_file(path: str | os.PathLike, *, max_mib: float = MAX_ARCHIVE_MIB):
     """(problem, λ, inverse name) from a plan archive.
 
     Raises
@@ -21,13 +21,13 @@ def load_plan_file(path: str | os.PathLike):
         The file is corrupt or truncated, not a plan, not a plan of a robot model, or its arrays
         do not fit its problem (other dimensions).
     """
-    data = load_plan(path)
+    data = load_plan(path, max_mib=max_mib)
     where = f"plan file {str(path)!r}"
     try:
         problem = problem_from_dict(data["problem"])
     except ValueError as exc:
         raise ValueError(f"{where}: {exc}") from None
-    lam = np.asarray(data["lam"], dtype=float)
+    lam = data["lam"]
     if lam.shape != (problem.s,):
         raise ValueError(f"{where}: λ has shape {lam.shape} but its problem needs "
                          f"({problem.s},) (m = {problem.system.m} inputs × "
@@ -36,6 +36,4 @@ def load_plan_file(path: str | os.PathLike):
     if x.ndim != 2 or x.shape[1] != problem.system.n:
         raise ValueError(f"{where}: the state trajectory has shape {x.shape}, expected "
                          f"(samples, {problem.system.n})")
-    if not np.all(np.isfinite(lam)):
-        raise ValueError(f"{where}: λ is not finite")
     return problem, lam, str(data.get("inverse", data["summary"].get("inverse", "plan")))

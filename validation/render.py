@@ -4,8 +4,8 @@ Frames come from MuJoCo's own offscreen renderer (``mujoco.Renderer``), headless
 :mod:`gljmpa.validation.gl`). A top-down camera follows the system's centre of mass and keeps the
 whole workspace in view; the target is marked, the end effector leaves a trail, and the time,
 base angle and inverse are written on each frame. Frames are streamed to the encoder
-(imageio-ffmpeg's bundled ffmpeg) as they are produced, into a temporary file that is renamed
-onto the final name only when the video is complete.
+(imageio-ffmpeg's bundled ffmpeg) as they are produced, into a temporary file of a unique name
+that is renamed onto the final name only when the video is complete.
 """
 
 from __future__ import annotations
@@ -16,6 +16,8 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
+
+from gljmpa.planner.atomic import commit, create_exclusive, temporary_name
 
 from .gl import INSTALL_HINT
 from .replay import Replay
@@ -59,9 +61,10 @@ class SceneRenderer:
         try:
             self.renderer = mujoco.Renderer(
                 model, height, width, max_geom=model.ngeom + model.nsite + TRAIL_SEGMENTS + 50)
-        except mujoco.FatalError as exc:
-            raise RuntimeError(f"{INSTALL_HINT} (MuJoCo: {exc}; MUJOCO_GL = "
-                               f"{os.environ.get('MUJOCO_GL', 'unset')!r})") from None
+        except Exception as exc:  # mujoco.FatalError, PyOpenGL's NullFunctionError, ImportError
+            raise RuntimeError(f"{INSTALL_HINT} (MuJoCo: {' '.join(str(exc).split())}; "
+                               f"MUJOCO_GL = {os.environ.get('MUJOCO_GL', 'unset')!r})"
+                               ) from None
         self.width, self.height = width, height
         self.camera = mujoco.MjvCamera()
         self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
@@ -177,7 +180,8 @@ def write_video(path: str | os.PathLike, frames: Iterator[np.ndarray], fps: floa
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
+    tmp = temporary_name(path)  # unique: two renders never share a partial file
+    create_exclusive(tmp)
     if gif:
         params = dict(codec="gif", pix_fmt_out="pal8", macro_block_size=1, output_params=[
             "-vf", "split[a][b];[a]palettegen=max_colors=64:stats_mode=diff[p];"
@@ -194,13 +198,11 @@ def write_video(path: str | os.PathLike, frames: Iterator[np.ndarray], fps: floa
         for frame in frames:
             writer.send(np.ascontiguousarray(frame))
         writer.close()
-        os.replace(tmp, path)
-    except BaseException:
+        return commit(tmp, path)
+    except BaseException:  # Ctrl-C and SIGTERM (gljmpa.app.cli) too: no partial file is left
         writer.close()
-        if tmp.exists():
-            tmp.unlink()
+        tmp.unlink(missing_ok=True)
         raise
-    return path
 
 
 def _gif_size(options: RenderOptions) -> tuple[int, int]:

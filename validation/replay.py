@@ -34,8 +34,12 @@ class ReplayOptions:
     kp: float = 100.0  # proportional gain of the joint tracking [1/s²], >= 0
     kd: float = 20.0  # derivative gain [1/s], >= 0
     record_interval: float = 0.01  # recording period [s]; a whole number of time steps
+    max_steps: int = 10_000_000  # MuJoCo steps a replay may take at most (memory, time)
 
     def __post_init__(self) -> None:
+        if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, int) or (
+                self.max_steps < 1):
+            raise ValueError(f"max_steps must be an integer >= 1, got {self.max_steps!r}")
         for name in ("timestep", "record_interval"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
@@ -54,6 +58,23 @@ class ReplayOptions:
             raise ValueError(f"record_interval ({self.record_interval:g} s) must be a whole "
                              f"number of time steps ({self.timestep:g} s)")
 
+    def steps_for(self, T: float) -> int:
+        """MuJoCo steps over a horizon T, checked: a whole number of time steps and of
+        recording intervals, and at most ``max_steps`` (ValueError naming the option)."""
+        h = self.timestep
+        steps = round(T / h)
+        if steps < 1 or not math.isclose(steps * h, T, rel_tol=1e-9):
+            raise ValueError(f"the horizon T = {T:g} s is not a whole number of MuJoCo "
+                             f"steps of {h:g} s")
+        if steps > self.max_steps:
+            raise ValueError(f"a replay of T = {T:g} s at time step {h:g} s takes {steps:.3g} "
+                             f"MuJoCo steps, above the limit of {self.max_steps:.3g} "
+                             "(--max-replay-steps raises it)")
+        if steps % round(self.record_interval / h):
+            raise ValueError(f"the horizon T = {T:g} s is not a whole number of recording "
+                             f"intervals of {self.record_interval:g} s")
+        return steps
+
 
 @dataclass(frozen=True)
 class Replay:
@@ -63,6 +84,7 @@ class Replay:
     (base_x, base_y, phi, theta1, theta2); ``ee_base`` (K, 2) the end effector in the base
     frame; ``torque`` (K, 2); ``linear_momentum`` (K, 2); ``angular_momentum`` (K,). The
     planner's values on the same grid: ``plan_x`` (K, 3) = (φ, θ1, θ2) and ``plan_ee`` (K, 2).
+    ``target`` (3,) is the problem's y_d = (φ_d, x_e, y_e).
     """
 
     inverse: str
@@ -77,6 +99,7 @@ class Replay:
     plan_x: np.ndarray
     plan_ee: np.ndarray
     wall_time: float
+    target: np.ndarray | None = None
 
     @property
     def phi(self) -> np.ndarray:
@@ -104,7 +127,16 @@ class Replay:
             "timestep": self.options.timestep,
             "integrator": self.options.integrator,
             "wall_time": self.wall_time,
+            **self.target_errors(),
         }
+
+    def target_errors(self) -> dict:
+        """How far MuJoCo's robot ends from the target y_d: |φ(T) − φ_d| and ‖ee(T) − ee_d‖
+        (empty without a target)."""
+        if self.target is None:
+            return {}
+        return {"target_phi_error": float(abs(self.phi[-1] - self.target[0])),
+                "target_ee_error": float(np.linalg.norm(self.ee_base[-1] - self.target[1:3]))}
 
 
 def _ee_in_base_frame(model, data, robot: RobotModel) -> np.ndarray:
@@ -145,14 +177,8 @@ def replay(problem, lam: np.ndarray, options: ReplayOptions | None = None, *,
     if lam.shape != (problem.s,) or not np.all(np.isfinite(lam)):
         raise ValueError(f"λ must be a finite vector of shape ({problem.s},), got {lam.shape}")
     h = options.timestep
-    steps = round(problem.T / h)
-    if steps < 1 or not math.isclose(steps * h, problem.T, rel_tol=1e-9):
-        raise ValueError(f"the horizon T = {problem.T:g} s is not a whole number of MuJoCo "
-                         f"steps of {h:g} s")
+    steps = options.steps_for(problem.T)
     every = round(options.record_interval / h)
-    if steps % every:
-        raise ValueError(f"the horizon T = {problem.T:g} s is not a whole number of recording "
-                         f"intervals of {options.record_interval:g} s")
     model = robot.mujoco_model(target=problem.y_d, timestep=h, integrator=options.integrator)
     reference: ReferenceMotion = reference_motion(problem, lam, h / 2)  # RK4 stages at h/2
     data = mujoco.MjData(model)
@@ -202,4 +228,5 @@ def replay(problem, lam: np.ndarray, options: ReplayOptions | None = None, *,
         inverse=inverse, options=options, a3=a3, t=rec["t"], qpos=rec["qpos"],
         ee_base=rec["ee"], torque=rec["tau"], linear_momentum=rec["p"],
         angular_momentum=rec["L"], plan_x=reference.x[plan_idx],
-        plan_ee=reference.y[plan_idx, 1:], wall_time=time.perf_counter() - started)
+        plan_ee=reference.y[plan_idx, 1:], wall_time=time.perf_counter() - started,
+        target=problem.y_d.copy())

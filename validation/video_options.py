@@ -3,11 +3,8 @@
 from __future__ import annotations
 
 import math
-import os
 import re
-import tempfile
 from dataclasses import dataclass
-from pathlib import Path
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -20,8 +17,21 @@ class RenderOptions:
     speed: float = 2.0  # time-lapse factor: simulated seconds per video second, > 0
     gif_width: int = 640  # width of the GIF preview [px] (height keeps the aspect)
     gif_fps: float = 10.0  # frame rate of the GIF preview, > 0
+    max_frames: int = 100_000  # frames a video may have at most
+
+    def frame_count(self, duration: float) -> int:
+        """Frames of a video of ``duration`` simulated seconds; ValueError above max_frames."""
+        count = int(math.floor(duration * self.fps / self.speed + 1e-9)) + 1
+        if count > self.max_frames:
+            raise ValueError(f"a video of {duration:g} simulated seconds at {self.fps:g} fps "
+                             f"and speed {self.speed:g} has {count:.3g} frames, above the limit "
+                             f"of {self.max_frames} (--max-frames raises it)")
+        return count
 
     def __post_init__(self) -> None:
+        if isinstance(self.max_frames, bool) or not isinstance(self.max_frames, int) or (
+                self.max_frames < 1):
+            raise ValueError(f"max_frames must be an integer >= 1, got {self.max_frames!r}")
         for name in ("width", "height", "gif_width"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 16:
@@ -40,15 +50,3 @@ def parse_size(text: str) -> tuple[int, int]:
     if not match:
         raise ValueError(f"size must be WxH, e.g. 1280x720, got {text!r}")
     return int(match.group(1)), int(match.group(2))
-
-
-def check_writable(folder: str | os.PathLike) -> Path:
-    """Create ``folder`` if needed and prove a file can be written there (ValueError if not)."""
-    folder = Path(folder)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=".write-test-"):
-            pass
-    except OSError as exc:
-        raise ValueError(f"output folder {str(folder)!r} is not writable: {exc}") from None
-    return folder
