@@ -80,6 +80,30 @@ def state_jacobian(x, u, p):
     return out
 
 
+@numba.njit(cache=True, nogil=True)
+def stage(x, u, p, fx, gx, Ax):
+    """f(x), g(x) and A(x, u) into the buffers in one pass (F, G, H, N once): the sweep's fused
+    stage. The same operations, in the same order, as drift, input_matrix, state_jacobian."""
+    D, a3 = p[3], p[4]
+    F, G, H = _FGH(x[2], p)
+    N = F * F + G * G + H * H
+    k = a3 / N
+    fx[0], fx[1], fx[2] = F * k, G * k, H * k
+    gx[0, 0], gx[0, 1] = -G / F, -H / F
+    gx[1, 0], gx[1, 1], gx[2, 0], gx[2, 1] = 1.0, 0.0, 0.0, 1.0
+    s2 = math.sin(x[2])
+    dF = -2.0 * D * s2
+    dH = -D * s2
+    dN = 2.0 * (F * dF + G * dF + H * dH)
+    Ax[:, :] = 0.0
+    Ax[0, 2] = a3 * (dF * N - F * dN) / (N * N)
+    Ax[1, 2] = a3 * (dF * N - G * dN) / (N * N)
+    Ax[2, 2] = a3 * (dH * N - H * dN) / (N * N)
+    num = G * u[0] + H * u[1]
+    dnum = dF * u[0] + dH * u[1]
+    Ax[0, 2] -= (dnum * F - num * dF) / (F * F)
+
+
 @numba.njit(cache=True)
 def output(x, p):
     """k(x) = (φ, l1 c1 + l2 c12, l1 s1 + l2 s12), (3,)."""

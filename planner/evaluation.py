@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .smallmath import matmul, norm2
 from .sweep import SweepResult
 
 
@@ -31,7 +32,7 @@ class Evaluation:
     @property
     def e_norm(self) -> float:
         """‖e‖₂."""
-        return float(np.linalg.norm(self.e))
+        return float(norm2(self.e))
 
 
 def evaluation(problem, lam: np.ndarray, sw: SweepResult) -> Evaluation | None:
@@ -41,7 +42,7 @@ def evaluation(problem, lam: np.ndarray, sw: SweepResult) -> Evaluation | None:
             and np.all(np.isfinite(sw.W)) and math.isfinite(sw.length)):
         return None
     e = system.k(sw.x_T) - problem.y_d  # e = k(x(T)) − y_d
-    J = system.C(sw.x_T) @ sw.Z_T  # J = C(T) Z(T), eq. (5)
+    J = matmul(system.C(sw.x_T), sw.Z_T)  # J = C(T) Z(T), eq. (5)
     if not (np.all(np.isfinite(e)) and np.all(np.isfinite(J))):
         return None
     return Evaluation(lam=lam, sweep=sw, e=e, J=J)

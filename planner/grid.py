@@ -25,6 +25,7 @@ import numpy as np
 from .evaluation import Evaluation, evaluation
 from .options import PlanOptions
 from .result import PlanStop, Status
+from .smallmath import norm2
 from .steps import N_MIN, choose_steps, refine_steps, richardson_error
 from .sweep import SweepResult, run_sweep
 from .tableau import get_tableau
@@ -84,13 +85,13 @@ class SweepGrid:
 
     def accuracy(self, ev: Evaluation) -> float:
         """Step-doubling estimate of the sweep error at ``ev`` (one sweep with 2N steps)."""
-        fine = self.sweep(ev.lam, 2 * self.steps)
+        fine = self.sweep(ev.lam, 2 * ev.sweep.steps)
         estimate = richardson_error(ev.sweep, fine, self.tableau.order)
         return estimate if math.isfinite(estimate) else math.inf
 
     def due(self, iteration: int, converged: bool) -> bool:
         """Whether the Euler iteration should verify N now (module docstring)."""
-        scale = 1.0 + np.linalg.norm(self._checked_at)
+        scale = 1.0 + norm2(self._checked_at)
         return self.automatic and (converged or iteration - self._checked_iteration
                                    >= RECHECK_EVERY or self._travelled > RECHECK_DISTANCE * scale)
 
@@ -105,7 +106,7 @@ class SweepGrid:
         self._checked_at, self._checked_iteration, self._travelled = ev.lam.copy(), iteration, 0.0
         if not self.automatic or self.at_floor or accuracy <= REFINE_FACTOR * self.tol:
             return False
-        at = f"{where} (‖λ‖ = {np.linalg.norm(ev.lam):.3g})"
+        at = f"{where} (‖λ‖ = {norm2(ev.lam):.3g})"
         if 2 * self.steps > self.max_steps:
             raise PlanStop(Status.INACCURATE, f"{at} the sweep needs more than max_steps = "
                            f"{self.max_steps} steps (estimated error {accuracy:.3g} with "

@@ -1,4 +1,9 @@
-"""The parametric GLJMPA, eq. (13): λ_{θ+1} = λ_θ − γ W⁻¹ Jᵀ M⁻¹ e_θ until ‖e‖ ≤ tol."""
+"""The parametric GLJMPA, eq. (13): λ_{θ+1} = λ_θ − γ W⁻¹ Jᵀ M⁻¹ e_θ until ‖e‖ ≤ tol.
+
+This is the iteration step by step in Python, the reference; by default :func:`plan` runs the
+same iteration compiled (:mod:`gljmpa.planner.compiled_iteration`), which gives the same
+iterates.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +12,7 @@ import time
 
 import numpy as np
 
+from .compiled_iteration import compiles, plan_compiled
 from .glji import SingularStepError, glji_step
 from .grid import SweepGrid
 from .history import HistoryRecorder, ProgressCallback
@@ -14,6 +20,7 @@ from .options import PlanOptions
 from .outcome import plan_result
 from .problem import PlanningProblem
 from .result import PlanResult, PlanStop, Status
+from .smallmath import norm2
 from .weights import LagrangianWeights, resolve_weights
 
 
@@ -31,7 +38,8 @@ def plan(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI_AB",
     lambda0 : (s,) array, optional
         Initial guess; defaults to ``problem.lambda0``.
     progress : callable, optional
-        ``progress(iteration, error_norm)``, called after each evaluated iterate.
+        ``progress(iteration, error_norm)``, called for each evaluated iterate in order (the
+        compiled loop calls it after each chunk of up to 25 iterations).
 
     Returns
     -------
@@ -49,6 +57,8 @@ def plan(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI_AB",
     options = options or PlanOptions()
     weights = resolve_weights(inverse, problem.system.n, problem.system.m)
     lam = problem.initial_guess(lambda0)
+    if options.loop == "compiled" and compiles(weights):
+        return plan_compiled(problem, weights, options, lam, progress, started)
     grid = SweepGrid(problem, weights, options, lam)
     history = HistoryRecorder(progress)
     last, accuracy, iteration = None, math.inf, 0
@@ -84,7 +94,7 @@ def plan(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI_AB",
             status, detail = Status.SINGULAR, f"at iteration {iteration}: {exc}"
             break
         lam = lam + step.delta  # (13): λ ← λ − γ W⁻¹ Jᵀ M⁻¹ e
-        history.step(np.linalg.norm(step.delta))
+        history.step(norm2(step.delta))
         grid.moved(history.step_norms[-1])
         iteration += 1
     if last is None:

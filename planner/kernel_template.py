@@ -9,6 +9,7 @@ the equations.
 
 # Bound per system by gljmpa.planner.kernels (placeholders so that this file parses and lints).
 f = g = dfgu = k = dk = basis = wupdate = None  # compiled f(x,p), g(x,p), A(x,u,p), k, C, P_b, Ω
+stage = None  # the system's fused f, g, A into buffers, if it has one (else _stage_separate)
 n = m = nb = 1  # state, control, basis-functions-per-input dimensions
 CACHE = False  # numba on-disk cache, on when every bound function is importable
 
@@ -23,9 +24,39 @@ nm = n + m
 
 
 @numba.njit(cache=CACHE, nogil=True)
+def _stage_separate(x, u, p, fx, gx, Ax):
+    """f(x), g(x), A(x, u) into buffers, from the system's three functions."""
+    fx[:] = f(x, p)
+    gx[:, :] = g(x, p)
+    Ax[:, :] = dfgu(x, u, p)
+
+
+if stage is None:
+    stage = _stage_separate
+
+
+@numba.njit(cache=CACHE, nogil=True)
+def basis_table(basis_params, T, N, c):
+    """P_b at every RK stage time t = (step + c_i) h of an N-step sweep, (N · stages, nb): the
+    same values the sweep computes at each stage, once for all sweeps with N steps."""
+    stages = c.size
+    h = T / N
+    table = np.empty((N * stages, nb))
+    phi = np.empty(nb)
+    for step in range(N):
+        t = step * h
+        for i in range(stages):
+            basis(t + c[i] * h, basis_params, phi)
+            table[step * stages + i, :] = phi
+    return table
+
+
+@numba.njit(cache=CACHE, nogil=True)
 def sweep(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, alpha, with_sens, record, xs,
-          eps):
-    """One fixed-step RK pass of x, Z, W, ℓ, E and the length gradients (gljmpa.planner.sweep)."""
+          eps, grads, q_zero, s_zero, phis):
+    """One fixed-step RK pass of x, Z, W, ℓ, E and (``grads``) the length gradients
+    (gljmpa.planner.sweep). ``q_zero``, ``s_zero``: the constant Q, S are zero (skipped).
+    ``phis``: :func:`basis_table` for this N, or an empty (0, nb) array to compute P_b here."""
     stages = b.size
     h = T / N
     x = x0.copy()
@@ -45,6 +76,11 @@ def sweep(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, alpha, with_sen
     u = np.empty(m)
     Om = np.zeros((nm, nm))
     OY = np.empty((nm, s))
+    QZ = np.empty((n, s))
+    SZ = np.empty((s, m))
+    fx = np.empty(n)
+    gx = np.empty((n, m))
+    A = np.empty((n, n))
     adm = np.array([np.inf, 0.0, np.inf, 0.0, np.inf, 0.0, 0.0])
     if wkind == 0:
         Om[:, :] = omega
@@ -72,7 +108,11 @@ def sweep(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, alpha, with_sen
                         for col in range(s):
                             Zi[q, col] += ha * kZ[j, q, col]
             # u = P(t_i) λ  (11)
-            basis(ti, basis_params, phi)
+            if phis.shape[0] > 0:
+                for l in range(nb):
+                    phi[l] = phis[step * stages + i, l]
+            else:
+                basis(ti, basis_params, phi)
             usq = 0.0
             for kk in range(m):
                 acc = 0.0
@@ -80,8 +120,11 @@ def sweep(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, alpha, with_sen
                     acc += phi[l] * lam[kk * nb + l]
                 u[kk] = acc
                 usq += acc * acc
-            fx = f(xi, p)
-            gx = g(xi, p)
+            if with_sens:
+                stage(xi, u, p, fx, gx, A)  # f(x_i), g(x_i), A(x_i, u_i)
+            else:
+                fx[:] = f(xi, p)
+                gx[:, :] = g(xi, p)
             speed_sq = 0.0
             for q in range(n):
                 acc = fx[q]
@@ -90,32 +133,40 @@ def sweep(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, alpha, with_sen
                 kx[i, q] = acc
                 speed_sq += acc * acc
             wb = h * b[i]
-            length += wb * math.sqrt(speed_sq)
-            smooth_speed = math.sqrt(speed_sq + eps * eps)
+            speed = math.sqrt(speed_sq)
+            length += wb * speed
+            smooth_speed = math.sqrt(speed_sq + eps * eps) if eps > 0.0 else speed
             smooth += wb * smooth_speed
             kinetic += wb * speed_sq
             energy += wb * usq
             if not with_sens:
                 continue
-            # Z' = A Z + B P  (4), written straight into the stage slope kZ[i]
-            A = dfgu(xi, u, p)
+            # Z' = A Z + B P  (4), written straight into the stage slope kZ[i]; the zero
+            # entries of A and B (most of them, in robot models) are skipped
             for q in range(n):
                 for col in range(s):
-                    acc = 0.0
-                    for j in range(n):
-                        acc += A[q, j] * Zi[j, col]
-                    kZ[i, q, col] = acc
+                    kZ[i, q, col] = 0.0
+                for j in range(n):
+                    aqj = A[q, j]
+                    if aqj != 0.0:
+                        for col in range(s):
+                            kZ[i, q, col] += aqj * Zi[j, col]
                 for kk in range(m):
-                    for l in range(nb):
-                        kZ[i, q, kk * nb + l] += gx[q, kk] * phi[l]
-            # ∂x'/∂λ = A Z + B P = Z': gradients of ∫√(‖x'‖² + ε²) and ∫‖x'‖² at this stage
-            inv = wb / smooth_speed if smooth_speed > 0.0 else 0.0
-            for col in range(s):
-                acc = 0.0
-                for q in range(n):
-                    acc += kx[i, q] * kZ[i, q, col]
-                smooth_grad[col] += inv * acc
-                kinetic_grad[col] += 2.0 * wb * acc
+                    bqk = gx[q, kk]
+                    if bqk != 0.0:
+                        for l in range(nb):
+                            kZ[i, q, kk * nb + l] += bqk * phi[l]
+            if wb == 0.0:
+                continue  # a stage the quadrature weighs 0 (DOP853 has four): only its slopes
+            if grads:
+                # ∂x'/∂λ = A Z + B P = Z': gradients of ∫√(‖x'‖² + ε²) and ∫‖x'‖² here
+                inv = wb / smooth_speed if smooth_speed > 0.0 else 0.0
+                for col in range(s):
+                    acc = 0.0
+                    for q in range(n):
+                        acc += kx[i, q] * kZ[i, q, col]
+                    smooth_grad[col] += inv * acc
+                    kinetic_grad[col] += 2.0 * wb * acc
             if wkind == 3:
                 continue  # no weights: W is not computed
             if wkind == 1:
@@ -137,8 +188,43 @@ def sweep(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, alpha, with_sen
                                 acc += gx[q, k1] * gx[q, k2]
                             W[r1, r2] += wb * (1.0 - alpha) * acc * phi[l1] * phi[l2]
                 continue
-            if wkind == 2:
-                wupdate(ti, xi, u, A, gx, Om, adm)  # Ω(t, x, u, A, B), admissibility tracked
+            if wkind == 0:
+                # constant Ω by blocks: [Z; P]ᵀ Ω [Z; P] = Zᵀ Q Z + Zᵀ S P + Pᵀ Sᵀ Z + Pᵀ R P
+                # (upper triangle; zero Q or S skipped)
+                if not q_zero:
+                    for q in range(n):
+                        for col in range(s):
+                            QZ[q, col] = 0.0
+                        for j in range(n):
+                            oqj = Om[q, j]
+                            if oqj != 0.0:
+                                for col in range(s):
+                                    QZ[q, col] += oqj * Zi[j, col]
+                if not s_zero:
+                    for r1 in range(s):
+                        for kk in range(m):
+                            SZ[r1, kk] = 0.0
+                    for q in range(n):
+                        for kk in range(m):
+                            sqk = Om[q, n + kk]
+                            if sqk != 0.0:
+                                for r1 in range(s):
+                                    SZ[r1, kk] += Zi[q, r1] * sqk
+                for k1 in range(m):
+                    for l1 in range(nb):
+                        r1 = k1 * nb + l1
+                        for k2 in range(k1, m):
+                            for l2 in range(l1 if k2 == k1 else 0, nb):
+                                r2 = k2 * nb + l2
+                                acc = Om[n + k1, n + k2] * phi[l1] * phi[l2]
+                                if not q_zero:
+                                    for q in range(n):
+                                        acc += Zi[q, r1] * QZ[q, r2]
+                                if not s_zero:
+                                    acc += SZ[r1, k2] * phi[l2] + SZ[r2, k1] * phi[l1]
+                                W[r1, r2] += wb * acc
+                continue
+            wupdate(ti, xi, u, A, gx, Om, adm)  # Ω(t, x, u, A, B), admissibility tracked
             # Ω Y with Y = [Z; P]:  (Ω Y)[:, k·nb + l] = Ω[:, :n] Z[:, k·nb + l] + Ω[:, n + k] φ_l
             for q in range(nm):
                 for kk in range(m):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .tableau import TABLEAUS
+from .names import INTEGRATORS
 
 
 def _positive(name: str, value, *, upper: float | None = None, closed: bool = True) -> None:
@@ -40,13 +40,14 @@ class PlanOptions:
     singular_tol: float = 1e-9  # singular when σ_min/σ_max of J W^(-1/2) < this; in (0, 1)
     divergence: float = 1e3  # diverged when ‖e‖ > divergence · max(‖e0‖, tol); > 1
     samples: int = 201  # points of the returned trajectory grid; >= 2
+    loop: str = "compiled"  # Euler: "compiled" (whole iteration in numba) or "python" (same)
 
     def __post_init__(self) -> None:
         _positive("gamma", self.gamma, upper=1.0)
         _positive("tol", self.tol)
         _count("max_iter", self.max_iter, 0)
-        if self.integrator not in TABLEAUS:
-            raise ValueError(f"integrator must be one of {', '.join(TABLEAUS)}, got "
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}, got "
                              f"{self.integrator!r}")
         if self.steps is not None:
             _count("steps", self.steps, 1)
@@ -60,6 +61,8 @@ class PlanOptions:
         if self.divergence <= 1:
             raise ValueError(f"divergence must be > 1, got {self.divergence!r}")
         _count("samples", self.samples, 2)
+        if self.loop not in ("compiled", "python"):
+            raise ValueError(f"loop must be 'compiled' or 'python', got {self.loop!r}")
         if self.sweep_tol >= self.tol:
             raise ValueError(f"sweep_tol ({self.sweep_tol:g}) must be below tol ({self.tol:g}): "
                              "the integration error would hide the planning error")

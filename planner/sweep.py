@@ -70,14 +70,20 @@ class SweepResult:
     kinetic_grad: np.ndarray | None = None
 
 
+def zero_blocks(omega: np.ndarray, n: int) -> tuple[bool, bool]:
+    """Whether the Q and the S block of a constant Ω are zero (the sweep skips them)."""
+    return bool(not np.any(omega[:n, :n])), bool(not np.any(omega[:n, n:]))
+
+
 def run_sweep(problem, weights: LagrangianWeights | None, lam: np.ndarray, *, steps: int,
               tableau: Tableau, sensitivities: bool = True, record: bool = False,
-              smoothing: float = 0.0) -> SweepResult:
+              smoothing: float = 0.0, gradients: bool = False) -> SweepResult:
     """Integrate the sweep for ``problem`` (a :class:`~gljmpa.planner.problem.PlanningProblem`)
     at λ.
 
     ``weights`` None skips W (returned as zeros). ``smoothing`` is the ε of the smoothed length
-    ∫ √(‖x'‖² + ε²) dt (≥ 0).
+    ∫ √(‖x'‖² + ε²) dt (≥ 0); ``gradients`` computes ``length_grad`` and ``kinetic_grad``
+    (zeros otherwise; the optimizer needs them, the iteration does not).
 
     Raises
     ------
@@ -99,7 +105,8 @@ def run_sweep(problem, weights: LagrangianWeights | None, lam: np.ndarray, *, st
      kinetic_grad) = kernels_for(system, basis, weights).sweep(
         system.params, basis.kernel_params, lam, problem.x0, problem.T, int(steps),
         tableau.a, tableau.b, tableau.c, int(kind), omega, alpha, sensitivities, record, xs,
-        float(smoothing))
+        float(smoothing), bool(gradients), *zero_blocks(omega, system.n),
+        np.empty((0, basis.size)))
     if sensitivities and kind == WeightKind.FUNCTION:
         _raise_if_inadmissible(weights, adm)
     return SweepResult(x_T=x_T, Z_T=Z_T, W=W, length=float(length), energy=float(energy),

@@ -159,6 +159,10 @@ class ControlAffineSystem:
     target_check : callable ``(y_d) -> None``, optional
         Raises ``ValueError`` for targets the system cannot reach (e.g. outside an arm's
         workspace); called before any iteration.
+    stage : callable ``stage(x, u, p, f_out, g_out, A_out) -> None``, optional
+        f(x), g(x) and A(x, u) written into the given buffers in one call, without allocating:
+        a faster fusion of ``drift``, ``input_matrix`` and ``state_jacobian`` that the sweep
+        uses when given. It must compute the same numbers (the SRC model's does, to the bit).
     model : object, optional
         The robot model this system was derived from (a :class:`gljmpa.models.RobotModel`), or
         None. A saved plan stores ``model.to_dict()`` so that it can be rebuilt, and validation
@@ -180,6 +184,7 @@ class ControlAffineSystem:
     name: str = "system"
     target_check: Callable[[np.ndarray], None] | None = None
     model: object | None = None
+    stage: Callable | None = None
     jacobians_analytic: tuple[bool, bool] = field(init=False)
 
     def __post_init__(self) -> None:
@@ -213,6 +218,11 @@ class ControlAffineSystem:
         else:
             set_(self, "output_jacobian",
                  _with_params(self.output_jacobian, 1, "output Jacobian C"))
+        if self.stage is not None:
+            if not analytic[0]:
+                raise ValueError("ControlAffineSystem: a fused stage function needs the "
+                                 "analytic state Jacobian it fuses (state_jacobian=)")
+            set_(self, "stage", _jit(self.stage, "stage"))
         set_(self, "state_labels", _labels(self.state_labels, self.n, "x", "state_labels"))
         set_(self, "input_labels", _labels(self.input_labels, self.m, "u", "input_labels"))
         set_(self, "output_labels", _labels(self.output_labels, self.r, "y", "output_labels"))

@@ -37,6 +37,7 @@ random = 1
 [method]
 gamma = [0.1]
 tol = 1e-3
+max_iter = 400          # bounds the sampled weighting's wandering (below)
 
 [initial_guess]
 kinds = ["paper"]
@@ -73,8 +74,12 @@ def test_rejected_targets_are_recorded_and_the_rest_runs(in_process):
     named = [r for r in ran if r["weighting_name"] in ("JP", "GLJI_AB")]
     assert all(r["plan_status"] == "converged" for r in named)
     # the sampled weighting (Q = S = 0, an ill-conditioned R, for this seed) drives λ away
-    # until the sweep needs more than max_steps: recorded, not an error
-    assert {r["plan_status"] for r in ran} <= {"converged", "inaccurate"}
+    # (‖λ‖ ~ 70): it stops on the sweep's step cap or the iteration cap, which of the two
+    # depends on round-off (its iterates amplify a 1e-16 difference ~30× per iteration);
+    # either is recorded as a result, not an error
+    sampled = [r for r in ran if r["weighting_name"].startswith("random")]
+    assert {r["plan_status"] for r in sampled} <= {"converged", "inaccurate", "max_iter"}
+    assert all(int(r["iterations"]) <= 400 for r in sampled)
     for r in (r for r in ran if r["plan_status"] == "converged"):
         assert float(r["error_norm"]) <= 1e-3
         # the optimizer's best is no longer than this plan (it started from the shortest
