@@ -16,11 +16,10 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import gljmpa.planner as planner  # noqa: E402
-from gljmpa.validation.replay import replay  # noqa: E402
+from gljmpa.validation.replay import ReplayOptions, replay_many  # noqa: E402
 
 #: Iteration (13), γ = 0.02, ‖e‖ ≤ 1e-6: (iterations, length ∫‖x'‖dt, φ shift [rad]). The φ
 #: shift is |φ̃(T) − φ(T)| along the plan, φ̃ turning by the momentum law (16) of the robot with
@@ -67,13 +66,23 @@ def test_the_flow_column(paper_problem, name):
     assert result.length == pytest.approx(FLOW[name], rel=1e-8)
 
 
+#: Agreement bounds per replay mode: the exact mode evaluates the computed torque at every RK4
+#: stage; the fast mode holds precomputed torques over each step (validation/fast_replay.py),
+#: consistent with RK4 to fourth order, its spline of the torques accurate to 1e-9.
+BOUNDS = {"exact": {"phi": 5e-11, "ee": 1e-11, "joint": 1e-11},
+          "fast": {"phi": 1e-10, "ee": 1e-9, "joint": 1e-8}}
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("name", list(EULER))
-def test_the_mujoco_table(euler_plans, paper_problem, name):
+@pytest.mark.parametrize("mode", ["fast", "exact"])
+def test_the_mujoco_table(euler_plans, paper_problem, mode):
     """RK4 at 1 ms over 20 s: the base angle differs by the link inertias' shift alone; the
     end effector agrees and the momenta are conserved to round-off."""
-    m = replay(paper_problem, euler_plans[name].lam).metrics()
-    assert abs(m["phi_error"] - EULER[name][2]) <= 5e-11
-    assert m["ee_error"] <= 1e-11 and m["joint_tracking_error"] <= 1e-11
-    assert m["angular_momentum_drift"] <= 1e-10 and m["linear_momentum_drift"] <= 1e-10
-    assert np.isfinite(m["max_phi_deviation"]) and m["max_phi_deviation"] <= 1e-8
+    jobs = [(paper_problem, euler_plans[name].lam, name) for name in EULER]
+    bound = BOUNDS[mode]
+    for rp in replay_many(jobs, ReplayOptions(mode=mode)):
+        m = rp.metrics()
+        assert abs(m["phi_error"] - EULER[rp.inverse][2]) <= bound["phi"], rp.inverse
+        assert m["ee_error"] <= bound["ee"] and m["joint_tracking_error"] <= bound["joint"]
+        assert m["angular_momentum_drift"] <= 1e-10 and m["linear_momentum_drift"] <= 1e-10
+        assert m["max_phi_deviation"] <= 1e-8

@@ -462,3 +462,35 @@ def test_a_plan_saved_by_gljmpa_0_1_is_read(plan_file, tmp_path):
     loaded, lam, _ = load_plan_file(old)
     assert loaded.system.model.params == models.SRCParameters(**robot["parameters"])
     assert loaded.system.model.a3 == robot["a3"]
+
+
+# -- the fast mode against the exact one ----------------------------------------------------------
+
+
+@pytest.mark.parametrize("T, bound, momentum", [(20.0, 1e-8, 1e-12), (2.0, 2e-7, 1e-8)])
+def test_the_fast_and_the_exact_modes_agree(T, bound, momentum):
+    """The fast mode (torques precomputed along the plan, rollout in C) against the exact mode
+    (computed torque evaluated at every RK4 stage): the same motion and momenta. T = 2 s is a
+    fast motion, whose torques need nodes every half step and whose hold is the limit; RK4 at
+    1 ms conserves its momenta to only 3e-9 in either mode."""
+    from gljmpa.validation.replay import replay_many
+
+    problem = models.paper_problem(T=T)
+    lam = planner.plan(problem, "GLJI_AB").lam
+    (fast,) = replay_many([(problem, lam, "fast")])
+    exact = replay(problem, lam, ReplayOptions(mode="exact"))
+    np.testing.assert_allclose(fast.t, exact.t, rtol=0, atol=1e-9)  # MuJoCo sums its steps
+    assert np.abs(fast.qpos - exact.qpos).max() <= bound
+    assert np.abs(fast.ee_base - exact.ee_base).max() <= bound
+    assert np.abs(fast.angular_momentum - exact.angular_momentum).max() <= momentum
+    assert np.abs(fast.linear_momentum - exact.linear_momentum).max() <= 10 * momentum
+    np.testing.assert_allclose(fast.torque, exact.torque, rtol=1e-6, atol=1e-9)
+
+
+def test_a_torque_limit_is_checked_before_mujoco_runs(cases):
+    problem, lam = cases["paper"]
+    peak = np.abs(replay(problem, lam).torque).max()
+    with pytest.raises(ValueError, match=r"the plan needs .* N m at joint 'theta\d' .*above "
+                                         r"--torque-limit"):
+        replay(problem, lam, ReplayOptions(torque_limit=0.5 * peak))
+    replay(problem, lam, ReplayOptions(torque_limit=1.01 * peak))  # a limit above the peak

@@ -14,7 +14,8 @@ from gljmpa.planner.atomic import atomic_write
 from gljmpa.planner.io import MAX_ARCHIVE_MIB, json_header, read_archive, real_array
 from gljmpa.planner.problem import PlanningProblem
 
-from .replay import Replay, ReplayOptions
+from .replay_options import ReplayOptions
+from .replay_result import Replay
 
 REPLAY_FORMAT = "gljmpa-replay-1"
 _ARRAYS = ("t", "qpos", "ee_base", "torque", "linear_momentum", "angular_momentum", "plan_x",

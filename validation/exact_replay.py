@@ -1,0 +1,88 @@
+"""The exact replay mode: computed torque with PD feedback at every RK4 stage (callback).
+
+MuJoCo's control callback evaluates :class:`~gljmpa.validation.controller.ComputedTorque` from
+the measured state at each of RK4's four stages, so the torque is the one of its own time and
+state. It runs Python inside MuJoCo's loop: slow (about 2.5 s for the paper's 20 s at 1 ms), but
+independent of the fast mode's precomputed torques and hold, which it checks.
+"""
+
+from __future__ import annotations
+
+import time
+
+import mujoco
+import numpy as np
+
+from gljmpa.models.robot import RobotModel
+
+from .controller import ComputedTorque
+from .momentum import initial_velocities, momenta, qpos_indices
+from .reference import ReferenceMotion, reference_motion
+from .replay_result import Replay
+
+
+def _ee_in_base_frame(model, data, robot: RobotModel) -> np.ndarray:
+    base = model.body(robot.base_body)
+    rel = data.site(robot.ee_site).xpos - data.xpos[base.id]
+    R = data.xmat[base.id].reshape(3, 3)
+    return (R.T @ rel)[:2]
+
+
+def exact_replay(problem, lam: np.ndarray, options, robot, name: str, progress=None) -> Replay:
+    """One replay in exact mode (see :func:`gljmpa.validation.replay.replay`)."""
+    a3 = robot.angular_momentum
+    h = options.timestep
+    steps = options.steps_for(problem.T)
+    every = round(options.record_interval / h)
+    model = robot.mujoco_model(target=problem.y_d, timestep=h, integrator=options.integrator)
+    reference: ReferenceMotion = reference_motion(problem, lam, h / 2)  # RK4 stages at h/2
+    data = mujoco.MjData(model)
+    qpos0 = np.zeros(model.nq)
+    qi = qpos_indices(model, robot.state_joints)
+    qpos0[qi] = reference.x[0]
+    qvel0 = initial_velocities(model, robot, qpos0, reference.xdot[0, 1:], options.a1,
+                               options.a2, a3)
+    data.qpos[:] = qpos0
+    data.qvel[:] = qvel0
+    data.time = 0.0
+    order = qpos_indices(model, (*robot.base_joints, *robot.arm_joints))
+    controller = ComputedTorque(model, robot, reference, options.kp, options.kd)
+    actuators = controller.actuators
+    count = steps // every + 1
+    rec = {"t": np.empty(count), "qpos": np.empty((count, order.size)),
+           "ee": np.empty((count, 2)), "tau": np.empty((count, actuators.size)),
+           "p": np.empty((count, 2)), "L": np.empty(count)}
+    plan_idx = np.empty(count, dtype=int)
+
+    def record(j: int) -> None:
+        p, L = momenta(model, data)  # mj_forward: also refreshes ctrl through the callback
+        rec["t"][j] = data.time
+        rec["qpos"][j] = data.qpos[order]
+        rec["ee"][j] = _ee_in_base_frame(model, data, robot)
+        rec["tau"][j] = data.ctrl[actuators]
+        rec["p"][j] = p
+        rec["L"][j] = L
+        plan_idx[j] = reference.index(data.time)
+
+    started = time.perf_counter()
+    previous = mujoco.get_mjcb_control()
+    mujoco.set_mjcb_control(controller)
+    try:
+        record(0)
+        for j in range(1, count):
+            for _ in range(every):
+                mujoco.mj_step(model, data)
+            record(j)
+            if progress is not None:
+                progress(j / (count - 1))
+    finally:
+        mujoco.set_mjcb_control(previous)
+    if not (np.all(np.isfinite(rec["qpos"])) and np.all(np.isfinite(rec["L"]))):
+        raise ValueError(f"{name}: the MuJoCo replay became non-finite; try a smaller "
+                         "time step or the RK4 integrator")
+    return Replay(
+        inverse=name, options=options, a3=a3, t=rec["t"], qpos=rec["qpos"],
+        ee_base=rec["ee"], torque=rec["tau"], linear_momentum=rec["p"],
+        angular_momentum=rec["L"], plan_x=reference.x[plan_idx],
+        plan_ee=reference.y[plan_idx, 1:], wall_time=time.perf_counter() - started,
+        target=problem.y_d.copy())

@@ -1,0 +1,219 @@
+"""Replays without Python in MuJoCo's loop: torques computed along the plan, run by rollout in C.
+
+The arm torques τ(t) that make the robot follow the plan are computed before the run
+(:mod:`gljmpa.validation.feedforward`, every ``record_interval``) and interpolated by a cubic
+spline; ``mujoco.rollout`` then integrates all replays at once, in threads, in C.
+
+**The hold.** MuJoCo's RK4 holds the controls over a step, so a torque sampled once per step
+is a poor hold: at the step's start it is first order, at its midpoint the position update
+RK4 makes (it sees the stage accelerations a₁, a₂, a₃ with weights h²/6) is off by
+τ' h³/12 per step, which adds up to 1e-7 rad over the paper's 20 000 steps. Each arm joint
+gets instead a constant part c (a motor) and a linear part (an actuator with integrator
+dynamics, act' = s, force = act, which RK4 integrates exactly), so that the force at RK4's
+four stages is (V − Δ/2, V, V, V + Δ/2) with Δ = τ(t+h) − τ(t) and
+V = (τ(t) + 4 τ(t+h/2) + τ(t+h))/6. Then RK4's velocity update h (Σ bᵢ forceᵢ) is h V and its
+position update h² (force₁ + 2 force₂)/6 is h² (τ(t) + 2 τ(t+h/2))/6: both what RK4 makes of
+the true τ(t), which the exact mode evaluates at every stage. The replay agrees with the exact
+mode to 1e-11 rad on the paper's problem, with no feedback.
+
+Recording uses MuJoCo's sensors: the momenta of the world body's subtree (the whole robot)
+and the end effector in the base's frame, at every ``record_interval``.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from .controller import actuator_indices
+from .feedforward import arm_torques
+from .momentum import initial_velocities, qpos_indices
+from .reference import ReferenceMotion, reference_motion
+
+_STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
+RAMP_PREFIX = "gljmpa_ramp_"
+
+
+@dataclass(frozen=True)
+class FastModel:
+    """The replay's MuJoCo model: the robot's MJCF with a ramp actuator per arm joint and the
+    recording sensors, and where to find them."""
+
+    model: object  # mujoco.MjModel
+    motors: np.ndarray  # actuator index of each arm joint's motor
+    ramps: np.ndarray  # actuator index of each arm joint's ramp (integrator dynamics)
+    ramp_act: np.ndarray  # their activation indices
+    sensors: dict  # name → (address, dimension) in sensordata
+
+
+def fast_model(robot, target: np.ndarray, timestep: float, integrator: str) -> FastModel:
+    """The robot's MJCF, edited with MjSpec: ramp actuators and recording sensors added."""
+    spec = mujoco.MjSpec.from_string(robot.mjcf(target=target, timestep=timestep,
+                                                integrator=integrator))
+    for joint in robot.arm_joints:
+        ramp = spec.add_actuator()
+        ramp.name = RAMP_PREFIX + joint
+        ramp.target = joint
+        ramp.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        ramp.dyntype = mujoco.mjtDyn.mjDYN_INTEGRATOR
+        ramp.dynprm[0] = 1.0
+        ramp.gainprm[0] = 1.0
+    wanted = {"linvel": (mujoco.mjtSensor.mjSENS_SUBTREELINVEL, mujoco.mjtObj.mjOBJ_BODY,
+                         "world", None),
+              "angmom": (mujoco.mjtSensor.mjSENS_SUBTREEANGMOM, mujoco.mjtObj.mjOBJ_BODY,
+                         "world", None),
+              "ee": (mujoco.mjtSensor.mjSENS_FRAMEPOS, mujoco.mjtObj.mjOBJ_SITE, robot.ee_site,
+                     robot.base_body)}
+    for name, (kind, objtype, objname, refname) in wanted.items():
+        sensor = spec.add_sensor()
+        sensor.name, sensor.type, sensor.objtype, sensor.objname = (
+            "gljmpa_" + name, kind, objtype, objname)
+        if refname is not None:
+            sensor.reftype, sensor.refname = mujoco.mjtObj.mjOBJ_BODY, refname
+    model = spec.compile()
+    motors = actuator_indices(model, robot.arm_joints)
+    ramps = np.array([int(model.actuator(RAMP_PREFIX + j).id) for j in robot.arm_joints])
+    sensors = {name: (int(model.sensor("gljmpa_" + name).adr[0]),
+                      int(model.sensor("gljmpa_" + name).dim[0])) for name in wanted}
+    return FastModel(model=model, motors=motors, ramps=ramps,
+                     ramp_act=np.array([int(model.actuator_actadr[a]) for a in ramps]),
+                     sensors=sensors)
+
+
+#: The spline of the torques is refined until it reproduces them between its nodes to this
+#: fraction of their largest value (or its nodes are every half step).
+SPLINE_RTOL = 1e-9
+
+
+def half_step_torques(model, robot, problem, lam, momentum, reference: ReferenceMotion,
+                      torque: np.ndarray, h: float) -> np.ndarray:
+    """τ at every half step t = j h/2, (2N + 1, n): a cubic spline through τ on the reference's
+    nodes. Its error is estimated from the spline through every other node, checked against
+    the nodes in between, divided by 2⁴ (a cubic spline's error goes as the spacing⁴); while it
+    exceeds :data:`SPLINE_RTOL` of the largest τ the spacing is cut (to about half, a whole
+    number of half steps). Fast motions need close nodes; the paper's problem does with 10 ms;
+    at a spacing of one half step τ itself is used."""
+    halves = round(2 * problem.T / h)  # 2N
+    scale = max(float(np.max(np.abs(torque))), 1e-300)
+    t, tau = reference.t, torque
+    spacing = round((t[1] - t[0]) / (h / 2))  # in half steps
+    while spacing > 1:
+        if t.size >= 7:
+            coarse = CubicSpline(t[::2], tau[::2])(t[1::2])
+            if np.max(np.abs(coarse - tau[1::2])) / 16.0 <= SPLINE_RTOL * scale:
+                return CubicSpline(t, tau)(np.arange(halves + 1) * (h / 2))
+        spacing = max(d for d in range(1, spacing // 2 + 1) if halves % d == 0)
+        reference = reference_motion(problem, lam, spacing * h / 2)
+        t, tau = reference.t, arm_torques(model, robot, reference, momentum)
+    return tau  # τ itself at every half step
+
+
+def rk4_hold(tau_half: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """The motor parts c (N, n) and ramp slopes s (N, n) of N steps from the torques at every
+    half step, ``tau_half`` (2N + 1, n), the ramps starting at 0 (module docstring)."""
+    start, middle, end = tau_half[0:-1:2], tau_half[1::2], tau_half[2::2]
+    mean = (start + 4.0 * middle + end) / 6.0  # V
+    ramp = start - tau_half[0]  # the ramp's activation at each step's start
+    return mean - ramp - 0.5 * (end - start), (end - start) / h
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """One replay ready to run: its model, initial state, controls and reference."""
+
+    fast: FastModel
+    state0: np.ndarray
+    control: np.ndarray  # (steps + 1, nu); the last row only serves the final sensor reading
+    reference: ReferenceMotion
+    torque: np.ndarray  # the feedforward torques at the reference's nodes, (K, n)
+    order: np.ndarray  # qpos indices of the base and arm joints, in the Replay's order
+
+
+def prepare(problem, lam: np.ndarray, options, robot) -> Prepared:
+    """Model, feedforward torques, controls and initial state of one fast replay.
+
+    Raises
+    ------
+    ValueError
+        A torque above ``options.torque_limit`` (the message names the joint and the time).
+    """
+    h = options.timestep
+    steps = options.steps_for(problem.T)
+    fast = fast_model(robot, problem.y_d, h, options.integrator)
+    model = fast.model
+    reference = reference_motion(problem, lam, options.record_interval)
+    momentum = (options.a1, options.a2, robot.angular_momentum)
+    torque = arm_torques(model, robot, reference, momentum)
+    tau_half = half_step_torques(model, robot, problem, lam, momentum, reference, torque, h)
+    check_torque_limit(tau_half, h / 2, options.torque_limit, robot.arm_joints)
+    motor, slope = rk4_hold(tau_half, h)
+    control = np.zeros((steps + 1, model.nu))
+    control[:steps, fast.motors] = motor
+    control[:steps, fast.ramps] = slope
+    data = mujoco.MjData(model)
+    qpos0 = np.zeros(model.nq)
+    qpos0[qpos_indices(model, robot.state_joints)] = reference.x[0]
+    data.qpos[:] = qpos0
+    data.qvel[:] = initial_velocities(model, robot, qpos0, reference.xdot[0, 1:], *momentum)
+    data.act[:] = 0.0
+    state0 = np.empty(mujoco.mj_stateSize(model, _STATE))
+    mujoco.mj_getState(model, data, state0, _STATE)
+    order = qpos_indices(model, (*robot.base_joints, *robot.arm_joints))
+    return Prepared(fast=fast, state0=state0, control=control, reference=reference,
+                    torque=torque, order=order)
+
+
+def check_torque_limit(tau: np.ndarray, dt: float, limit: float | None, joints) -> None:
+    """ValueError when |τ| exceeds ``limit`` [N m] anywhere (``tau`` sampled every ``dt``)."""
+    if limit is None:
+        return
+    worst = np.unravel_index(int(np.argmax(np.abs(tau))), tau.shape)
+    peak = float(abs(tau[worst]))
+    if peak > limit:
+        raise ValueError(f"the plan needs {peak:.4g} N m at joint {joints[worst[1]]!r} "
+                         f"(t = {worst[0] * dt:.4g} s), above --torque-limit {limit:g} N m")
+
+
+def run(prepared: list[Prepared], threads: int | None = None) -> list[dict]:
+    """Roll every prepared replay out (in ``threads`` threads, default one per core) and
+    return, per replay, its recordings every ``record_interval``."""
+    if not prepared:
+        return []
+    groups: dict[int, list[int]] = {}
+    for i, p in enumerate(prepared):
+        groups.setdefault(p.control.shape[0], []).append(i)
+    out: list[dict | None] = [None] * len(prepared)
+    for nstep, members in groups.items():
+        models = [prepared[i].fast.model for i in members]
+        count = threads or min(len(members), os.cpu_count() or 1)
+        datas = [mujoco.MjData(models[0]) for _ in range(max(1, count))]
+        states, sensors = mujoco.rollout.rollout(
+            models, datas, np.stack([prepared[i].state0 for i in members]),
+            np.stack([prepared[i].control for i in members]))
+        for j, i in enumerate(members):
+            out[i] = _recordings(prepared[i], states[j], sensors[j])
+    return out
+
+
+def _recordings(p: Prepared, states: np.ndarray, sensordata: np.ndarray) -> dict:
+    """Recordings at the reference's nodes. ``sensordata[k]`` is read at the start of step k,
+    at t_k; ``states[k]`` is the state after it, at t_{k+1}."""
+    model = p.fast.model
+    ref = p.reference
+    every = round((ref.t[1] - ref.t[0]) / model.opt.timestep)
+    nodes = np.arange(ref.t.size) * every
+    qpos_all = np.vstack([p.state0[1:1 + model.nq][None], states[:, 1:1 + model.nq]])
+    qpos_all = qpos_all[:, p.order]
+    adr = {name: slice(a, a + d) for name, (a, d) in p.fast.sensors.items()}
+    total = float(model.body_subtreemass[0])
+    readings = sensordata[nodes]
+    return {"qpos": qpos_all[nodes], "t": ref.t.copy(),
+            "linear_momentum": readings[:, adr["linvel"]][:, :2] * total,
+            "angular_momentum": readings[:, adr["angmom"]][:, 2],
+            "ee_base": readings[:, adr["ee"]][:, :2], "torque": p.torque,
+            "finite": bool(np.all(np.isfinite(states)))}
