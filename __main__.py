@@ -1,7 +1,6 @@
 """``python -m gljmpa``: the command line (:mod:`gljmpa.app.cli`)."""
 
-import sys
+from gljmpa.app.cli import entry
 
-from gljmpa.app.cli import main
-
-sys.exit(main())
+if __name__ == "__main__":  # not when a spawned worker process re-imports this module
+    entry()

@@ -5,10 +5,9 @@ from __future__ import annotations
 import argparse
 import math
 
+from gljmpa.models import paper_values as paper
+from gljmpa.planner.names import INTEGRATORS, MAX_COEFFICIENTS, TABLE_I
 from gljmpa.planner.options import PlanOptions
-from gljmpa.planner.problem import MAX_COEFFICIENTS
-from gljmpa.planner.tableau import TABLEAUS
-from gljmpa.planner.weights import TABLE_I
 
 
 def inverses(value: str) -> list[str]:
@@ -37,8 +36,6 @@ def finite(value: str) -> float:
 
 def add_problem_arguments(parser: argparse.ArgumentParser) -> None:
     """Options that define the planning problem and the iteration (shared by subcommands)."""
-    from gljmpa.models import paper
-
     g = parser.add_argument_group("problem (defaults: the paper's experiment, Sec. V)")
     g.add_argument("--target", nargs=3, type=finite, metavar=("PHI", "XE", "YE"),
                    default=list(paper.Y_D), help="desired output y_d (default: 0 0.6 0)")
@@ -66,7 +63,7 @@ def add_problem_arguments(parser: argparse.ArgumentParser) -> None:
                         "continuation flow (12), independent of γ (default: euler)")
     a.add_argument("--flow-rtol", type=finite, default=1e-8,
                    help="tolerance of the flow's adaptive path integration (1e-8)")
-    a.add_argument("--integrator", choices=sorted(TABLEAUS), default=PlanOptions.integrator,
+    a.add_argument("--integrator", choices=INTEGRATORS, default=PlanOptions.integrator,
                    help="fixed-step Runge-Kutta scheme of the sweep (default: dop853)")
     a.add_argument("--steps", type=int, default=None,
                    help="sweep steps N (default: chosen for 1e-10 accuracy)")

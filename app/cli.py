@@ -7,7 +7,7 @@ import argparse
 import signal
 import sys
 
-from gljmpa.planner.weights import TABLE_I
+from gljmpa.planner.names import TABLE_I
 
 from . import (
     bench,
@@ -81,6 +81,25 @@ def main(argv: list[str] | None = None) -> int:
             signal.signal(signal.SIGTERM, previous)
 
 
+def entry() -> None:
+    """The ``gljmpa`` console script and ``python -m gljmpa``: :func:`main`, then a quick exit.
+
+    When ``main`` returns, every output is committed (written, flushed to disk, renamed) and
+    every helper process and thread stopped; what the interpreter would still do is tear
+    numba's compiled code down, about 0.12 s. So the streams are flushed and the process ends
+    with ``os._exit``. Calling :func:`main` from Python keeps the ordinary exit.
+    """
+    import os
+
+    code = main()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):  # a closed pipe: nothing more can be said
+        code = code or 1
+    os._exit(code)
+
+
 def _main_thread() -> bool:
     import threading
 
@@ -88,4 +107,4 @@ def _main_thread() -> bool:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

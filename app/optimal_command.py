@@ -13,20 +13,24 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from gljmpa.planner.atomic import write_json
-from gljmpa.planner.optimal import OBJECTIVES, OPTIMIZERS, OptimalOptions, OptimalResult, optimize
-from gljmpa.planner.problem import PlanningProblem
+from gljmpa.planner.names import OBJECTIVES, OPTIMIZERS
 
 from .arguments import add_problem_arguments, options_from_args, problem_from_args
 from .outputs import prepare_output_folder
 from .plan_command import run_plans, warm_up
-from .progress import FractionProgress
 from .report import method_line, problem_line, text_table
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from gljmpa.planner.optimal import OptimalResult
+    from gljmpa.planner.problem import PlanningProblem
 
 
 def _count(value: str) -> int:
@@ -44,7 +48,7 @@ def _smoothing(value: str) -> float:
         number = float(value)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{value!r} is not a number") from None
-    if not (np.isfinite(number) and number >= 0):
+    if not (math.isfinite(number) and number >= 0):
         raise argparse.ArgumentTypeError(f"smoothing must be a finite number >= 0, got {value}")
     return number
 
@@ -155,11 +159,15 @@ def _numeric(cell: str) -> bool:
 
 
 def _state(x: np.ndarray) -> str:
-    return "(" + ", ".join(f"{v:.3f}" for v in np.where(np.abs(x) < 5e-4, 0.0, x)) + ")"
+    return "(" + ", ".join(f"{0.0 if abs(v) < 5e-4 else v:.3f}" for v in x) + ")"
 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``gljmpa optimal``; 0 when some start converged, 1 otherwise."""
+    from gljmpa.planner.optimal import OptimalOptions, optimize
+
+    from .progress import FractionProgress
+
     show = not args.quiet
     problem, plan_options = problem_from_args(args), options_from_args(args)
     options = OptimalOptions(optimizer=args.optimizer, smoothing=args.smoothing,

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
-from gljmpa.planner.result import PlanResult
+if TYPE_CHECKING:
+    from gljmpa.planner.result import PlanResult
 
 _PLAN_COLUMNS = ("inverse", "status", "iterations", "sweeps", "error", "length", "time [s]")
 _VALIDATION_COLUMNS = ("plan", "converged", "phi err T", "max |dphi|", "ee err T", "max |dee|",

@@ -6,8 +6,6 @@ import argparse
 import json
 import sys
 
-from gljmpa.studies.spec import DEFAULT_STUDY
-
 from .outputs import prepare_output_folder
 
 
@@ -15,7 +13,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "study", help="many problems x weightings x initial guesses on Dask, each compared "
                       "with the shortest trajectory the optimizer finds; resumable")
-    p.add_argument("file", nargs="?", default=str(DEFAULT_STUDY),
+    p.add_argument("file", nargs="?", default=None,
                    help="study file (TOML); default: the study shipped with gljmpa")
     p.add_argument("--out", default=None,
                    help="output folder (default: study_<name>/); a rerun resumes it")
@@ -39,14 +37,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from gljmpa.studies.spec import load_study
+    from gljmpa.studies.spec import DEFAULT_STUDY, load_study
     from gljmpa.studies.study import run_study
     from gljmpa.studies.summary import format_summary
 
     from .progress import task_progress
     from .study_figures import write_figures
 
-    spec = load_study(args.file)
+    spec = load_study(DEFAULT_STUDY if args.file is None else args.file)
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     if not args.worker_timeout > 0:

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from gljmpa.planner.weights import TABLE_I, label_of
+from gljmpa.planner.names import TABLE_I, label_of
 from gljmpa.studies.summary import summarize
 from gljmpa.studies.table import cell_number as _number
 

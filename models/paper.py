@@ -2,23 +2,16 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from gljmpa.planner.basis import FourierBasis
 from gljmpa.planner.problem import MAX_COEFFICIENTS, PlanningProblem
 
+from .paper_values import A3, GAMMA, HARMONICS, NAME, X0, Y_D, T
 from .src_model import SRCModel
 from .src_params import SRCParameters
 
-X0 = (0.0, 0.0, math.pi / 8)
-Y_D = (0.0, 0.6, 0.0)
-T = 20.0
-A3 = 0.02
-GAMMA = 0.02
-HARMONICS = 2
-NAME = "paper: SRC robot, Sec. V"
+__all__ = ["paper_problem", "paper_lambda0", "X0", "Y_D", "T", "A3", "GAMMA", "HARMONICS", "NAME"]
 
 
 def paper_lambda0(harmonics: int = HARMONICS) -> np.ndarray:

@@ -10,6 +10,7 @@ branches. Code above this layer asks the model, never a string tag. Saved plans 
 from __future__ import annotations
 
 import abc
+import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import ClassVar
@@ -20,8 +21,10 @@ from gljmpa.planner.basis import FourierBasis
 from gljmpa.planner.problem import MAX_COEFFICIENTS, PlanningProblem
 from gljmpa.planner.system import ControlAffineSystem
 
-#: MuJoCo's integrators, as an MJCF ``<option integrator=…>`` names them.
-INTEGRATORS = ("RK4", "Euler", "implicit", "implicitfast")
+from .names import INTEGRATORS
+
+__all__ = ["RobotModel", "BranchTools", "register", "model_from_dict", "problem_from_dict",
+           "INTEGRATORS"]
 
 
 @dataclass(frozen=True)
@@ -110,6 +113,10 @@ class RobotModel(abc.ABC):
 
 _KINDS: dict[str, type[RobotModel]] = {}
 
+#: Modules of gljmpa's own models, imported (so registered) when a description is read: the
+#: package loads its modules on first use, so they may not have been imported yet.
+_BUILT_IN = ("gljmpa.models.src_model",)
+
 
 def register(cls: type[RobotModel]) -> type[RobotModel]:
     """Class decorator: make ``cls`` loadable by :func:`model_from_dict` under ``cls.kind``."""
@@ -128,6 +135,8 @@ def model_from_dict(data) -> RobotModel:
     if not isinstance(data, dict):
         raise ValueError(f"a robot model must be described by a JSON object, got "
                          f"{type(data).__name__}")
+    for module in _BUILT_IN:
+        importlib.import_module(module)
     kind = data.get("kind")
     if kind not in _KINDS:
         raise ValueError(f"unknown robot model kind {kind!r}; known: {', '.join(sorted(_KINDS))}")

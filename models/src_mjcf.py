@@ -18,7 +18,7 @@ import math
 import numbers
 from pathlib import Path
 
-from .robot import INTEGRATORS
+from .names import INTEGRATORS
 from .src_params import SRCParameters
 
 #: Rotational inertia [kg m²] given to links the reduced model treats as point masses.

@@ -17,29 +17,8 @@ Notation (shapes; the paper's symbols ↔ names in code)::
     sampled trajectories are time-major: x : (N, n), u : (N, m), y : (N, r)
 """
 
-from .basis import FourierBasis
-from .flow import FlowOptions, plan_flow
-from .glji import GLJIStep, SingularStepError, glji_step
-from .iteration import plan
-from .options import PlanOptions
-from .problem import PlanningProblem
-from .result import FlowInfo, History, PlanResult, Status, Trajectory
-from .sweep import SweepResult, run_sweep
-from .system import ControlAffineSystem
-from .weights import (
-    TABLE_I,
-    LagrangianWeights,
-    ab_weights,
-    check_admissible,
-    constant_weights,
-    function_weights,
-    named_weights,
-)
+import lazy_loader
 
-__all__ = [
-    "ControlAffineSystem", "FourierBasis", "PlanningProblem", "PlanOptions", "plan",
-    "plan_flow", "FlowOptions", "FlowInfo",
-    "PlanResult", "Status", "History", "Trajectory", "LagrangianWeights", "TABLE_I",
-    "named_weights", "constant_weights", "function_weights", "ab_weights", "check_admissible",
-    "glji_step", "GLJIStep", "SingularStepError", "run_sweep", "SweepResult",
-]
+# imports on first use (the names are in __init__.pyi): importing one module of the package
+# does not load the others
+__getattr__, __dir__, __all__ = lazy_loader.attach_stub(__name__, __file__)

@@ -19,7 +19,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .evaluation import Evaluation
 from .glji import SingularStepError, glji_step
@@ -135,6 +134,8 @@ def _integrate_path(grid: SweepGrid, history: HistoryRecorder, lam0: np.ndarray,
                     e0: np.ndarray, options: PlanOptions, flow: FlowOptions) -> _Path:
     """dλ/ds = −J#(λ) e0 on [0, 1] by adaptive DOP853, its accepted points checked and logged;
     the whole path again on a finer sweep grid when a point needs one."""
+    from scipy.integrate import solve_ivp  # here: scipy.integrate takes ~0.3 s to import
+
     scale = max(1.0, float(np.linalg.norm(lam0)))
     for _attempt in range(MAX_PATH_REFINEMENTS + 1):
         start = grid.sweeps

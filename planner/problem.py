@@ -8,11 +8,8 @@ import numpy as np
 
 from .basis import FourierBasis
 from .checks import finite_vector
+from .names import MAX_COEFFICIENTS
 from .system import ControlAffineSystem
-
-#: Coefficients s = m · nb a problem may have unless ``max_coefficients`` says more: W alone
-#: holds s² numbers, and every sweep step O(n s²) operations.
-MAX_COEFFICIENTS = 2000
 
 
 def _vector(value, size: int, what: str) -> np.ndarray:

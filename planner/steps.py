@@ -15,6 +15,8 @@ import warnings
 
 import numpy as np
 
+from .names import N_MIN
+from .smallmath import norm2
 from .sweep import SweepResult, run_sweep
 from .tableau import Tableau
 
@@ -27,7 +29,6 @@ class SweepAccuracyError(ValueError):
     """The sweep cannot reach its accuracy target within the step cap."""
 
 
-N_MIN = 8
 N_MAX = 2**16
 LENGTH_SLACK = 100.0
 N_GIVE_UP = 2**10  # a sweep still non-finite at this many steps is not an accuracy problem
@@ -94,7 +95,7 @@ def refine_steps(problem, weights, lam: np.ndarray, tableau: Tableau, target: fl
         if np.isfinite(estimate) and steps >= N_STAGNATION and estimate > best[0] / STAGNATION:
             floor, at = min(best, (estimate, steps))
             warnings.warn(f"{problem.name}: the sweep's estimated error stagnates at "
-                          f"{floor:.3g} (round-off, ‖λ‖ = {np.linalg.norm(lam):.3g}) above the "
+                          f"{floor:.3g} (round-off, ‖λ‖ = {norm2(lam):.3g}) above the "
                           f"target {target:g}; continuing with N = {at} steps", RuntimeWarning,
                           stacklevel=3)
             return at, floor, sweeps

@@ -6,10 +6,35 @@ quadratures, so the scheme's weights b give their quadrature rule for free.
 
 from __future__ import annotations
 
+import importlib.util
+import sys
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
-from scipy.integrate._ivp import dop853_coefficients as _dop853
+
+from .names import INTEGRATORS
+
+_COEFFICIENTS = "scipy.integrate._ivp.dop853_coefficients"
+
+
+def _scipy_dop853():
+    """scipy's module of DOP853 coefficients (plain numpy constants), loaded on its own:
+    importing it by name runs scipy.integrate's ``__init__``, which loads scipy.special,
+    scipy.optimize and scipy.sparse (~0.3 s at every start of gljmpa)."""
+    if _COEFFICIENTS in sys.modules:
+        return sys.modules[_COEFFICIENTS]
+    scipy = importlib.util.find_spec("scipy")
+    path = Path(scipy.origin).parent / "integrate" / "_ivp" / "dop853_coefficients.py"
+    spec = importlib.util.spec_from_file_location(_COEFFICIENTS, path)
+    if spec is None or not path.is_file():  # another layout of scipy: the ordinary import
+        return importlib.import_module(_COEFFICIENTS)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+_dop853 = _scipy_dop853()
 
 
 @dataclass(frozen=True)
@@ -41,7 +66,8 @@ DOP853 = Tableau(
     c=np.ascontiguousarray(_dop853.C[: _dop853.N_STAGES], dtype=float),
 )
 
-TABLEAUS = {t.name: t for t in (RK4, DOP853)}
+TABLEAUS = {t.name: t for t in (DOP853, RK4)}
+assert tuple(TABLEAUS) == INTEGRATORS
 
 
 def get_tableau(name: str) -> Tableau:

@@ -22,18 +22,9 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-#: Names of the six inverses of Table I, in the paper's order.
-TABLE_I = ("JP", "LJI", "GLJI1", "GLJI2", "GLJI3", "GLJI_AB")
+from .names import LABELS, TABLE_I
 
 #: Plot labels in the paper's notation.
-_LABELS = {
-    "JP": r"$J^{JP\#}$",
-    "LJI": r"$J^{LJI\#}$",
-    "GLJI1": r"$J_1^{GLJI\#}$",
-    "GLJI2": r"$J_2^{GLJI\#}$",
-    "GLJI3": r"$J_3^{GLJI\#}$",
-    "GLJI_AB": r"$J_4^{GLJI\#}$ (AB)",
-}
 
 #: Relative slack of the eigenvalue tests (round-off in Q − S R⁻¹ Sᵀ, exactly 0 for GLJI2/3).
 ADMISSIBILITY_RTOL = 1e-10
@@ -243,7 +234,7 @@ def ab_weights(alpha: float = 1.0, *, name: str | None = None) -> LagrangianWeig
     if name is None:
         name = "GLJI_AB" if alpha == 1.0 else f"AB(alpha={alpha!r})"
     return LagrangianWeights(name=name, kind=WeightKind.AB, alpha=alpha,
-                             label=_LABELS["GLJI_AB"] if name == "GLJI_AB" else name)
+                             label=LABELS["GLJI_AB"] if name == "GLJI_AB" else name)
 
 
 def named_weights(name: str, n: int = 3, m: int = 2) -> LagrangianWeights:
@@ -255,7 +246,7 @@ def named_weights(name: str, n: int = 3, m: int = 2) -> LagrangianWeights:
     key = name.upper()
     if key not in TABLE_I:
         raise ValueError(f"unknown inverse {name!r}; choose one of {', '.join(TABLE_I)}")
-    label = _LABELS[key]
+    label = LABELS[key]
     eye_n, eye_m = np.eye(n), np.eye(m)
     if key == "GLJI_AB":
         return ab_weights()
@@ -276,11 +267,6 @@ def named_weights(name: str, n: int = 3, m: int = 2) -> LagrangianWeights:
         Q = np.array([[1.0, 0, 0], [0, 1, 1], [0, 1, 1]])
         S = np.array([[1.0, 0], [0, 1], [0, 1]])
     return constant_weights(Q, S, eye_m, name=key, label=label)
-
-
-def label_of(name: str) -> str:
-    """Plot label of an inverse: the paper's notation for Table I names, else the name."""
-    return _LABELS.get(name, name)
 
 
 def resolve_weights(inverse: str | LagrangianWeights, n: int, m: int) -> LagrangianWeights:

@@ -6,18 +6,8 @@
 - :mod:`gljmpa.studies.engine`, :mod:`gljmpa.studies.table` — running tasks, writing their rows.
 """
 
-from .cases import Case, expand_cases, problem_keys
-from .sampler import (
-    FAMILIES,
-    family_weights,
-    sample_weights,
-    weighting_from_spec,
-    weighting_spec,
-)
-from .spec import StudyFileError, StudySpec, load_study, parse_study
+import lazy_loader
 
-__all__ = [
-    "StudySpec", "StudyFileError", "load_study", "parse_study",
-    "Case", "expand_cases", "problem_keys",
-    "FAMILIES", "sample_weights", "family_weights", "weighting_spec", "weighting_from_spec",
-]
+# imports on first use (the names are in __init__.pyi): importing one module of the package
+# does not load the others
+__getattr__, __dir__, __all__ = lazy_loader.attach_stub(__name__, __file__)

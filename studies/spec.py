@@ -70,11 +70,10 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from gljmpa.models.paper import A3, HARMONICS, X0
-from gljmpa.models.paper import T as PAPER_T
+from gljmpa.models.paper_values import A3, HARMONICS, X0
+from gljmpa.models.paper_values import T as PAPER_T
+from gljmpa.planner.names import MAX_COEFFICIENTS, TABLE_I
 from gljmpa.planner.options import PlanOptions
-from gljmpa.planner.problem import MAX_COEFFICIENTS
-from gljmpa.planner.weights import TABLE_I
 
 from .sampler import FAMILIES
 

@@ -71,3 +71,38 @@ def test_console_script_and_module_entry_point(tmp_path):
                               timeout=120)
         assert done.returncode == 0, done.stderr
         assert "GLJMPA motion planning" in done.stdout
+
+
+def test_the_command_line_imports_only_what_a_command_needs(tmp_path):
+    """Building the parser (what ``gljmpa --help`` does) loads no numerics, physics or
+    plotting; ``plan`` loads numba but neither MuJoCo nor the study engine."""
+    code = """
+import sys, json
+from gljmpa.app.cli import build_parser
+build_parser().format_help()
+heavy = ("numba", "scipy", "matplotlib", "mujoco", "dask", "distributed", "tqdm")
+print(json.dumps(sorted({m.split(".")[0] for m in sys.modules if m.split(".")[0] in heavy})))
+"""
+    assert json.loads(run_python(code, tmp_path)) == []
+    code = """
+import sys, json
+from gljmpa.app.cli import main
+main(["plan", "--inverse", "GLJI_AB", "--max-iter", "3", "--no-figures", "--quiet",
+      "--out", "out"])
+heavy = ("numba", "mujoco", "dask", "distributed", "matplotlib")
+print(json.dumps(sorted({m.split(".")[0] for m in sys.modules if m.split(".")[0] in heavy})))
+"""
+    assert json.loads(run_python(code, tmp_path).splitlines()[-1]) == ["numba"]
+
+
+def test_the_console_script_flushes_its_output_and_exit_status(tmp_path):
+    """The entry point ends with os._exit: what it printed arrives whole, the status is kept."""
+    done = subprocess.run([sys.executable, "-m", "gljmpa", "plan", "--inverse", "GLJI_AB",
+                           "--max-iter", "3", "--no-figures", "--out", "out", "--json",
+                           "--quiet"], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 1, done.stderr  # three iterations do not converge
+    assert json.loads(done.stdout)["results"][0]["status"] == "max_iter"
+    done = subprocess.run([sys.executable, "-m", "gljmpa", "plan", "--horizon", "-1"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr

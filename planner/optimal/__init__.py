@@ -62,21 +62,8 @@ re-timing of the same path, so for driftless systems λ along such directions is
 only through ε, and "distinct" minima may be the same path.
 """
 
+import lazy_loader
 
-from .objective import NonFiniteSweepError, ObjectiveFunctions, ObjectivePoint, gram_matrix
-from .options import OBJECTIVES, OPTIMIZERS, OptimalOptions
-from .result import (
-    BranchOptimum,
-    BranchStatus,
-    ObjectiveOptimum,
-    OptimalResult,
-    StartOutcome,
-    StartStatus,
-)
-from .solve import optimize
-
-__all__ = [
-    "optimize", "OptimalOptions", "OptimalResult", "BranchOptimum", "BranchStatus",
-    "ObjectiveOptimum", "StartOutcome", "StartStatus", "OBJECTIVES", "OPTIMIZERS",
-    "ObjectiveFunctions", "ObjectivePoint", "NonFiniteSweepError", "gram_matrix",
-]
+# imports on first use (the names are in __init__.pyi): importing one module of the package
+# does not load the others
+__getattr__, __dir__, __all__ = lazy_loader.attach_stub(__name__, __file__)

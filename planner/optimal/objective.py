@@ -78,7 +78,7 @@ class ObjectiveFunctions:
     def sweep(self, lam: np.ndarray, steps: int | None = None) -> SweepResult:
         """One sweep at λ (``steps`` defaults to N); raises NonFiniteSweepError."""
         sw = run_sweep(self.problem, None, lam, steps=steps or self.steps,
-                       tableau=self.tableau, smoothing=self.smoothing)
+                       tableau=self.tableau, smoothing=self.smoothing, gradients=True)
         self.sweeps += 1
         # a finite sum means every term is finite (NaN and ±inf propagate); a sum of finite
         # terms that overflows counts as non-finite too

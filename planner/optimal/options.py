@@ -7,13 +7,9 @@ import math
 
 import numpy as np
 
-from ..steps import N_MIN
-from ..tableau import TABLEAUS
+from ..names import INTEGRATORS, N_MIN, OBJECTIVES, OPTIMIZERS
 
-#: What :func:`~gljmpa.planner.optimal.optimize` can minimise (see the package docstring).
-OBJECTIVES = ("length", "energy", "kinetic")
-#: The scipy.optimize.minimize methods it can use.
-OPTIMIZERS = ("SLSQP", "trust-constr")
+__all__ = ["OptimalOptions", "OBJECTIVES", "OPTIMIZERS", "is_number", "check_count"]
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -54,9 +50,9 @@ class OptimalOptions:
         check_count("max_steps", self.max_steps, N_MIN)
         if self.steps is not None:
             check_count("steps", self.steps, 1)
-        if self.integrator not in TABLEAUS:
+        if self.integrator not in INTEGRATORS:
             raise ValueError(f"unknown integrator {self.integrator!r}; choose one of "
-                             f"{', '.join(TABLEAUS)}")
+                             f"{', '.join(INTEGRATORS)}")
 
 
 def is_number(value) -> bool:
