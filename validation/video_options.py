@@ -18,6 +18,7 @@ class RenderOptions:
     gif_width: int = 640  # width of the GIF preview [px] (height keeps the aspect)
     gif_fps: float = 10.0  # frame rate of the GIF preview, > 0
     max_frames: int = 100_000  # frames a video may have at most
+    workers: int | None = None  # renderer processes; None: one per core; 1: in this process
 
     def frame_count(self, duration: float) -> int:
         """Frames of a video of ``duration`` simulated seconds; ValueError above max_frames."""
@@ -29,6 +30,9 @@ class RenderOptions:
         return count
 
     def __post_init__(self) -> None:
+        if self.workers is not None and (isinstance(self.workers, bool) or not isinstance(
+                self.workers, int) or not 1 <= self.workers <= 64):
+            raise ValueError(f"workers must be an integer from 1 to 64, got {self.workers!r}")
         if isinstance(self.max_frames, bool) or not isinstance(self.max_frames, int) or (
                 self.max_frames < 1):
             raise ValueError(f"max_frames must be an integer >= 1, got {self.max_frames!r}")

@@ -1,0 +1,242 @@
+"""One replay's scene and the frames MuJoCo's offscreen renderer draws of it.
+
+A :class:`Scene` is everything a frame depends on, as plain data (the compiled model, the joint
+addresses, the replay's samples, the end-effector trail, the camera distance, the frame size and
+title), so that renderer processes (:mod:`gljmpa.validation.frame_pool`) can be handed one and
+draw the same pixels this process would. A :class:`SceneRenderer` draws it: a top-down camera
+follows the system's centre of mass and keeps the whole workspace in view; the target is marked,
+the end effector leaves a trail, and the time, base angle and inverse are written on each frame.
+
+A frame depends only on its scene and its time, never on the frames drawn before it, so frames
+can be drawn in any order and by any process. One drawing serves several outputs (*views*): the
+video's frame, its GIF preview and its tile in the grid are the same image cropped to the
+output's aspect and scaled down to its size (area averaging), each captioned at its own size,
+so a replay is rendered once per frame time, not once per output.
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from .gl import INSTALL_HINT
+from .replay_result import Replay
+
+#: Trail length drawn behind the end effector, in recorded samples.
+TRAIL_SEGMENTS = 400
+TRAIL_RGBA = np.array([1.0, 0.85, 0.2, 1.0], dtype=np.float32)
+TRAIL_WIDTH = 3.0  # [px]; lines, not capsules: software GL draws capsules slowly
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """What a frame of one replay depends on; picklable (``mujoco.MjModel`` pickles)."""
+
+    model: object  # mujoco.MjModel of the robot, the target marked
+    order: tuple[int, ...]  # qpos addresses of (base joints…, arm joints…), the replay's order
+    t: np.ndarray  # (K,) recorded times [s]
+    qpos: np.ndarray  # (K, len(order)) recorded joint positions
+    phi: np.ndarray  # (K,) base angle, written on the frame
+    trail: np.ndarray  # (K, 3) end effector in the world frame at the recorded times
+    distance: float  # of the top-down camera [m]
+    width: int
+    height: int
+    title: str
+
+    @classmethod
+    def of(cls, model, robot, replay: Replay, width: int, height: int, title: str) -> Scene:
+        """The scene of ``replay`` on ``model``; ``robot`` names its joints and sites."""
+        import mujoco
+
+        offw, offh = model.vis.global_.offwidth, model.vis.global_.offheight
+        if width > offw or height > offh:
+            raise ValueError(f"{width}x{height} exceeds the model's offscreen buffer "
+                             f"{offw}x{offh}")
+        order = tuple(int(model.joint(name).qposadr[0])
+                      for name in (*robot.base_joints, *robot.arm_joints))
+        data = mujoco.MjData(model)
+        site = model.site(robot.ee_site).id
+        trail = np.empty((replay.t.size, 3))
+        for k, q in enumerate(replay.qpos):
+            data.qpos[list(order)] = q
+            mujoco.mj_kinematics(model, data)
+            trail[k] = data.site_xpos[site]
+        return cls(model=model, order=order, t=replay.t, qpos=replay.qpos, phi=replay.phi,
+                   trail=trail, distance=camera_distance(model, robot), width=width,
+                   height=height, title=title)
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1])
+
+    def caption(self, when: float) -> list[str]:
+        """The lines written on the frame at ``when``: title, time, base angle."""
+        phi = float(np.interp(when, self.t, self.phi))
+        return [self.title, f"t = {when:6.2f} s", f"phi = {phi:+.3f} rad"]
+
+
+def view(frame: np.ndarray, size: tuple[int, int], lines: list[str]) -> np.ndarray:
+    """``frame`` as an output of ``size`` (width, height): the centre cropped to its aspect,
+    scaled down by area averaging, ``lines`` written on it; (height, width, 3) uint8."""
+    from PIL import Image
+
+    width, height = size
+    h, w, _ = frame.shape
+    if (w, h) != (width, height):
+        if width * h > w * height:  # the output is wider: keep the full width
+            keep = round(w * height / width)
+            frame = frame[(h - keep) // 2:(h - keep) // 2 + keep]
+        else:
+            keep = round(h * width / height)
+            frame = frame[:, (w - keep) // 2:(w - keep) // 2 + keep]
+        frame = np.asarray(Image.fromarray(np.ascontiguousarray(frame)).resize(
+            (width, height), Image.Resampling.BOX))
+    return _annotate(frame, lines, _font(max(12, height // 26)))
+
+
+class SceneRenderer:
+    """Draws frames of a :class:`Scene`: camera, trail, target and text overlay.
+
+    ``SceneRenderer(model, robot, replay, width, height, title)`` builds the scene here;
+    :meth:`of_scene` draws a scene built elsewhere.
+    """
+
+    def __init__(self, model, robot, replay: Replay, width: int, height: int, title: str):
+        self._open(Scene.of(model, robot, replay, width, height, title))
+
+    @classmethod
+    def of_scene(cls, scene: Scene) -> SceneRenderer:
+        self = cls.__new__(cls)
+        self._open(scene)
+        return self
+
+    def _open(self, scene: Scene) -> None:
+        import mujoco
+
+        self.mujoco, self.scene, self.model = mujoco, scene, scene.model
+        self.data = mujoco.MjData(scene.model)
+        self.renderer = self._renderer(scene.model)
+        if scene.model.vis.quality.offsamples and software_gl():
+            # Software GL (Mesa's llvmpipe) draws the same image with and without the
+            # multisampled buffer (samples 1, 2, 4 identical; 0: ~700 of 921,600 pixels differ
+            # slightly at 1280x720) and spends half of each frame resolving it: drop it there.
+            self.renderer.close()
+            self.model = copy.copy(scene.model)
+            self.model.vis.quality.offsamples = 0
+            self.renderer = self._renderer(self.model)
+        self._open_view(scene)
+
+    def _renderer(self, model):
+        mujoco = self.mujoco
+        try:
+            return mujoco.Renderer(model, self.scene.height, self.scene.width,
+                                   max_geom=model.ngeom + model.nsite + TRAIL_SEGMENTS + 50)
+        except Exception as exc:  # mujoco.FatalError, PyOpenGL's NullFunctionError, ImportError
+            raise RuntimeError(f"{INSTALL_HINT} (MuJoCo: {' '.join(str(exc).split())}; "
+                               f"MUJOCO_GL = {os.environ.get('MUJOCO_GL', 'unset')!r})"
+                               ) from None
+
+    def _open_view(self, scene: Scene) -> None:
+        mujoco = self.mujoco
+        self.width, self.height = scene.width, scene.height
+        self.camera = mujoco.MjvCamera()
+        self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+        self.camera.elevation = -90.0
+        self.camera.azimuth = 90.0
+        self.camera.distance = scene.distance
+        self._order = list(scene.order)
+
+    def render(self, when: float) -> np.ndarray:
+        """The captioned frame at simulated time ``when``: (height, width, 3) uint8."""
+        return view(self.draw(when), (self.width, self.height), self.scene.caption(when))
+
+    def draw(self, when: float) -> np.ndarray:
+        """The scene at simulated time ``when``, uncaptioned: (height, width, 3) uint8."""
+        mujoco, data, scene = self.mujoco, self.data, self.scene
+        data.qpos[self._order] = [np.interp(when, scene.t, scene.qpos[:, j])
+                                  for j in range(scene.qpos.shape[1])]
+        mujoco.mj_kinematics(self.model, data)
+        mujoco.mj_comPos(self.model, data)
+        self.camera.lookat[:] = [*data.subtree_com[0, :2], 0.0]
+        self.renderer.update_scene(data, camera=self.camera)
+        # The only light is straight overhead, so every shadow falls under the body casting it,
+        # hidden from this top-down camera (40 pixels of a 1280x720 frame differ); software GL
+        # spends half of each frame on them.
+        self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        self._draw_trail(when)
+        return self.renderer.render()
+
+    def _draw_trail(self, when: float) -> None:
+        mujoco, scene = self.mujoco, self.renderer.scene
+        upto = int(np.searchsorted(self.scene.t, when, side="right"))
+        points = self.scene.trail[max(0, upto - TRAIL_SEGMENTS - 1):upto]
+        zero, eye = np.zeros(3), np.eye(3).ravel()
+        for a, b in zip(points[:-1], points[1:], strict=True):
+            if scene.ngeom >= scene.maxgeom:
+                break
+            geom = scene.geoms[scene.ngeom]
+            mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_LINE, zero, zero, eye, TRAIL_RGBA)
+            mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_LINE, TRAIL_WIDTH, a, b)
+            scene.ngeom += 1
+
+    def close(self) -> None:
+        self.renderer.close()
+
+
+@functools.cache
+def software_gl() -> bool:
+    """Whether the current OpenGL context is Mesa's software rasteriser (llvmpipe, softpipe)."""
+    try:
+        from OpenGL import GL
+
+        name = (GL.glGetString(GL.GL_RENDERER) or b"").decode("ascii", "replace").lower()
+    except Exception:  # noqa: BLE001 — no PyOpenGL or no context: assume hardware, change nothing
+        return False
+    return any(word in name for word in ("llvmpipe", "softpipe", "swrast"))
+
+
+def camera_distance(model, robot) -> float:
+    """Distance of the top-down camera that keeps the arm's full reach around the centre of
+    mass in view (vertically, the narrower side of a landscape frame), with a margin.
+
+    The reach is the end effector's distance from the base in the plane with every joint at 0
+    (the arm stretched), plus the base's half-diagonal."""
+    import mujoco
+
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    base = model.body(robot.base_body).id
+    reach = float(np.linalg.norm((data.site(robot.ee_site).xpos - data.xpos[base])[:2]))
+    sizes = [model.geom_size[g][:2] for g in range(model.ngeom) if model.geom_bodyid[g] == base]
+    half = float(np.max(sizes)) * math.sqrt(2) if sizes else 0.0
+    radius = 1.12 * (reach + half)
+    fovy = math.radians(model.vis.global_.fovy)
+    return radius / math.tan(fovy / 2)
+
+
+@functools.cache
+def _font(size: int):
+    from PIL import ImageFont
+
+    try:
+        return ImageFont.load_default(size=size)
+    except TypeError:  # Pillow < 10.1
+        return ImageFont.load_default()
+
+
+def _annotate(frame: np.ndarray, lines: list[str], font) -> np.ndarray:
+    from PIL import Image, ImageDraw
+
+    image = Image.fromarray(frame)
+    draw = ImageDraw.Draw(image)
+    x = y = max(8, frame.shape[0] // 40)
+    for line in lines:
+        draw.text((x, y), line, fill=(255, 255, 255), font=font, stroke_width=2,
+                  stroke_fill=(0, 0, 0))
+        y += int(font.size * 1.25) if hasattr(font, "size") else 14
+    return np.asarray(image)
