@@ -5,16 +5,14 @@ Matplotlib's object API with the Agg canvas: no display needed, no global state.
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import numpy as np
 from matplotlib.figure import Figure
 
+from gljmpa.planner.names import label_of
 from gljmpa.planner.result import PlanResult
-from gljmpa.planner.weights import label_of
 
-from .figure_tools import save_figure, stacked_axes
+from .figure_labels import Labels
+from .figure_tools import stacked_axes
 
 
 def _time_series_figure(results: list[PlanResult], labels, values, title: str) -> Figure:
@@ -33,18 +31,21 @@ def _time_series_figure(results: list[PlanResult], labels, values, title: str) -
 
 def controls_figure(results: list[PlanResult], problem) -> Figure:
     """Fig. 3: the controls u(t) of every plan."""
-    return _time_series_figure(results, problem.system.input_labels, lambda tr: tr.u,
+    problem = Labels.of(problem)
+    return _time_series_figure(results, problem.input_labels, lambda tr: tr.u,
                                f"Controls — {problem.name}")
 
 
 def states_figure(results: list[PlanResult], problem) -> Figure:
     """Fig. 4: the state trajectories x(t) of every plan."""
-    return _time_series_figure(results, problem.system.state_labels, lambda tr: tr.x,
+    problem = Labels.of(problem)
+    return _time_series_figure(results, problem.state_labels, lambda tr: tr.x,
                                f"State trajectories — {problem.name}")
 
 
 def length_figure(results: list[PlanResult], problem) -> Figure:
     """Fig. 5: trajectory length l_θ = ∫‖x'_θ‖ dt against iteration θ."""
+    problem = Labels.of(problem)
     fig = Figure(figsize=(8, 4.5), layout="constrained")
     ax = fig.subplots()
     for res in results:
@@ -62,7 +63,8 @@ def length_figure(results: list[PlanResult], problem) -> Figure:
 def output_path_figure(results: list[PlanResult], problem, axes_idx=(1, 2)) -> Figure:
     """Fig. 6: the path of two outputs (the end effector in the base frame for SRC)."""
     i, j = axes_idx
-    labels = problem.system.output_labels
+    problem = Labels.of(problem)
+    labels = problem.output_labels
     fig = Figure(figsize=(6.5, 6), layout="constrained")
     ax = fig.subplots()
     for res in results:
@@ -79,17 +81,3 @@ def output_path_figure(results: list[PlanResult], problem, axes_idx=(1, 2)) -> F
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return fig
-
-
-FIGURES = {
-    "fig3_controls.png": controls_figure,
-    "fig4_states.png": states_figure,
-    "fig5_length.png": length_figure,
-    "fig6_end_effector.png": output_path_figure,
-}
-
-
-def write_figures(results: list[PlanResult], problem, folder: str | os.PathLike) -> list[Path]:
-    """Write Figs. 3–6 as PNG files into ``folder``; returns their paths."""
-    folder = Path(folder)
-    return [save_figure(make(results, problem), folder / name) for name, make in FIGURES.items()]

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import json
 import sys
 from pathlib import Path
 
 from gljmpa.planner.atomic import write_json
-from gljmpa.planner.io import save_plan
 
 from .arguments import (
     add_output_arguments,
@@ -17,6 +17,8 @@ from .arguments import (
     options_from_args,
     problem_from_args,
 )
+from .figure_sets import submit_paper_figures
+from .figure_workers import FigureWriter
 from .outputs import RunManifest, prepare_output_folder
 from .report import plan_report, summary
 
@@ -70,26 +72,30 @@ def run_plans(args: argparse.Namespace, problem, options, *, show_progress: bool
 
 
 def write_plan_outputs(out: Path, problem, options, results, manifest: RunManifest, *,
-                       figures: bool) -> dict:
-    """summary.json, plan_<INVERSE>.npz and (optionally) Figs. 3–6 into ``out``."""
+                       figures: FigureWriter | None) -> dict:
+    """summary.json and plan_<INVERSE>.npz into ``out``; Figs. 3–6 queued on ``figures``."""
+    from gljmpa.planner.io import save_plan
+
     data = summary(problem, options, results)
     manifest.add(write_json(out / "summary.json", data))
     for result in results:
         manifest.add(save_plan(out / f"plan_{result.inverse}.npz", problem, result))
-    if figures:
-        from .paper_figures import write_figures
-
-        manifest.add(*write_figures(results, problem, out))
+    if figures is not None:
+        submit_paper_figures(figures, results, problem, out)
     return data
 
 
 def run(args: argparse.Namespace) -> int:
-    problem, options = problem_from_args(args), options_from_args(args)  # bad input fails first
-    out = prepare_output_folder(args.out)
-    with RunManifest(out, "plan") as manifest:
-        results = run_plans(args, problem, options, show_progress=not args.quiet)
-        data = write_plan_outputs(out, problem, options, results, manifest,
-                                  figures=not args.no_figures)
+    # The figure processes start first: their imports overlap the checks and the planning.
+    with (contextlib.nullcontext() if args.no_figures else FigureWriter()) as figures:
+        problem, options = problem_from_args(args), options_from_args(args)  # bad input first
+        out = prepare_output_folder(args.out)
+        with RunManifest(out, "plan") as manifest:
+            results = run_plans(args, problem, options, show_progress=not args.quiet)
+            data = write_plan_outputs(out, problem, options, results, manifest,
+                                      figures=figures)
+            if figures is not None:
+                manifest.add(*figures.finish())
     if args.json:
         json.dump(data, sys.stdout, indent=2)
         sys.stdout.write("\n")

@@ -12,6 +12,7 @@ from .arguments import (
     options_from_args,
     problem_from_args,
 )
+from .figure_workers import FigureWriter
 from .outputs import RunManifest, prepare_output_folder
 from .simulate_command import (
     add_simulate_arguments,
@@ -39,6 +40,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="skip the side-by-side video of all inverses")
     g.add_argument("--max-frames", type=int, default=100_000,
                    help="frames a video may have at most (default 100000)")
+    g.add_argument("--render-workers", type=int, default=None,
+                   help="MuJoCo renderer processes (default: one per core; 1: in this process)")
     add_output_arguments(r, json_help=None)
     r.set_defaults(func=run)
     return r
@@ -67,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
 
     width, height = parse_size(args.size)
     options = RenderOptions(width=width, height=height, fps=args.fps, speed=args.speed,
-                            max_frames=args.max_frames)
+                            max_frames=args.max_frames, workers=args.render_workers)
     show = not args.quiet
     pairs = _replays_from_files(args) if args.replay else None
     plans = plans_from_files(args) if pairs is None and args.plan else None
@@ -85,36 +88,30 @@ def run(args: argparse.Namespace) -> int:
         options.frame_count(duration)  # a video too long to render fails here, not midway
     out = prepare_output_folder(args.out)
     select_backend()  # before MuJoCo is imported
-    from gljmpa.validation.render import render_grid, render_replay
+    from gljmpa.validation.render import render_videos
 
     from .progress import FractionProgress
 
     with RunManifest(out, "render") as manifest:
         if pairs is None:
             if plans is None:
-                plans = planned(args, problem, plan_options, manifest, show_progress=show)
+                with FigureWriter(1) as figures:  # the cores are the renderers'
+                    plans = planned(args, problem, plan_options, manifest,
+                                    show_progress=show, figures=figures)
+                    manifest.add(*figures.finish())
             replays = replay_all(plans, replay_options, out, manifest, show=show)
             pairs = [(rp, p.problem) for rp, p in zip(replays, plans, strict=True)]
         started = time.perf_counter()
-        video_seconds = 0.0
-        for rp, problem in pairs:
-            robot = problem.system.model
-            bar = FractionProgress(f"render {rp.inverse}", enabled=show)
-            try:
-                manifest.add(*render_replay(robot.mujoco_model(target=problem.y_d), robot, rp,
-                                            out, options, progress=bar))
-            finally:
-                bar.close()
-            video_seconds += float(rp.t[-1]) / options.speed
-        if len(pairs) > 1 and not args.no_grid:
-            bar = FractionProgress("render grid", enabled=show)
-            problem = pairs[0][1]
-            robot = problem.system.model
-            try:
-                manifest.add(render_grid(robot.mujoco_model(target=problem.y_d), robot,
-                                         [rp for rp, _ in pairs], out, options, progress=bar))
-            finally:
-                bar.close()
+        items = [(problem.system.model.mujoco_model(target=problem.y_d), problem.system.model,
+                  rp) for rp, problem in pairs]
+        bar = FractionProgress(f"render ({len(items)} replays, {options.workers or 'one per core'}"
+                               " renderer processes)", enabled=show)
+        try:
+            grid = len(items) > 1 and not args.no_grid
+            manifest.add(*render_videos(items, out, options, grid=grid, progress=bar))
+        finally:
+            bar.close()
+        video_seconds = sum(float(rp.t[-1]) / options.speed for rp, _ in pairs)
         elapsed = time.perf_counter() - started
     for name in manifest.files:
         if name.startswith("video_"):

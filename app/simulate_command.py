@@ -16,9 +16,9 @@ import sys
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
-
+from gljmpa.models.names import INTEGRATORS
 from gljmpa.planner.atomic import write_json
 
 from .arguments import (
@@ -28,8 +28,13 @@ from .arguments import (
     options_from_args,
     problem_from_args,
 )
+from .figure_sets import submit_validation_figures
+from .figure_workers import FigureWriter
 from .outputs import RunManifest, prepare_output_folder
 from .report import plan_report, validation_table
+
+if TYPE_CHECKING:
+    import numpy as np
 
 
 @dataclass(frozen=True)
@@ -56,8 +61,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
-    from gljmpa.models.robot import INTEGRATORS
-
     g = parser.add_argument_group("MuJoCo replay")
     g.add_argument("--plan", nargs="+", metavar="FILE",
                    help="replay plan files written by `gljmpa plan` instead of planning")
@@ -68,6 +71,13 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--a2", type=finite, default=0.0, help="linear momentum y [kg m/s] (0)")
     g.add_argument("--kp", type=finite, default=100.0, help="joint tracking P gain (100)")
     g.add_argument("--kd", type=finite, default=20.0, help="joint tracking D gain (20)")
+    g.add_argument("--replay-mode", choices=("fast", "exact"), default="fast",
+                   help="fast: arm torques computed along the plan, rollout in C, in threads "
+                        "(default); exact: computed torque with PD at every RK4 stage, in a "
+                        "Python callback (slow; --kp, --kd apply)")
+    g.add_argument("--torque-limit", type=finite, default=None,
+                   help="refuse a plan that needs more than this arm torque [N m] "
+                        "(default: no limit)")
     g.add_argument("--require-converged", action=argparse.BooleanOptionalAction, default=True,
                    help="exit 1 if a plan did not converge (default; --no-require-converged "
                         "replays and reports such plans without failing)")
@@ -84,7 +94,8 @@ def replay_options_from_args(args: argparse.Namespace):
     from gljmpa.validation.replay import ReplayOptions
 
     return ReplayOptions(timestep=args.timestep, integrator=args.mj_integrator, a1=args.a1,
-                         a2=args.a2, kp=args.kp, kd=args.kd, max_steps=args.max_replay_steps)
+                         a2=args.a2, kp=args.kp, kd=args.kd, max_steps=args.max_replay_steps,
+                         mode=args.replay_mode, torque_limit=args.torque_limit)
 
 
 def _labels(inverses: list[str]) -> list[str]:
@@ -114,13 +125,14 @@ def plans_from_files(args: argparse.Namespace) -> list[PlanToReplay]:
 
 
 def planned(args: argparse.Namespace, problem, plan_options, manifest: RunManifest, *,
-            show_progress: bool) -> list[PlanToReplay]:
-    """New plans of ``problem`` (their plan outputs written)."""
+            show_progress: bool, figures=None) -> list[PlanToReplay]:
+    """New plans of ``problem`` (their plan outputs written, Figs. 3–6 queued on
+    ``figures``)."""
     from .plan_command import run_plans, write_plan_outputs
 
     options, results = plan_options, run_plans(args, problem, plan_options,
                                                show_progress=show_progress)
-    write_plan_outputs(Path(args.out), problem, options, results, manifest, figures=True)
+    write_plan_outputs(Path(args.out), problem, options, results, manifest, figures=figures)
     if not args.json:
         print(plan_report(problem, options, results))
         print()
@@ -131,30 +143,35 @@ def planned(args: argparse.Namespace, problem, plan_options, manifest: RunManife
 
 def replay_all(plans: list[PlanToReplay], options, out: Path, manifest: RunManifest, *,
                show: bool) -> list:
-    """Replay every plan in MuJoCo, saving replay_<label>.npz in ``out``."""
-    from gljmpa.validation.replay import replay
+    """Replay every plan in MuJoCo (fast mode: all at once, in threads), saving
+    replay_<label>.npz in ``out``."""
+    from gljmpa.validation.replay import replay_many
     from gljmpa.validation.replay_file import save_replay
 
     from .progress import FractionProgress
 
-    replays = []
     for p in plans:
         if p.status != "converged":
             print(f"gljmpa: {p.label} did not converge (‖e‖ = {p.error:.3g}); replaying it "
                   "all the same", file=sys.stderr)
-        bar = FractionProgress(f"MuJoCo {p.label}", enabled=show)
-        try:
-            rp = replay(p.problem, p.lam, options, inverse=p.label, progress=bar)
-        finally:
-            bar.close()
+    bar = FractionProgress(f"MuJoCo ({len(plans)} replays, {options.mode})", enabled=show)
+    try:
+        replays = replay_many([(p.problem, p.lam, p.label) for p in plans], options,
+                              progress=bar)
+    finally:
+        bar.close()
+    for p, rp in zip(plans, replays, strict=True):
         manifest.add(save_replay(out / f"replay_{p.label}.npz", rp, p.problem))
-        replays.append(rp)
     return replays
 
 
 def run(args: argparse.Namespace) -> int:
-    from .validation_figures import write_validation_figures
+    # The figure processes start first: their imports overlap the checks, planning and replays.
+    with FigureWriter() as figures:
+        return _run(args, figures)
 
+
+def _run(args: argparse.Namespace, figures: FigureWriter) -> int:
     show = not args.quiet
     options = replay_options_from_args(args)  # bad input fails before any work is done
     if not args.target_tol > 0:
@@ -168,17 +185,20 @@ def run(args: argparse.Namespace) -> int:
     out = prepare_output_folder(args.out)
     with RunManifest(out, "simulate") as manifest:
         if plans is None:
-            plans = planned(args, problem, plan_options, manifest, show_progress=show)
+            plans = planned(args, problem, plan_options, manifest, show_progress=show,
+                            figures=figures)
         replays = replay_all(plans, options, out, manifest, show=show)
         metrics = [{**rp.metrics(), "label": p.label, "inverse": p.inverse,
                     "plan_status": p.status, "plan_error": p.error, "plan_file": p.source}
                    for p, rp in zip(plans, replays, strict=True)]
         data = {"problem": plans[0].problem.to_dict(), "replay": {
-            "timestep": options.timestep, "integrator": options.integrator, "a1": options.a1,
-            "a2": options.a2, "kp": options.kp, "kd": options.kd},
+            "mode": options.mode, "timestep": options.timestep,
+            "integrator": options.integrator, "a1": options.a1, "a2": options.a2,
+            "kp": options.kp, "kd": options.kd},
             "target_tol": args.target_tol, "results": metrics}
         manifest.add(write_json(out / "validation.json", data))
-        manifest.add(*write_validation_figures(replays, out, target=plans[0].problem.y_d[1:]))
+        submit_validation_figures(figures, replays, out, target=plans[0].problem.y_d[1:])
+        manifest.add(*figures.finish())
     unconverged = [m["label"] for m in metrics if m["plan_status"] != "converged"]
     missed = [m["label"] for m in metrics
               if max(m["target_phi_error"], m["target_ee_error"]) > args.target_tol]
@@ -186,7 +206,8 @@ def run(args: argparse.Namespace) -> int:
         json.dump(data, sys.stdout, indent=2)
         sys.stdout.write("\n")
     else:
-        print(f"MuJoCo replay: {options.integrator}, time step {options.timestep:g} s, "
+        print(f"MuJoCo replay ({options.mode}): {options.integrator}, time step "
+              f"{options.timestep:g} s, "
               f"a3 = {replays[0].a3:g}, (a1, a2) = ({options.a1:g}, {options.a2:g})")
         print(validation_table(metrics))
         print(f"wrote {out}/validation.json, replay_*.npz, mujoco_*.png, manifest.json")

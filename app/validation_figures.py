@@ -1,17 +1,22 @@
-"""Figures overlaying planner and MuJoCo: base angle, joint angles, end-effector path, momentum."""
+"""Figures overlaying planner and MuJoCo: base angle, joint angles, end-effector path, momentum.
+
+A replay records 20,001 samples; the curves are drawn with a few thousand (smooth curves every
+k-th sample, error curves as a min/max envelope that keeps every peak), which look the same.
+"""
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.figure import Figure
 
-from gljmpa.planner.weights import label_of
-from gljmpa.validation.replay import Replay
+from gljmpa.planner.names import label_of
 
-from .figure_tools import save_figure, stacked_axes
+from .figure_tools import envelope, sampled, stacked_axes
+
+if TYPE_CHECKING:
+    from gljmpa.validation.replay import Replay
 
 
 def _colors(n: int):
@@ -33,9 +38,11 @@ def _finish(axes, ylabels, xlabel: str = "t [s]") -> None:
 def base_angle_figure(replays: list[Replay]) -> Figure:
     fig, (ax, err) = stacked_axes(2, "Base angle φ: planner (dashed) and MuJoCo (solid)")
     for rp, c in zip(replays, _colors(len(replays)), strict=True):
-        ax.plot(rp.t, rp.phi, color=c, label=label_of(rp.inverse))
-        ax.plot(rp.t, rp.plan_x[:, 0], "--", color=c, lw=1)
-        err.semilogy(rp.t, np.maximum(np.abs(rp.phi - rp.plan_x[:, 0]), 1e-17), color=c)
+        k = sampled(len(rp.t))
+        ax.plot(rp.t[k], rp.phi[k], color=c, label=label_of(rp.inverse))
+        ax.plot(rp.t[k], rp.plan_x[k, 0], "--", color=c, lw=1)
+        err.semilogy(*envelope(rp.t, np.maximum(np.abs(rp.phi - rp.plan_x[:, 0]), 1e-17)),
+                     color=c)
     _finish((ax, err), ("φ [rad]", "|φ_MuJoCo − φ_plan| [rad]"))
     return fig
 
@@ -43,9 +50,10 @@ def base_angle_figure(replays: list[Replay]) -> Figure:
 def joint_angles_figure(replays: list[Replay]) -> Figure:
     fig, axes = stacked_axes(2, "Joint angles: planner (dashed) and MuJoCo (solid)")
     for rp, c in zip(replays, _colors(len(replays)), strict=True):
+        k = sampled(len(rp.t))
         for i, ax in enumerate(axes):
-            ax.plot(rp.t, rp.theta[:, i], color=c, label=label_of(rp.inverse))
-            ax.plot(rp.t, rp.plan_x[:, 1 + i], "--", color=c, lw=1)
+            ax.plot(rp.t[k], rp.theta[k, i], color=c, label=label_of(rp.inverse))
+            ax.plot(rp.t[k], rp.plan_x[k, 1 + i], "--", color=c, lw=1)
     _finish(axes, ("θ1 [rad]", "θ2 [rad]"))
     return fig
 
@@ -54,8 +62,9 @@ def end_effector_figure(replays: list[Replay], target=None) -> Figure:
     fig = Figure(figsize=(6.5, 6), layout="constrained")
     ax = fig.subplots()
     for rp, c in zip(replays, _colors(len(replays)), strict=True):
-        ax.plot(rp.ee_base[:, 0], rp.ee_base[:, 1], color=c, label=label_of(rp.inverse))
-        ax.plot(rp.plan_ee[:, 0], rp.plan_ee[:, 1], "--", color=c, lw=1)
+        k = sampled(len(rp.t))
+        ax.plot(rp.ee_base[k, 0], rp.ee_base[k, 1], color=c, label=label_of(rp.inverse))
+        ax.plot(rp.plan_ee[k, 0], rp.plan_ee[k, 1], "--", color=c, lw=1)
     if target is not None:
         ax.plot(target[0], target[1], "r*", markersize=14, label="target")
     ax.set_xlabel("x_e [m] (base frame)")
@@ -70,22 +79,10 @@ def end_effector_figure(replays: list[Replay], target=None) -> Figure:
 def momentum_figure(replays: list[Replay]) -> Figure:
     fig, (ang, lin) = stacked_axes(2, "Momentum audit (MuJoCo mj_subtreeVel)")
     for rp, c in zip(replays, _colors(len(replays)), strict=True):
-        ang.semilogy(rp.t, np.maximum(np.abs(rp.angular_momentum - rp.a3), 1e-18), color=c,
-                     label=label_of(rp.inverse))
+        ang.semilogy(*envelope(rp.t, np.maximum(np.abs(rp.angular_momentum - rp.a3), 1e-18)),
+                     color=c, label=label_of(rp.inverse))
         p0 = np.array([rp.options.a1, rp.options.a2])
-        lin.semilogy(rp.t, np.maximum(np.linalg.norm(rp.linear_momentum - p0, axis=1), 1e-18),
-                     color=c)
+        lin.semilogy(*envelope(rp.t, np.maximum(
+            np.linalg.norm(rp.linear_momentum - p0, axis=1), 1e-18)), color=c)
     _finish((ang, lin), ("|L(t) − a3| [kg m²/s]", "|p(t) − (a1, a2)| [kg m/s]"))
     return fig
-
-
-def write_validation_figures(replays: list[Replay], folder: str | os.PathLike,
-                             target=None) -> list[Path]:
-    folder = Path(folder)
-    figures = {
-        "mujoco_base_angle.png": base_angle_figure(replays),
-        "mujoco_joint_angles.png": joint_angles_figure(replays),
-        "mujoco_end_effector.png": end_effector_figure(replays, target),
-        "mujoco_momentum.png": momentum_figure(replays),
-    }
-    return [save_figure(fig, folder / name) for name, fig in figures.items()]
