@@ -1,177 +1,189 @@
-"""`gljmpa bench`: time per sweep (fast and scipy oracle) and of the paper experiment.
+"""`gljmpa bench`: the figures of the speed table, each a median with min and max.
 
-Medians over repeats with min and max; the first (compiling) run is reported separately.
+Rows (``--rows`` selects, in this order): the six-inverse experiment in this process, the six
+MuJoCo replays in this process, whole processes ``gljmpa plan --inverse all``, ``gljmpa
+simulate`` and ``gljmpa render`` (per second of video), then one sweep, the scipy oracle and a
+cold start. The whole-process rows run the commands with their defaults (the paper's problem),
+after the in-process rows have warmed the kernel cache. The measuring code is in
+:mod:`gljmpa.app.bench_rows`, imported only when the command runs.
 """
 
 from __future__ import annotations
 
+import argparse
 import os
-import statistics
-import subprocess
-import sys
-import tempfile
-import time
-
-import numpy as np
-
-from gljmpa.planner.iteration import plan
-from gljmpa.planner.options import PlanOptions
-from gljmpa.planner.parallel import default_workers, plan_many
-from gljmpa.planner.steps import choose_steps
-from gljmpa.planner.sweep import run_sweep
-from gljmpa.planner.tableau import get_tableau
-from gljmpa.planner.weights import TABLE_I, named_weights
 
 from .arguments import add_problem_arguments, options_from_args, problem_from_args
 
-
-def _stats(samples: list[float]) -> dict:
-    return {"median": statistics.median(samples), "min": min(samples), "max": max(samples),
-            "runs": len(samples)}
-
-
-def time_sweep(problem, inverse: str = "GLJI_AB", *, repeats: int = 7, calls: int = 200,
-               integrator: str = "dop853") -> dict:
-    """Seconds per sweep at λ0 (step count chosen for 1e-10), median of ``repeats`` batches."""
-    weights = named_weights(inverse, problem.system.n, problem.system.m)
-    tableau = get_tableau(integrator)
-    lam = problem.lambda0
-    steps, estimate, _ = choose_steps(problem, weights, lam, tableau, 1e-10)
-    run_sweep(problem, weights, lam, steps=steps, tableau=tableau)  # compile
-    batches = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for _ in range(calls):
-            run_sweep(problem, weights, lam, steps=steps, tableau=tableau)
-        batches.append((time.perf_counter() - start) / calls)
-    return {"inverse": inverse, "integrator": integrator, "steps": steps,
-            "estimated_error": estimate, "seconds": _stats(batches)}
+#: (name, what is timed, target in seconds or None, unit).
+ROWS = (
+    ("experiment", "six-inverse experiment in-process", 0.5, "s"),
+    ("replays", "six MuJoCo replays, 20 s each at 1 ms RK4", 1.5, "s"),
+    ("plan", "`gljmpa plan --inverse all`, whole process", 2.0, "s"),
+    ("simulate", "`gljmpa simulate`, whole process", 5.0, "s"),
+    ("render", "`gljmpa render`, per second of 1280x720 30 fps video", 1.6, "s/s"),
+    ("sweep", "one sweep (GLJI_AB, DOP853)", None, "ms"),
+    ("oracle", "one scipy DOP853 oracle sweep (rtol 1e-12)", None, "ms"),
+    ("cold-start", "new process: import and plan six, kernels from the disk cache", None, "s"),
+)
+ROW_NAMES = tuple(name for name, *_ in ROWS)
 
 
-def time_oracle(problem, inverse: str = "GLJI_AB", *, repeats: int = 3,
-                integrator: str = "dop853") -> dict:
-    """Seconds per sweep of the scipy oracle at λ0, and the fast sweep's error against it."""
-    from gljmpa.planner.oracle import oracle_sweep
-
-    weights = named_weights(inverse, problem.system.n, problem.system.m)
-    tableau = get_tableau(integrator)
-    lam = problem.lambda0
-    steps, _, _ = choose_steps(problem, weights, lam, tableau, 1e-10)
-    fast = run_sweep(problem, weights, lam, steps=steps, tableau=tableau)
-    runs = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        x_T, Z_T, *_ = oracle_sweep(problem, weights, lam)
-        runs.append(time.perf_counter() - start)
-    return {"seconds": _stats(runs),
-            "x_T_error": float(np.max(np.abs(fast.x_T - x_T))),
-            "Z_T_error": float(np.max(np.abs(fast.Z_T - Z_T)))}
+def _row_list(text: str) -> list[str]:
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    unknown = [name for name in names if name not in ROW_NAMES]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(
+            f"unknown bench row(s) {', '.join(unknown) or '(none given)'}; "
+            f"choose from {', '.join(ROW_NAMES)}")
+    return names
 
 
-def time_experiment(problem, options: PlanOptions, *, repeats: int = 5,
-                    workers: int | None = None) -> dict:
-    """Wall time of planning all six Table I inverses (in ``workers`` threads, default one per
-    core); the first run in this process (kernels loaded or compiled) apart."""
-    workers = default_workers(len(TABLE_I)) if workers is None else workers
-
-    def once() -> tuple[float, int]:
-        start = time.perf_counter()
-        results = plan_many(plan, problem, TABLE_I, options, workers=workers)
-        return time.perf_counter() - start, sum(r.sweeps for r in results)
-
-    first, sweeps = once()
-    warm = [once()[0] for _ in range(repeats)]
-    start = time.perf_counter()
-    for name in TABLE_I:
-        plan(problem, name, options)
-    serial = time.perf_counter() - start
-    return {"first_run_seconds": first, "warm_seconds": _stats(warm), "sweeps": sweeps,
-            "workers": workers, "serial_seconds": serial,
-            "seconds_per_sweep_in_plan": serial / sweeps}
-
-
-_COLD_SCRIPT = """
-import time
-start = time.perf_counter()
-from gljmpa.models import paper_problem
-from gljmpa.planner import TABLE_I, plan
-from gljmpa.planner.parallel import plan_many
-plan_many(plan, paper_problem(), TABLE_I, None)
-print(time.perf_counter() - start)
-"""
-
-
-def time_cold_start(*, empty_cache: bool = False) -> dict:
-    """A new Python process that imports gljmpa and plans the paper experiment.
-
-    Wall time of the whole process (interpreter start, imports, kernels loaded from the disk
-    cache, or compiled when ``empty_cache``) and the part inside Python after start-up.
-    """
-    env = dict(os.environ)
-    with tempfile.TemporaryDirectory(prefix="gljmpa-bench-cache-") as tmp:
-        if empty_cache:
-            env["GLJMPA_CACHE_DIR"] = tmp
-        start = time.perf_counter()
-        done = subprocess.run([sys.executable, "-c", _COLD_SCRIPT], env=env, check=True,
-                              capture_output=True, text=True)
-        wall = time.perf_counter() - start
-    return {"process_seconds": wall, "python_seconds": float(done.stdout.split()[-1]),
-            "empty_kernel_cache": empty_cache}
-
-
-def bench(problem, options: PlanOptions, *, repeats: int = 5,
-          workers: int | None = None) -> dict:
-    experiment = time_experiment(problem, options, repeats=repeats, workers=workers)
-    experiment["cold_start"] = time_cold_start()
-    experiment["cold_start_compiling"] = time_cold_start(empty_cache=True)
-    sweep = time_sweep(problem, repeats=max(repeats, 3))
-    oracle = time_oracle(problem, repeats=3)
-    oracle["ratio_to_fast"] = oracle["seconds"]["median"] / sweep["seconds"]["median"]
-    return {"experiment": experiment, "sweep": sweep, "oracle": oracle,
-            "numpy": np.__version__}
-
-
-def format_bench(result: dict) -> str:
-    e, s, o = result["experiment"], result["sweep"], result["oracle"]
-    w, t = e["warm_seconds"], s["seconds"]
-    cold, compiling = e["cold_start"], e["cold_start_compiling"]
-    return "\n".join([
-        f"paper experiment, six inverses in {e['workers']} thread(s):",
-        f"  warm: median {w['median']:.3f} s (min {w['min']:.3f}, max {w['max']:.3f}, "
-        f"{w['runs']} runs), {e['sweeps']} sweeps; one thread: {e['serial_seconds']:.3f} s, "
-        f"{e['seconds_per_sweep_in_plan'] * 1e3:.3f} ms per sweep inside plan()",
-        f"  cold start, new process, kernels from the disk cache: "
-        f"{cold['process_seconds']:.2f} s ({cold['python_seconds']:.2f} s after start-up)",
-        f"  cold start, new process, empty kernel cache (compiles): "
-        f"{compiling['process_seconds']:.2f} s",
-        f"  first run in this process: {e['first_run_seconds']:.2f} s",
-        f"one sweep ({s['inverse']}, {s['integrator']}, N = {s['steps']}, est. error "
-        f"{s['estimated_error']:.1e}): median {t['median'] * 1e3:.4f} ms "
-        f"(min {t['min'] * 1e3:.4f}, max {t['max'] * 1e3:.4f}, {t['runs']} batches)",
-        f"scipy DOP853 oracle (rtol 1e-12): median {o['seconds']['median'] * 1e3:.1f} ms per "
-        f"sweep, {o['ratio_to_fast']:.0f}x the fast sweep; fast vs oracle: |dx(T)| = "
-        f"{o['x_T_error']:.1e}, |dZ(T)| = {o['Z_T_error']:.1e}",
-    ])
+def _positive(text: str) -> int:
+    value = int(text)
+    if not 1 <= value <= 1000:
+        raise argparse.ArgumentTypeError(f"repeats must be 1..1000, got {value}")
+    return value
 
 
 def add_parser(subparsers):
     """Register ``gljmpa bench``."""
-    b = subparsers.add_parser("bench", help="time per sweep and of the six-inverse experiment")
+    b = subparsers.add_parser("bench", help="time the experiment, the replays and the commands "
+                                            "(medians, min and max)")
     add_problem_arguments(b)
-    b.add_argument("--repeats", type=int, default=5, help="timed repeats (default: 5)")
+    b.add_argument("--rows", type=_row_list, default=list(ROW_NAMES),
+                   help=f"comma-separated rows to measure (default: all: {','.join(ROW_NAMES)})")
+    b.add_argument("--repeats", type=_positive, default=5,
+                   help="timed repeats of the in-process rows (default: 5)")
+    b.add_argument("--process-repeats", type=_positive, default=3,
+                   help="runs of each whole-process row (default: 3)")
     b.add_argument("--json", action="store_true", help="print the figures as JSON")
+    b.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     b.set_defaults(func=run)
     return b
+
+
+def cores() -> int:
+    """The cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def bench(problem, options, rows, *, repeats: int = 5, process_repeats: int = 3,
+          workers: int | None = None, progress=None) -> dict:
+    """Measure ``rows`` (names from :data:`ROWS`); returns {row name: figures} and ``cores``."""
+    from . import bench_rows as r
+
+    say = progress or (lambda text: None)
+    out: dict = {"cores": cores()}
+    results = replays = None
+    if {"experiment", "replays", "render"} & set(rows):
+        say("bench: the six-inverse experiment")
+        experiment = r.time_experiment(problem, options, repeats=repeats, workers=workers)
+        results = experiment.pop("results")
+        if "experiment" in rows:
+            out["experiment"] = experiment
+    if {"replays", "render"} & set(rows):
+        say("bench: six MuJoCo replays")
+        replay_row = r.time_replays(problem, results, repeats=repeats)
+        replays = replay_row.pop("replay_objects")
+        if "replays" in rows:
+            out["replays"] = replay_row
+    if "plan" in rows:
+        say("bench: gljmpa plan --inverse all")
+        out["plan"] = r.time_command(["plan", "--inverse", "all"], repeats=process_repeats)
+    if "simulate" in rows:
+        say("bench: gljmpa simulate")
+        out["simulate"] = r.time_command(["simulate"], repeats=process_repeats)
+    if "render" in rows:
+        say("bench: gljmpa render")
+        out["render"] = r.time_render(problem, replays[0], repeats=process_repeats)
+    if "sweep" in rows or "oracle" in rows:
+        say("bench: one sweep")
+        sweep = r.time_sweep(problem, repeats=max(repeats, 3))
+        if "sweep" in rows:
+            out["sweep"] = sweep
+        if "oracle" in rows:
+            say("bench: the scipy oracle")
+            oracle = r.time_oracle(problem, repeats=3)
+            oracle["ratio_to_fast"] = oracle["seconds"]["median"] / sweep["seconds"]["median"]
+            out["oracle"] = oracle
+    if "cold-start" in rows:
+        say("bench: cold start")
+        out["cold-start"] = r.time_cold_start()
+    for name, _, target, _ in ROWS:
+        if name in out:
+            out[name]["target"] = target
+    return out
+
+
+def _figure(seconds: float, unit: str) -> str:
+    return f"{seconds * 1e3:.4f}" if unit == "ms" else f"{seconds:.3f}"
+
+
+def format_bench(result: dict) -> str:
+    """The table: what, median, min, max, runs, target; then each row's details."""
+    lines = [f"gljmpa bench on {result['cores']} core(s); seconds unless marked",
+             "", "| what | median | min | max | runs | target |", "|---|---|---|---|---|---|"]
+    for name, what, target, unit in ROWS:
+        if name not in result:
+            continue
+        s = result[name]["seconds"]
+        mark = "" if target is None else (f"≤ {target:g}" + (" ✓" if s["median"] <= target
+                                                            else " ✗"))
+        lines.append(f"| {what} ({unit}) | {_figure(s['median'], unit)} | "
+                     f"{_figure(s['min'], unit)} | {_figure(s['max'], unit)} | {s['runs']} | "
+                     f"{mark} |")
+    lines.append("")
+    if "experiment" in result:
+        e = result["experiment"]
+        lines.append(f"experiment: {e['workers']} thread(s), {e['sweeps']} sweeps; one thread "
+                     f"{e['serial_seconds']:.3f} s, {e['seconds_per_sweep_in_plan'] * 1e3:.3f} "
+                     f"ms per sweep inside plan(); first run in this process "
+                     f"{e['first_run_seconds']:.2f} s")
+    if "replays" in result:
+        p = result["replays"]
+        w = p["worst"]
+        lines.append(f"replays: {p['replays']} x {p['horizon']:g} s at {p['timestep']:g} s "
+                     f"{p['integrator']}; worst vs planner: φ(T) {w['phi_error']:.1e} rad "
+                     f"(max {w['max_phi_deviation']:.1e}), ee(T) {w['ee_error']:.1e} m (max "
+                     f"{w['max_ee_deviation']:.1e}), momentum drift angular "
+                     f"{w['angular_momentum_drift']:.1e}, linear "
+                     f"{w['linear_momentum_drift']:.1e}")
+    if "render" in result:
+        r = result["render"]
+        lines.append(f"render: {r['video_seconds']:g} s of video (MP4 and GIF preview) in "
+                     f"{r['process_seconds']['median']:.2f} s (median)")
+    if "sweep" in result:
+        s = result["sweep"]
+        lines.append(f"sweep: {s['inverse']}, {s['integrator']}, N = {s['steps']}, est. error "
+                     f"{s['estimated_error']:.1e}")
+    if "oracle" in result:
+        o = result["oracle"]
+        lines.append(f"oracle: {o['ratio_to_fast']:.0f}x the fast sweep; fast vs oracle: "
+                     f"|dx(T)| = {o['x_T_error']:.1e}, |dZ(T)| = {o['Z_T_error']:.1e}")
+    if "cold-start" in result:
+        c = result["cold-start"]
+        lines.append(f"cold start: {c['python_seconds']:.2f} s after interpreter start-up")
+    return "\n".join(lines)
 
 
 def run(args) -> int:
     import json
     import sys
 
-    result = bench(problem_from_args(args), options_from_args(args), repeats=args.repeats,
-                   workers=args.workers)
+    problem, options = problem_from_args(args), options_from_args(args)
+
+    def say(text: str) -> None:
+        if not args.quiet:
+            print(text, file=sys.stderr, flush=True)
+
+    result = bench(problem, options, args.rows, repeats=args.repeats,
+                   process_repeats=args.process_repeats, workers=args.workers, progress=say)
     if args.json:
-        json.dump(result, sys.stdout, indent=2)
+        json.dump(result, sys.stdout, indent=2, default=str)
         sys.stdout.write("\n")
     else:
         print(format_bench(result))
