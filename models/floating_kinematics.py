@@ -1,0 +1,545 @@
+"""The reduced model of a free-floating robot, computed from its tree (compiled code).
+
+For the tree packed by :meth:`gljmpa.models.mjcf_tree.Tree.packed` followed by the momentum
+``a`` (planar: a3; spatial: L, 3 numbers, world frame, about the centre of mass), ``p`` is the
+parameter vector of every function here; one compiled function serves any robot.
+
+**Kinematics** as MuJoCo's ``mj_kinematics``: body b's frame is its parent's moved by
+(body_pos, body_quat), then turned by each of its hinges about the hinge's anchor by
+q − qpos0; a free joint sets the base's orientation to its quaternion. Positions are relative to
+the base: its translation is cyclic and leaves every quantity here unchanged.
+
+**Jacobians.** With the velocity ν_full = (base velocities as in MuJoCo's qvel, θ'), each body's
+centre of mass c_b and angular velocity are J_v,b ν and J_ω,b ν; the mass matrix is
+Σ_b m_b J_v,bᵀ J_v,b + J_ω,bᵀ I_b J_ω,b (a test holds it to ``mj_fullM``).
+
+**Momentum.** The angular momentum about the centre of mass c is
+L = Σ_b m_b (c_b − c) × (J_v,b ν) + I_b J_ω,b ν = A ν. A uniform translation adds the same
+velocity to every body and Σ_b m_b (c_b − c) = 0, so the base's translational columns of A are
+zero and A acts on ν = (base rotation rate, θ') alone (planar: φ'; spatial: ω in the base frame,
+MuJoCo's convention). Conservation, A(x) ν = a, is the momentum law M(x)ν = a of the paper's
+(16)–(17):
+
+    ν = M#(x) a + W(x) u,   M# = Aᵀ (A Aᵀ)⁻¹,   W = [−A_b⁻¹ A_θ; I],
+
+A_b the base's columns, so W spans the null space of A and its joint block is the identity
+(u = θ'). Planar: x = (φ, θ), ẋ = ν. Spatial: x = (q, θ), q the base's unit quaternion
+(singularity-free; its norm is kept by the flow), q' = ½ q ⊗ (0, ω).
+
+**Output** k(x): the base's orientation (planar: φ; spatial: the rotation vector of q, which is
+smooth away from half-turns) and the end-effector site in the base frame (planar: x, y).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from .mjcf_tree import BODY_ROW, HEADER, JOINT_ROW, PLANAR
+
+HINGE = 3
+
+
+@numba.njit(cache=True, nogil=True)
+def quat_to_mat(q):
+    """Rotation matrix of the quaternion q = (w, x, y, z), normalised first."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    s = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w * s, x * s, y * s, z * s
+    R = np.empty((3, 3))
+    R[0, 0] = 1 - 2 * (y * y + z * z)
+    R[0, 1] = 2 * (x * y - w * z)
+    R[0, 2] = 2 * (x * z + w * y)
+    R[1, 0] = 2 * (x * y + w * z)
+    R[1, 1] = 1 - 2 * (x * x + z * z)
+    R[1, 2] = 2 * (y * z - w * x)
+    R[2, 0] = 2 * (x * z - w * y)
+    R[2, 1] = 2 * (y * z + w * x)
+    R[2, 2] = 1 - 2 * (x * x + y * y)
+    return R
+
+
+@numba.njit(cache=True, nogil=True)
+def axis_angle_mat(axis, angle):
+    """Rotation by ``angle`` about the unit vector ``axis`` (Rodrigues)."""
+    c, s = math.cos(angle), math.sin(angle)
+    x, y, z = axis[0], axis[1], axis[2]
+    t = 1.0 - c
+    R = np.empty((3, 3))
+    R[0, 0] = c + x * x * t
+    R[0, 1] = x * y * t - z * s
+    R[0, 2] = x * z * t + y * s
+    R[1, 0] = y * x * t + z * s
+    R[1, 1] = c + y * y * t
+    R[1, 2] = y * z * t - x * s
+    R[2, 0] = z * x * t - y * s
+    R[2, 1] = z * y * t + x * s
+    R[2, 2] = c + z * z * t
+    return R
+
+
+@numba.njit(cache=True, nogil=True)
+def _cross(a, b):
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
+@numba.njit(cache=True, nogil=True)
+def sizes(p):
+    """(kind, bodies, joints, arm joints, velocity size of the full qvel)."""
+    kind, nb, nj, na = int(p[0]), int(p[1]), int(p[2]), int(p[3])
+    return kind, nb, nj, na, (3 if kind == PLANAR else 6) + na
+
+
+@numba.njit(cache=True, nogil=True)
+def poses(x, p):
+    """Body frames (R (nb, 3, 3), o (nb, 3)) relative to the base's translation, the joints'
+    world axes and anchors (nj, 3), and the body of each joint."""
+    kind, nb, nj, na, _ = sizes(p)
+    bodies = p[HEADER:HEADER + nb * BODY_ROW].reshape((nb, BODY_ROW))
+    joints = p[HEADER + nb * BODY_ROW:HEADER + nb * BODY_ROW + nj * JOINT_ROW].reshape(
+        (nj, JOINT_ROW))
+    R = np.empty((nb, 3, 3))
+    o = np.empty((nb, 3))
+    axes = np.zeros((nj, 3))
+    anchors = np.zeros((nj, 3))
+    j = 0
+    for b in range(nb):
+        parent = int(bodies[b, 0])
+        if parent < 0:
+            Rp, op = np.eye(3), np.zeros(3)
+        else:
+            Rp, op = R[parent], o[parent]
+        Rb = Rp @ quat_to_mat(bodies[b, 4:8])
+        ob = op + Rp @ bodies[b, 1:4]
+        while j < nj and int(joints[j, 0]) == b:
+            jtype, state = int(joints[j, 1]), int(joints[j, 9])
+            axis, jpos = joints[j, 2:5], joints[j, 5:8]
+            if jtype == 0:  # free: the base's orientation is its quaternion, position 0
+                Rb = quat_to_mat(x[0:4])
+                ob = np.zeros(3)
+                axes[j] = 0.0
+                anchors[j] = ob
+            elif jtype == HINGE:
+                anchor = ob + Rb @ jpos
+                axes[j] = Rb @ axis
+                anchors[j] = anchor
+                Rb = Rb @ axis_angle_mat(axis, x[state] - joints[j, 8])
+                ob = anchor - Rb @ jpos
+            else:  # the base's slides: translation is cyclic, left at qpos0
+                axes[j] = Rb @ axis
+                anchors[j] = ob
+            j += 1
+        R[b] = Rb
+        o[b] = ob
+    return R, o, axes, anchors
+
+
+@numba.njit(cache=True, nogil=True)
+def body_jacobians(x, p):
+    """Centres of mass c (nb, 3), world inertias I (nb, 3, 3), and Jacobians J_v, J_ω
+    (nb, 3, nv) with respect to MuJoCo's qvel (base's velocities, then the hinges in order)."""
+    kind, nb, nj, na, nv = sizes(p)
+    bodies = p[HEADER:HEADER + nb * BODY_ROW].reshape((nb, BODY_ROW))
+    joints = p[HEADER + nb * BODY_ROW:HEADER + nb * BODY_ROW + nj * JOINT_ROW].reshape(
+        (nj, JOINT_ROW))
+    R, o, axes, anchors = poses(x, p)
+    com = np.empty((nb, 3))
+    inertia = np.empty((nb, 3, 3))
+    Jv = np.zeros((nb, 3, nv))
+    Jw = np.zeros((nb, 3, nv))
+    base = 0
+    for j in range(nj):
+        if joints[j, 10] == 0.0:
+            base = int(joints[j, 0])
+    for b in range(nb):
+        com[b] = o[b] + R[b] @ bodies[b, 8:11]
+        Ri = R[b] @ quat_to_mat(bodies[b, 11:15])
+        inertia[b] = Ri @ np.diag(bodies[b, 16:19]) @ Ri.T
+        # the joints that move body b: those of b and of its ancestors
+        a = b
+        while a >= 0:
+            for j in range(nj):
+                if int(joints[j, 0]) != a:
+                    continue
+                jtype = int(joints[j, 1])
+                if joints[j, 10] == 1.0:  # an arm hinge: column 3 or 6 + its index
+                    col = (3 if kind == PLANAR else 6) + int(joints[j, 9]) - (
+                        1 if kind == PLANAR else 4)
+                    r = com[b] - anchors[j]
+                    Jv[b, :, col] = _cross(axes[j], r)
+                    Jw[b, :, col] = axes[j]
+                elif jtype == 0:  # free joint: v (world), ω (base frame)
+                    for k in range(3):
+                        Jv[b, k, k] = 1.0
+                        e = R[base][:, k].copy()
+                        Jv[b, :, 3 + k] = _cross(e, com[b] - o[base])
+                        Jw[b, :, 3 + k] = e
+                elif jtype == HINGE:  # the planar base's hinge, column 2
+                    Jv[b, :, 2] = _cross(axes[j], com[b] - anchors[j])
+                    Jw[b, :, 2] = axes[j]
+                else:  # a slide of the planar base: column 0 or 1
+                    col = 0 if j == 0 or int(joints[j - 1, 0]) != a else 1
+                    Jv[b, :, col] = axes[j]
+            a = int(bodies[a, 0])
+    return com, inertia, Jv, Jw
+
+
+@numba.njit(cache=True, nogil=True)
+def mass_matrix(x, p):
+    """MuJoCo's joint-space mass matrix (nv, nv) at the configuration x (base at rest)."""
+    com, inertia, Jv, Jw = body_jacobians(x, p)
+    nb = com.shape[0]
+    nv = Jv.shape[2]
+    bodies = p[HEADER:HEADER + nb * BODY_ROW].reshape((nb, BODY_ROW))
+    M = np.zeros((nv, nv))
+    for b in range(nb):
+        M += bodies[b, 15] * (Jv[b].T @ Jv[b]) + Jw[b].T @ inertia[b] @ Jw[b]
+    return M
+
+
+@numba.njit(cache=True, nogil=True)
+def momentum_matrix(x, p):
+    """A (3, nv): the angular momentum about the centre of mass is A qvel (world frame)."""
+    com, inertia, Jv, Jw = body_jacobians(x, p)
+    nb = com.shape[0]
+    nv = Jv.shape[2]
+    bodies = p[HEADER:HEADER + nb * BODY_ROW].reshape((nb, BODY_ROW))
+    total = 0.0
+    c = np.zeros(3)
+    for b in range(nb):
+        total += bodies[b, 15]
+        c += bodies[b, 15] * com[b]
+    c /= total
+    A = np.zeros((3, nv))
+    for b in range(nb):
+        m, r = bodies[b, 15], com[b] - c
+        skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+        A += m * (skew @ Jv[b]) + inertia[b] @ Jw[b]
+    return A
+
+
+@numba.njit(cache=True, nogil=True)
+def _reduced(x, p):
+    """(M#(x) a, W(x)) in the velocity ν (module docstring)."""
+    kind, nb, nj, na, nv = sizes(p)
+    A = momentum_matrix(x, p)
+    end = HEADER + nb * BODY_ROW + nj * JOINT_ROW
+    if kind == PLANAR:
+        K = np.ascontiguousarray(A[2, 2:])  # φ', θ' columns, the z row
+        a3 = p[end]
+        nu0 = K * (a3 / (K @ K))
+        W = np.zeros((1 + na, na))
+        for i in range(na):
+            W[0, i] = -K[1 + i] / K[0]
+            W[1 + i, i] = 1.0
+        return nu0, W
+    Ar = np.ascontiguousarray(A[:, 3:])  # ω (base frame), θ' columns
+    a = p[end:end + 3]
+    nu0 = Ar.T @ np.linalg.solve(Ar @ Ar.T, a)
+    W = np.zeros((3 + na, na))
+    W[:3, :] = -np.linalg.solve(np.ascontiguousarray(Ar[:, :3]),
+                                np.ascontiguousarray(Ar[:, 3:]))
+    for i in range(na):
+        W[3 + i, i] = 1.0
+    return nu0, W
+
+
+@numba.njit(cache=True, nogil=True)
+def _quat_rate(q):
+    """E (4, 3): q' = E ω for ω in the base frame, q' = ½ q ⊗ (0, ω)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    return 0.5 * np.array([[-x, -y, -z], [w, -z, y], [z, w, -x], [-y, x, w]])
+
+
+@numba.njit(cache=True, nogil=True)
+def drift(x, p):
+    """f(x) = M#(x) a in the state's coordinates."""
+    nu0, W = _reduced(x, p)
+    if int(p[0]) == PLANAR:
+        return nu0
+    out = np.empty(x.shape[0])
+    out[:4] = _quat_rate(x[0:4]) @ nu0[:3]
+    out[4:] = nu0[3:]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def input_matrix(x, p):
+    """g(x) = W(x) in the state's coordinates."""
+    nu0, W = _reduced(x, p)
+    if int(p[0]) == PLANAR:
+        return W
+    out = np.empty((x.shape[0], W.shape[1]))
+    out[:4] = _quat_rate(x[0:4]) @ W[:3]
+    out[4:] = W[3:]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _rate(x, u, p):
+    """f(x) + g(x) u, the momentum computed once."""
+    nu0, W = _reduced(x, p)
+    nu = nu0 + W @ u
+    if int(p[0]) == PLANAR:
+        return nu
+    out = np.empty(x.shape[0])
+    out[:4] = _quat_rate(x[0:4]) @ nu[:3]
+    out[4:] = nu[3:]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def site_in_base(x, p):
+    """The end-effector site's position relative to the base frame, in the base frame."""
+    kind, nb, nj, na, _ = sizes(p)
+    R, o, axes, anchors = poses(x, p)
+    joints = p[HEADER + nb * BODY_ROW:HEADER + nb * BODY_ROW + nj * JOINT_ROW].reshape(
+        (nj, JOINT_ROW))
+    base = 0
+    for j in range(nj):
+        if joints[j, 10] == 0.0:
+            base = int(joints[j, 0])
+    ee = int(p[4])
+    s = o[ee] + R[ee] @ p[5:8]
+    return R[base].T @ (s - o[base])
+
+
+@numba.njit(cache=True, nogil=True)
+def rotation_vector(q):
+    """The rotation vector (axis · angle) of the quaternion q, smooth away from half-turns."""
+    w, v = q[0], q[1:4]
+    s = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    norm = math.sqrt(w * w + s * s)
+    if s < 1e-8 * norm:
+        return (2.0 / w) * v * (1.0 - (s * s) / (3.0 * w * w))
+    return (2.0 * math.atan2(s, w) / s) * v
+
+
+@numba.njit(cache=True, nogil=True)
+def output(x, p):
+    """k(x): planar (φ, x_e, y_e); spatial (rotation vector of q, ee in the base frame)."""
+    e = site_in_base(x, p)
+    if int(p[0]) == PLANAR:
+        return np.array([x[0], e[0], e[1]])
+    out = np.empty(6)
+    out[:3] = rotation_vector(x[0:4])
+    out[3:] = e
+    return out
+
+
+#: Relative step of the central differences below (as gljmpa.planner.system's).
+FD_STEP = float(np.finfo(float).eps ** (1.0 / 3.0))
+
+
+@numba.njit(cache=True, nogil=True)
+def state_jacobian(x, u, p):
+    """A(x, u) = ∂(f + g u)/∂x by central differences, step ε^(1/3) max(1, |x_j|): accurate to
+    about 4e-11 relative (gljmpa.planner.system); a module function, so kernels are cached."""
+    n = x.size
+    out = np.empty((n, n))
+    xp, xm = x.copy(), x.copy()
+    for j in range(n):
+        h = FD_STEP * max(1.0, abs(x[j]))
+        xp[j], xm[j] = x[j] + h, x[j] - h
+        fp, fm = _rate(xp, u, p), _rate(xm, u, p)
+        for i in range(n):
+            out[i, j] = (fp[i] - fm[i]) / (xp[j] - xm[j])
+        xp[j], xm[j] = x[j], x[j]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def output_jacobian(x, p):
+    """C(x) = ∂k/∂x by central differences (as :func:`state_jacobian`)."""
+    n = x.size
+    r = output(x, p).size
+    out = np.empty((r, n))
+    xp, xm = x.copy(), x.copy()
+    for j in range(n):
+        h = FD_STEP * max(1.0, abs(x[j]))
+        xp[j], xm[j] = x[j] + h, x[j] - h
+        kp, km = output(xp, p), output(xm, p)
+        for i in range(r):
+            out[i, j] = (kp[i] - km[i]) / (xp[j] - xm[j])
+        xp[j], xm[j] = x[j], x[j]
+    return out
+
+
+# -- the planar case's exact Jacobians -------------------------------------------------------
+#
+# For a planar robot the reduced model rests on the z row of A: with s_k = ±1 the direction of
+# hinge k (k = 0 the base's) along z, a_k its anchor and B_k the bodies it moves,
+#
+#     K_k = s_k Σ_{b ∈ B_k} [m_b (c_b − c)·(c_b − a_k) + I_b,zz]          (in-plane dot)
+#
+# (the z component of m_b (c_b − c) × (ẑ × (c_b − a_k)) plus the spin). Turning hinge j moves a
+# point r it carries by s_j ẑ × (r − a_j), so ∂K/∂θ_j is exact in closed form; f = a3 K/(K·K),
+# g u = (−K_θ·u / K_φ, u), and the end effector follow. K does not depend on φ.
+
+
+@numba.njit(cache=True, nogil=True)
+def _perp(v0, v1):
+    """ẑ × (v0, v1, ·), in-plane."""
+    return -v1, v0
+
+
+@numba.njit(cache=True, nogil=True)
+def planar_terms(x, p):
+    """(K (1+n,), dK (1+n, 1+n) with dK[k, j] = ∂K_k/∂x_j, e (2,), de (2, 1+n)): the momentum
+    row, its derivatives, the end effector in the base frame and its derivatives."""
+    kind, nb, nj, na, nv = sizes(p)
+    bodies = p[HEADER:HEADER + nb * BODY_ROW].reshape((nb, BODY_ROW))
+    joints = p[HEADER + nb * BODY_ROW:HEADER + nb * BODY_ROW + nj * JOINT_ROW].reshape(
+        (nj, JOINT_ROW))
+    R, o, axes, anchors = poses(x, p)
+    com = np.empty((nb, 3))
+    izz = np.empty(nb)  # the spin inertia about z, world frame
+    for b in range(nb):
+        com[b] = o[b] + R[b] @ bodies[b, 8:11]
+        Ri = R[b] @ quat_to_mat(bodies[b, 11:15])
+        izz[b] = (Ri[2, 0] ** 2 * bodies[b, 16] + Ri[2, 1] ** 2 * bodies[b, 17]
+                  + Ri[2, 2] ** 2 * bodies[b, 18])
+    n = 1 + na
+    # hinge k of the state (0: the base's), its joint row, body, sign and anchor
+    row = np.empty(n, dtype=np.int64)
+    for j in range(nj):
+        if int(joints[j, 1]) == HINGE:
+            row[int(joints[j, 9])] = j
+    moves = np.zeros((n, nb), dtype=np.bool_)  # hinge k moves body b
+    for k in range(n):
+        jb = int(joints[row[k], 0])
+        for b in range(nb):
+            a = b
+            while a >= 0:
+                if a == jb:
+                    moves[k, b] = True
+                    break
+                a = int(bodies[a, 0])
+    sign = np.empty(n)
+    for k in range(n):
+        sign[k] = 1.0 if axes[row[k], 2] > 0 else -1.0
+    mass = bodies[:, 15]
+    total = mass.sum()
+    c0, c1 = 0.0, 0.0
+    for b in range(nb):
+        c0 += mass[b] * com[b, 0]
+        c1 += mass[b] * com[b, 1]
+    c0, c1 = c0 / total, c1 / total
+    K = np.zeros(n)
+    dK = np.zeros((n, n))
+    for k in range(n):
+        ak0, ak1 = anchors[row[k], 0], anchors[row[k], 1]
+        for b in range(nb):
+            if moves[k, b]:
+                K[k] += mass[b] * ((com[b, 0] - c0) * (com[b, 0] - ak0)
+                                   + (com[b, 1] - c1) * (com[b, 1] - ak1)) + izz[b]
+        K[k] *= sign[k]
+    for j in range(1, n):  # ∂/∂θ_j; column 0 (φ) stays zero
+        aj0, aj1 = anchors[row[j], 0], anchors[row[j], 1]
+        dc = np.zeros((nb, 2))
+        dcm0, dcm1 = 0.0, 0.0
+        for b in range(nb):
+            if moves[j, b]:
+                v0, v1 = _perp(com[b, 0] - aj0, com[b, 1] - aj1)
+                dc[b, 0], dc[b, 1] = sign[j] * v0, sign[j] * v1
+                dcm0 += mass[b] * dc[b, 0]
+                dcm1 += mass[b] * dc[b, 1]
+        dcm0, dcm1 = dcm0 / total, dcm1 / total
+        for k in range(n):
+            ak0, ak1 = anchors[row[k], 0], anchors[row[k], 1]
+            da0, da1 = 0.0, 0.0
+            bk, bj = int(joints[row[k], 0]), int(joints[row[j], 0])
+            if moves[j, bk] and (bk != bj or row[j] < row[k]):
+                v0, v1 = _perp(ak0 - aj0, ak1 - aj1)
+                da0, da1 = sign[j] * v0, sign[j] * v1
+            total_k = 0.0
+            for b in range(nb):
+                if moves[k, b]:
+                    total_k += mass[b] * (
+                        (dc[b, 0] - dcm0) * (com[b, 0] - ak0)
+                        + (dc[b, 1] - dcm1) * (com[b, 1] - ak1)
+                        + (com[b, 0] - c0) * (dc[b, 0] - da0)
+                        + (com[b, 1] - c1) * (dc[b, 1] - da1))
+            dK[k, j] = sign[k] * total_k
+    # the end effector in the base frame and its derivatives
+    base = int(joints[row[0], 0])
+    ee = int(p[4])
+    s = o[ee] + R[ee] @ p[5:8]
+    Rb = R[base]
+    e = Rb.T @ (s - o[base])
+    de = np.zeros((2, n))
+    for j in range(1, n):
+        if moves[j, ee]:
+            aj = anchors[row[j]]
+            v0, v1 = _perp(s[0] - aj[0], s[1] - aj[1])
+            w = Rb.T @ np.array([sign[j] * v0, sign[j] * v1, 0.0])
+            de[0, j], de[1, j] = w[0], w[1]
+    return K, dK, e[:2].copy(), de
+
+
+@numba.njit(cache=True, nogil=True)
+def planar_state_jacobian(x, u, p):
+    """A(x, u) = ∂(f + g u)/∂x of a planar robot, exact (the section's comment)."""
+    K, dK, e, de = planar_terms(x, p)
+    n = K.size
+    a3 = p[p.size - 1]
+    kk = K @ K
+    A = np.zeros((n, n))
+    Ku = 0.0
+    for i in range(1, n):
+        Ku += K[i] * u[i - 1]
+    for j in range(1, n):
+        col = np.ascontiguousarray(dK[:, j])
+        kd = K @ col
+        for i in range(n):
+            A[i, j] = a3 * (col[i] / kk - 2.0 * K[i] * kd / (kk * kk))
+        dKu = 0.0
+        for i in range(1, n):
+            dKu += col[i] * u[i - 1]
+        A[0, j] += -dKu / K[0] + Ku * col[0] / (K[0] * K[0])
+    return A
+
+
+@numba.njit(cache=True, nogil=True)
+def planar_output_jacobian(x, p):
+    """C(x) = ∂k/∂x of a planar robot, exact."""
+    K, dK, e, de = planar_terms(x, p)
+    n = K.size
+    C = np.zeros((3, n))
+    C[0, 0] = 1.0
+    C[1:, :] = de
+    return C
+
+
+@numba.njit(cache=True, nogil=True)
+def planar_stage(x, u, p, fx, gx, Ax):
+    """f(x), g(x) and A(x, u) of a planar robot into the buffers, from one evaluation of K and
+    its derivatives: the sweep's fused stage (the same numbers as drift, input_matrix and
+    planar_state_jacobian, up to round-off)."""
+    K, dK, e, de = planar_terms(x, p)
+    n = K.size
+    a3 = p[p.size - 1]
+    kk = K @ K
+    for i in range(n):
+        fx[i] = K[i] * (a3 / kk)
+    gx[:, :] = 0.0
+    for i in range(1, n):
+        gx[0, i - 1] = -K[i] / K[0]
+        gx[i, i - 1] = 1.0
+    Ku = 0.0
+    for i in range(1, n):
+        Ku += K[i] * u[i - 1]
+    Ax[:, :] = 0.0
+    for j in range(1, n):
+        kd = 0.0
+        for i in range(n):
+            kd += K[i] * dK[i, j]
+        for i in range(n):
+            Ax[i, j] = a3 * (dK[i, j] / kk - 2.0 * K[i] * kd / (kk * kk))
+        dKu = 0.0
+        for i in range(1, n):
+            dKu += dK[i, j] * u[i - 1]
+        Ax[0, j] += -dKu / K[0] + Ku * dK[0, j] / (K[0] * K[0])
