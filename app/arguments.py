@@ -37,13 +37,24 @@ def finite(value: str) -> float:
 def add_problem_arguments(parser: argparse.ArgumentParser) -> None:
     """Options that define the planning problem and the iteration (shared by subcommands)."""
     g = parser.add_argument_group("problem (defaults: the paper's experiment, Sec. V)")
-    g.add_argument("--target", nargs=3, type=finite, metavar=("PHI", "XE", "YE"),
-                   default=list(paper.Y_D), help="desired output y_d (default: 0 0.6 0)")
-    g.add_argument("--x0", nargs=3, type=finite, metavar=("PHI", "TH1", "TH2"),
-                   default=list(paper.X0), help="initial state (default: 0 0 pi/8)")
+    g.add_argument("--model", metavar="FILE.xml|NAME", default=None,
+                   help="a free-floating robot's MJCF (or a shipped robot's name: src), its "
+                        "reduced model derived by gljmpa; with no other option its example "
+                        "problem (FILE.example.toml beside it). Default: the SRC's hand-derived "
+                        "model (17) and the paper's problem")
+    g.add_argument("--ee-site", default=None,
+                   help="--model: the end-effector site (default: the example's, else 'ee')")
+    g.add_argument("--momentum", nargs="+", type=finite, default=None, metavar="A",
+                   help="--model: the momentum about the centre of mass (planar: a3; spatial: "
+                        "3 numbers; default: the example's, else 0)")
+    g.add_argument("--target", nargs="+", type=finite, metavar="Y", default=None,
+                   help="desired output y_d (default: 0 0.6 0, the paper's: φ, x_e, y_e)")
+    g.add_argument("--x0", nargs="+", type=finite, metavar="X", default=None,
+                   help="initial state (default: 0 0 pi/8, the paper's: φ, θ1, θ2)")
     g.add_argument("--a3", type=finite, default=paper.A3,
-                   help="angular momentum a3 [kg m^2/s] (default: 0.02)")
-    g.add_argument("--horizon", type=finite, default=paper.T, help="horizon T [s] (default 20)")
+                   help="the SRC's angular momentum a3 [kg m^2/s] (default: 0.02)")
+    g.add_argument("--horizon", type=finite, default=None,
+                   help="horizon T [s] (default 20, or the example's)")
     g.add_argument("--harmonics", type=int, default=paper.HARMONICS,
                    help="Fourier harmonics per control (default: 2)")
     g.add_argument("--orthonormal", action="store_true",
@@ -74,9 +85,26 @@ def add_problem_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def problem_from_args(args: argparse.Namespace):
+    """The problem the options describe: the paper's (the SRC's model (17)) or, with
+    ``--model``, the example of the robot of that MJCF with the options given instead."""
+    if getattr(args, "model", None) is not None:
+        from gljmpa.models.mjcf_example import mjcf_problem
+
+        return mjcf_problem(args.model, x0=args.x0, target=args.target,
+                            momentum=args.momentum, horizon=args.horizon,
+                            ee_site=args.ee_site, harmonics=args.harmonics,
+                            orthonormal=args.orthonormal, max_coefficients=args.max_coefficients)
     from gljmpa.models import paper_problem
 
-    return paper_problem(a3=args.a3, T=args.horizon, x0=args.x0, y_d=args.target,
+    for option, value in (("--ee-site", args.ee_site), ("--momentum", args.momentum)):
+        if value is not None:
+            raise ValueError(f"{option} applies to --model robots (the SRC's momentum is --a3)")
+    for option, value in (("--target", args.target), ("--x0", args.x0)):
+        if value is not None and len(value) != 3:
+            raise ValueError(f"{option} takes 3 numbers for the SRC robot, got {len(value)}")
+    return paper_problem(a3=args.a3, T=paper.T if args.horizon is None else args.horizon,
+                         x0=paper.X0 if args.x0 is None else args.x0,
+                         y_d=paper.Y_D if args.target is None else args.target,
                          harmonics=args.harmonics, orthonormal=args.orthonormal,
                          max_coefficients=args.max_coefficients)
 

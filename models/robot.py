@@ -115,7 +115,7 @@ _KINDS: dict[str, type[RobotModel]] = {}
 
 #: Modules of gljmpa's own models, imported (so registered) when a description is read: the
 #: package loads its modules on first use, so they may not have been imported yet.
-_BUILT_IN = ("gljmpa.models.src_model",)
+_BUILT_IN = ("gljmpa.models.src_model", "gljmpa.models.mjcf_robot")
 
 
 def register(cls: type[RobotModel]) -> type[RobotModel]:

@@ -1,0 +1,124 @@
+"""A robot's example problem, kept beside its MJCF, and the problems `--model` builds.
+
+``ROBOT.xml`` may have ``ROBOT.example.toml`` beside it (read with tomllib: data, never code):
+
+    name = "SRC space robot (MJCF)"
+    ee_site = "end_effector"
+    momentum = [0.02]        # planar: a3; spatial: L (3 numbers)
+    x0 = [0.0, 0.0, 0.3927]  # the reduced state
+    target = [0.0, 0.6, 0.0] # the output y_d
+    horizon = 20.0           # T [s]
+
+Every key is optional; an option given on the command line wins. Without a target there is
+nothing to plan. The initial guess is the paper's pattern for every input, u_i = 0.04 sin ωt.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from gljmpa.planner.basis import FourierBasis
+from gljmpa.planner.problem import MAX_COEFFICIENTS, PlanningProblem
+
+from .mjcf_robot import MJCFRobot
+
+#: Shipped robots by name (``--model NAME``): their MJCF files in this folder.
+SHIPPED = {"src": "src_robot.xml"}
+_KEYS = {"name", "ee_site", "momentum", "x0", "target", "horizon"}
+#: Bytes an example file may have at most.
+MAX_EXAMPLE_BYTES = 64_000
+
+
+def model_path(model: str) -> Path:
+    """The MJCF file ``model`` names: a shipped robot's name or a path."""
+    if model in SHIPPED:
+        return Path(__file__).with_name(SHIPPED[model])
+    return Path(model)
+
+
+def read_example(path: Path) -> dict:
+    """The example beside the MJCF ``path`` ({} when there is none); ValueError naming a bad
+    key, a wrong type or a malformed file."""
+    example = path.with_name(path.stem + ".example.toml")
+    if not example.is_file():
+        return {}
+    if example.stat().st_size > MAX_EXAMPLE_BYTES:
+        raise ValueError(f"{example}: larger than an example may be ({MAX_EXAMPLE_BYTES} bytes)")
+    try:
+        data = tomllib.loads(example.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{example}: not valid TOML: {exc}") from None
+    unknown = set(data) - _KEYS
+    if unknown:
+        raise ValueError(f"{example}: unknown key(s) {', '.join(sorted(unknown))}; known: "
+                         f"{', '.join(sorted(_KEYS))}")
+    for key in ("momentum", "x0", "target"):
+        if key in data:
+            data[key] = _numbers(data[key], f"{example}: {key}")
+    if "horizon" in data:
+        data["horizon"] = _numbers([data["horizon"]], f"{example}: horizon")[0]
+    for key in ("name", "ee_site"):
+        if key in data and not isinstance(data[key], str):
+            raise ValueError(f"{example}: {key} must be a string")
+    return data
+
+
+def _numbers(value, what: str) -> list[float]:
+    if not isinstance(value, list) or not all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+            for v in value):
+        raise ValueError(f"{what} must be a list of finite numbers, got {value!r}")
+    return [float(v) for v in value]
+
+
+def mjcf_problem(model: str, *, x0=None, target=None, momentum=None, horizon=None,
+                 ee_site=None, harmonics: int = 2, orthonormal: bool = False,
+                 max_coefficients: int = MAX_COEFFICIENTS) -> PlanningProblem:
+    """The problem of the robot ``model`` (a shipped name or an MJCF path): its example, with
+    every argument given instead of the example's value."""
+    path = model_path(model)
+    example = read_example(path)
+    ee, name = ee_site or example.get("ee_site", "ee"), example.get("name", path.stem)
+    momentum = momentum if momentum is not None else example.get("momentum")
+    robot = (MJCFRobot.from_file(path, ee_site=ee, momentum=momentum, name=name)
+             if momentum is not None else _zero_momentum(path, ee, name))
+    system = robot.system
+    target = target if target is not None else example.get("target")
+    if target is None:
+        raise ValueError(f"no target for {path.name}: give --target ({system.r} numbers: "
+                         f"{' '.join(system.output_labels)}) or put one in "
+                         f"{path.stem}.example.toml")
+    x0 = x0 if x0 is not None else example.get("x0")
+    if x0 is None:
+        x0 = _rest_state(robot)
+    T = horizon if horizon is not None else example.get("horizon", 20.0)
+    basis = FourierBasis(T=T, harmonics=harmonics, orthonormal=orthonormal)
+    lam0 = None
+    if system.m * basis.size <= max_coefficients and harmonics >= 1:
+        lam0 = np.zeros(system.m * basis.size)
+        lam0[1::basis.size] = 0.04 / basis.scale[1]
+    return PlanningProblem(system=system, x0=x0, y_d=target, basis=basis, lambda0=lam0,
+                           name=f"{robot.name}: example", max_coefficients=max_coefficients)
+
+
+def _zero_momentum(path: Path, ee_site: str, name: str) -> MJCFRobot:
+    """The robot with zero momentum, its size found from the robot's own base."""
+    for momentum in ((0.0,), (0.0, 0.0, 0.0)):
+        try:
+            return MJCFRobot.from_file(path, ee_site=ee_site, momentum=momentum, name=name)
+        except ValueError as exc:
+            if "momentum" not in str(exc):
+                raise
+    raise AssertionError("unreachable")
+
+
+def _rest_state(robot: MJCFRobot) -> np.ndarray:
+    """Every joint coordinate zero (the base's orientation the identity)."""
+    n_arm = robot.tree.n_arm
+    if robot.tree.kind == "planar":
+        return np.zeros(1 + n_arm)
+    return np.concatenate([[1.0, 0.0, 0.0, 0.0], np.zeros(n_arm)])

@@ -1,0 +1,166 @@
+"""Any free-floating robot from its MJCF, as a :class:`~gljmpa.models.robot.RobotModel`.
+
+MuJoCo parses the MJCF (:mod:`gljmpa.models.mjcf_tree`); gljmpa computes the reduced model
+ẋ = M#(x) a + W(x) u, y = k(x) from the tree (:mod:`gljmpa.models.floating_kinematics`). The
+robot is described by the MJCF's text (so a saved plan carries its robot whole), the end
+effector's site and the momentum a (planar: the angular momentum a3 about the centre of mass,
+about the world's z axis; spatial: L, three numbers, world frame).
+
+State and output: planar x = (φ, θ), y = (φ, x_e, y_e), the end effector in the base frame;
+spatial x = (q, θ), q the base's unit quaternion (w, x, y, z), y = (rotation vector of q,
+end effector in the base frame).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gljmpa.planner.system import ControlAffineSystem
+
+from . import floating_kinematics as fk
+from .mjcf_tree import Tree, tree_from_model
+from .robot import RobotModel, register
+
+#: MJCF text a model may have at most (a saved plan stores it).
+MAX_XML_CHARS = 2_000_000
+
+
+def _compile(xml: str):
+    import mujoco
+
+    try:
+        return mujoco.MjModel.from_xml_string(xml)
+    except ValueError as exc:
+        raise ValueError(f"MuJoCo rejected the MJCF: {' '.join(str(exc).split())}") from None
+
+
+@register
+@dataclass(frozen=True, eq=False)
+class MJCFRobot(RobotModel):
+    """The free-floating robot of the MJCF text ``xml`` (see the module docstring).
+
+    Raises
+    ------
+    ValueError
+        MuJoCo rejects the MJCF, the robot is not one the reduced model handles
+        (:func:`~gljmpa.models.mjcf_tree.tree_from_model` says why), or the momentum has the
+        wrong size or is not finite.
+    """
+
+    kind = "mjcf"
+
+    xml: str
+    ee_site: str = "ee"
+    momentum: tuple = (0.0,)
+    name: str = "MJCF robot"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.xml, str) or len(self.xml) > MAX_XML_CHARS:
+            raise ValueError(f"the MJCF must be text of at most {MAX_XML_CHARS} characters")
+        tree = tree_from_model(_compile(self.xml), self.ee_site)
+        size = 1 if tree.kind == "planar" else 3
+        momentum = tuple(np.atleast_1d(np.asarray(self.momentum, dtype=float)).tolist())
+        if len(momentum) != size or not all(math.isfinite(v) for v in momentum):
+            raise ValueError(f"a {tree.kind} robot's momentum is {size} finite number(s) "
+                             f"({'a3' if size == 1 else 'L about the centre of mass'}), got "
+                             f"{self.momentum!r}")
+        set_ = object.__setattr__
+        set_(self, "momentum", momentum)
+        set_(self, "tree", tree)
+        set_(self, "base_joints", tree.base_joints)
+        set_(self, "arm_joints", tree.arm_joints)
+        set_(self, "base_body", tree.base_body)
+        set_(self, "state_joints", ((tree.base_joints[2], *tree.arm_joints)
+                                    if tree.kind == "planar" else tree.arm_joints))
+
+    @classmethod
+    def from_file(cls, path, **kwargs) -> MJCFRobot:
+        """The robot of the MJCF file ``path`` (ValueError if missing, unreadable, too big)."""
+        from pathlib import Path
+
+        path = Path(path)
+        try:
+            if path.stat().st_size > MAX_XML_CHARS * 4:
+                raise ValueError(f"{path}: larger than an MJCF model may be")
+            xml = path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise ValueError(f"no MJCF file {path}") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ValueError(f"cannot read the MJCF file {path}: {exc}") from None
+        return cls(xml=xml, **{"name": path.stem, **kwargs})
+
+    @functools.cached_property
+    def system(self) -> ControlAffineSystem:
+        tree: Tree = self.tree
+        planar = tree.kind == "planar"
+        n = (1 if planar else 4) + tree.n_arm
+        state = (("φ", *tree.arm_joints) if planar
+                 else ("q_w", "q_x", "q_y", "q_z", *tree.arm_joints))
+        outputs = (("φ", "x_e", "y_e") if planar
+                   else ("r_x", "r_y", "r_z", "x_e", "y_e", "z_e"))
+        # Planar robots: exact Jacobians and a fused stage; spatial: central differences.
+        return ControlAffineSystem(
+            n=n, m=tree.n_arm, r=3 if planar else 6, drift=fk.drift,
+            input_matrix=fk.input_matrix, output=fk.output,
+            state_jacobian=fk.planar_state_jacobian if planar else fk.state_jacobian,
+            output_jacobian=fk.planar_output_jacobian if planar else fk.output_jacobian,
+            stage=fk.planar_stage if planar else None,
+            params=np.concatenate([tree.packed(), self.momentum]), state_labels=state,
+            input_labels=tuple(f"{j}'" for j in tree.arm_joints), output_labels=outputs,
+            name=f"{self.name} ({tree.kind}, {tree.n_arm} joints)", model=self)
+
+    @property
+    def angular_momentum(self) -> float:
+        if self.tree.kind != "planar":
+            raise ValueError("MuJoCo replay of a spatial robot is not supported yet")
+        return self.momentum[0]
+
+    def describe(self) -> str:
+        return f"momentum {', '.join(f'{v:g}' for v in self.momentum)}"
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "xml": self.xml, "ee_site": self.ee_site,
+                "momentum": list(self.momentum), "name": self.name}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> MJCFRobot:
+        try:
+            return cls(xml=data["xml"], ee_site=data["ee_site"], momentum=data["momentum"],
+                       name=data.get("name", "MJCF robot"))
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"incomplete MJCF robot description: {exc!r}") from None
+
+    def mjcf(self, *, target: np.ndarray, timestep: float = 0.001,
+             integrator: str = "RK4") -> str:
+        """The robot's MJCF with MuJoCo's options for a replay, a motor on every arm joint that
+        has no actuator, and a red marker site ``target`` at the output target's end-effector
+        part, in the base's frame."""
+        import mujoco
+
+        from .names import INTEGRATORS
+
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"unknown MuJoCo integrator {integrator!r}; choose one of "
+                             f"{', '.join(INTEGRATORS)}")
+        spec = mujoco.MjSpec.from_string(self.xml)
+        spec.option.timestep = float(timestep)
+        spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
+        driven = {a.target for a in spec.actuators}
+        for joint in self.arm_joints:
+            if joint not in driven:
+                motor = spec.add_actuator(name=f"gljmpa_motor_{joint}", target=joint)
+                motor.trntype = mujoco.mjtTrn.mjTRN_JOINT
+                motor.set_to_motor()
+        target = np.asarray(target, dtype=float)
+        where = ([target[1], target[2], 0.1] if self.tree.kind == "planar"
+                 else list(target[3:6]))
+        marker = spec.site("target")
+        if marker is None:
+            marker = spec.body(self.base_body).add_site(name="target", size=[0.045, 0, 0],
+                                                        rgba=[1, 0.1, 0.1, 1])
+        marker.pos = where
+        return spec.to_xml()

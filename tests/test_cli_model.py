@@ -1,0 +1,73 @@
+"""`--model FILE.xml|NAME`: the commands plan (and replay) any free-floating robot from its
+MJCF, with the example beside it; bad input named before any planning."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import pytest  # noqa: E402
+
+from gljmpa.app.cli import main  # noqa: E402
+from gljmpa.models.mjcf_example import model_path  # noqa: E402
+
+
+def test_plan_and_simulate_the_shipped_src_through_the_generic_path(tmp_path, capsys):
+    code = main(["simulate", "--model", "src", "--inverse", "GLJI_AB", "--max-iter", "3",
+                 "--no-require-converged", "--target-tol", "10", "--out", str(tmp_path),
+                 "--quiet", "--json"])
+    assert code == 0
+    data = json.loads(capsys.readouterr().out)
+    row = data["results"][0]
+    assert data["problem"]["model"]["kind"] == "mjcf"
+    # MuJoCo against the reduced model derived from the same MJCF (its 1e-9 link inertias
+    # included): far inside the hand-derived model's 3e-9 rad.
+    assert row["phi_error"] < 1e-10 and row["ee_error"] < 1e-10
+    assert row["angular_momentum_drift"] < 1e-12
+
+
+def _copy_src(tmp_path, example: str | None):
+    xml = tmp_path / "robot.xml"
+    shutil.copy(model_path("src"), xml)
+    if example is not None:
+        (tmp_path / "robot.example.toml").write_text(example)
+    return str(xml)
+
+
+@pytest.mark.parametrize("example,argv,message", [
+    (None, [], "no site 'ee'"),
+    (None, ["--ee-site", "end_effector"], "no target for robot.xml: give --target \\(3 numbers"),
+    ('ee_site = "end_effector"\ntarget = [0, 0.6]\n', [], "y_d must"),
+    ('ee_site = "end_effector"\ntarget = [0, 0.6, 0]\nmomentum = [1, 2]\n', [],
+     "momentum is 1 finite number"),
+    ('ee_site = "end_effector"\nspeed = 3\n', [], "unknown key\\(s\\) speed"),
+    ('ee_site = "end_effector"\ntarget = [0, "a", 0]\n', [], "list of finite numbers"),
+    ('ee_site = \n', [], "not valid TOML"),
+])
+def test_bad_model_input_is_named_before_planning(tmp_path, capsys, example, argv, message):
+    xml = _copy_src(tmp_path, example)
+    code = main(["plan", "--model", xml, *argv, "--out", str(tmp_path / "out"), "--quiet"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("gljmpa: error:")
+    import re
+    assert re.search(message, err), err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_missing_model_file(tmp_path, capsys):
+    assert main(["plan", "--model", str(tmp_path / "none.xml"), "--out", str(tmp_path)]) == 2
+    assert "no MJCF file" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["--momentum", "0.1"], "--momentum applies to --model robots"),
+    (["--ee-site", "tip"], "--ee-site applies to --model robots"),
+    (["--target", "0", "0.6"], "--target takes 3 numbers for the SRC robot"),
+])
+def test_model_options_without_a_model(tmp_path, capsys, argv, message):
+    assert main(["plan", *argv, "--out", str(tmp_path), "--quiet"]) == 2
+    assert message in capsys.readouterr().err
