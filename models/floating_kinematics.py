@@ -255,40 +255,36 @@ def _quat_rate(q):
 
 
 @numba.njit(cache=True, nogil=True)
+def _in_state(x, p, v):
+    """Velocity rows v (nv,) or (nv, k) as state-derivative rows: planar ẋ = ν; spatial
+    q' = E(q) ω, θ' = θ'."""
+    if int(p[0]) == PLANAR:
+        return v
+    out = np.empty((x.shape[0],) + v.shape[1:])
+    out[:4] = _quat_rate(x[0:4]) @ np.ascontiguousarray(v[:3])
+    out[4:] = v[3:]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
 def drift(x, p):
     """f(x) = M#(x) a in the state's coordinates."""
     nu0, W = _reduced(x, p)
-    if int(p[0]) == PLANAR:
-        return nu0
-    out = np.empty(x.shape[0])
-    out[:4] = _quat_rate(x[0:4]) @ nu0[:3]
-    out[4:] = nu0[3:]
-    return out
+    return _in_state(x, p, nu0)
 
 
 @numba.njit(cache=True, nogil=True)
 def input_matrix(x, p):
     """g(x) = W(x) in the state's coordinates."""
     nu0, W = _reduced(x, p)
-    if int(p[0]) == PLANAR:
-        return W
-    out = np.empty((x.shape[0], W.shape[1]))
-    out[:4] = _quat_rate(x[0:4]) @ W[:3]
-    out[4:] = W[3:]
-    return out
+    return _in_state(x, p, W)
 
 
 @numba.njit(cache=True, nogil=True)
 def _rate(x, u, p):
     """f(x) + g(x) u, the momentum computed once."""
     nu0, W = _reduced(x, p)
-    nu = nu0 + W @ u
-    if int(p[0]) == PLANAR:
-        return nu
-    out = np.empty(x.shape[0])
-    out[:4] = _quat_rate(x[0:4]) @ nu[:3]
-    out[4:] = nu[3:]
-    return out
+    return _in_state(x, p, nu0 + W @ u)
 
 
 @numba.njit(cache=True, nogil=True)
