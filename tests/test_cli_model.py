@@ -5,11 +5,13 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import pytest  # noqa: E402
+from cli_checks import one_error_line  # noqa: E402
 
 from gljmpa.app.cli import main  # noqa: E402
 from gljmpa.models.mjcf_example import model_path  # noqa: E402
@@ -51,9 +53,7 @@ def test_bad_model_input_is_named_before_planning(tmp_path, capsys, example, arg
     xml = _copy_src(tmp_path, example)
     code = main(["plan", "--model", xml, *argv, "--out", str(tmp_path / "out"), "--quiet"])
     assert code == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and err.startswith("gljmpa: error:")
-    import re
+    err = one_error_line(capsys.readouterr().err)
     assert re.search(message, err), err
     assert not (tmp_path / "out").exists()
 

@@ -23,6 +23,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 import study_tasks as st  # noqa: E402
+from cli_checks import one_error_line, rewrite  # noqa: E402
 from conftest import SEED  # noqa: E402
 from distributed import LocalCluster  # noqa: E402
 
@@ -40,22 +41,6 @@ from gljmpa.validation.replay_file import save_replay  # noqa: E402
 QUICK = ["--inverse", "GLJI_AB", "--horizon", "2", "--quiet", "--no-figures"]
 #: A small, quick video, for the render commands.
 VIDEO = ["--size", "64x48", "--fps", "5", "--quiet"]
-
-
-def one_error_line(err: str) -> str:
-    """The single ``gljmpa: error:`` line bad input must give on stderr."""
-    assert err.startswith("gljmpa: error: "), err
-    assert err.count("\n") == 1 and err.endswith("\n"), err
-    return err
-
-
-def rewrite(src: Path, dst: Path, **changes) -> Path:
-    """A copy of the NPZ archive ``src`` with members replaced or added."""
-    with np.load(src, allow_pickle=False) as archive:
-        arrays = {key: archive[key] for key in archive.files}
-    arrays.update(changes)
-    np.savez_compressed(dst, **arrays)
-    return dst
 
 
 def members(path: Path) -> dict:
@@ -188,7 +173,8 @@ def test_too_many_frames_are_refused_before_planning(tmp_path, capsys):
 
 
 def test_a_plan_file_with_an_unknown_member_is_refused(files, tmp_path, capsys):
-    evil = rewrite(files.plan, tmp_path / "plan_GLJI_AB.npz", evil=np.arange(3.0))
+    evil = rewrite(files.plan, tmp_path / "plan_GLJI_AB.npz", new_members=True,
+                   evil=np.arange(3.0))
     code, err = simulate_plan(capsys, evil, tmp_path)
     one_error_line(err)
     assert code == 2
@@ -220,7 +206,8 @@ def test_more_sweep_steps_than_max_steps_are_refused():
     ("lam", np.arange(10) * (1 + 1j), "lam holds complex numbers"),
 ])
 def test_a_malformed_plan_file_is_named(files, tmp_path, capsys, member, value, message):
-    bad = rewrite(files.plan, tmp_path / "plan_GLJI_AB.npz", **{member: value})
+    bad = rewrite(files.plan, tmp_path / "plan_GLJI_AB.npz", new_members=True,
+                  **{member: value})
     code, err = simulate_plan(capsys, bad, tmp_path)
     one_error_line(err)
     assert code == 2
@@ -285,7 +272,8 @@ def _stretched_time(data):
 ])
 def test_a_malformed_replay_file_is_named(files, tmp_path, capsys, change, message):
     data = members(files.replay)
-    bad = rewrite(files.replay, tmp_path / "replay_GLJI_AB.npz", **change(data))
+    bad = rewrite(files.replay, tmp_path / "replay_GLJI_AB.npz", new_members=True,
+                  **change(data))
     code, err = render_replay(capsys, bad, tmp_path)
     one_error_line(err)
     assert code == 2

@@ -25,6 +25,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from cli_checks import one_error_line, rewrite  # noqa: E402
 
 import gljmpa.planner.atomic  # noqa: E402
 from gljmpa.app.cli import Terminated, main  # noqa: E402
@@ -53,23 +54,6 @@ def dead_pid() -> int:
     except PermissionError:
         pass
     pytest.skip(f"pid {DEAD_PID} is alive on this machine")
-
-
-def one_error_line(err: str) -> str:
-    """The single ``gljmpa: error:`` line bad input must give on stderr."""
-    assert err.startswith("gljmpa: error: "), err
-    assert err.count("\n") == 1 and err.endswith("\n"), err
-    return err
-
-
-def rewrite(src: Path, dst: Path, **changes) -> Path:
-    """A copy of the NPZ archive ``src`` with members replaced (as tests/test_replay.py)."""
-    with np.load(src, allow_pickle=False) as archive:
-        arrays = {key: archive[key] for key in archive.files}
-    assert set(changes) <= set(arrays)
-    arrays.update(changes)
-    np.savez_compressed(dst, **arrays)
-    return dst
 
 
 def manifest(folder: Path) -> dict:

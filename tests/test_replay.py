@@ -27,6 +27,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from cli_checks import rewrite  # noqa: E402
 from conftest import SEED  # noqa: E402
 from scipy.integrate import solve_ivp  # noqa: E402
 from test_mjcf_model import (  # noqa: E402
@@ -373,15 +374,6 @@ def plan_file(tmp_path_factory):
     return path, problem, result
 
 
-def _rewrite(src, dst, **changes):
-    with np.load(src, allow_pickle=False) as archive:
-        arrays = {key: archive[key] for key in archive.files}
-    assert set(changes) <= set(arrays)
-    arrays.update(changes)
-    np.savez_compressed(dst, **arrays)
-    return dst
-
-
 def test_plan_file_round_trip(plan_file):
     path, problem, result = plan_file
     loaded, lam, inverse = load_plan_file(path)
@@ -422,12 +414,12 @@ def test_foreign_npz_is_not_a_plan(tmp_path):
 
 def test_plan_for_other_dimensions(plan_file, tmp_path):
     path = plan_file[0]
-    bad = _rewrite(path, tmp_path / "short-lambda.npz", lam=np.zeros(7))
+    bad = rewrite(path, tmp_path / "short-lambda.npz", lam=np.zeros(7))
     with pytest.raises(ValueError, match=r"λ has shape \(7,\) but its problem needs \(10,\)"):
         load_plan_file(bad)
     with np.load(path) as archive:
         x = archive["x"]
-    bad = _rewrite(path, tmp_path / "two-states.npz", x=x[:, :2])
+    bad = rewrite(path, tmp_path / "two-states.npz", x=x[:, :2])
     with pytest.raises(ValueError, match=r"state trajectory has shape \(\d+, 2\)"):
         load_plan_file(bad)
 
@@ -440,11 +432,11 @@ def test_plan_of_another_system(plan_file, tmp_path):
         problem = json.loads(str(archive["problem"]))
     problem["model"] = None
     problem["system"] = "something else"
-    bad = _rewrite(path, tmp_path / "other-system.npz", problem=np.array(json.dumps(problem)))
+    bad = rewrite(path, tmp_path / "other-system.npz", problem=np.array(json.dumps(problem)))
     with pytest.raises(ValueError, match="system 'something else' names no robot model"):
         load_plan_file(bad)
     problem["model"] = {"kind": "a robot we do not know"}
-    bad = _rewrite(path, tmp_path / "unknown-robot.npz", problem=np.array(json.dumps(problem)))
+    bad = rewrite(path, tmp_path / "unknown-robot.npz", problem=np.array(json.dumps(problem)))
     with pytest.raises(ValueError, match="unknown robot model kind 'a robot we do not know'"):
         load_plan_file(bad)
 
@@ -458,7 +450,7 @@ def test_a_plan_saved_by_gljmpa_0_1_is_read(plan_file, tmp_path):
         problem = json.loads(str(archive["problem"]))
     robot = problem.pop("model")
     problem["metadata"] = {"model": "src", "parameters": robot["parameters"], "a3": robot["a3"]}
-    old = _rewrite(path, tmp_path / "old.npz", problem=np.array(json.dumps(problem)))
+    old = rewrite(path, tmp_path / "old.npz", problem=np.array(json.dumps(problem)))
     loaded, lam, _ = load_plan_file(old)
     assert loaded.system.model.params == models.SRCParameters(**robot["parameters"])
     assert loaded.system.model.a3 == robot["a3"]

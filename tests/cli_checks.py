@@ -1,0 +1,27 @@
+"""Checks and fixtures the command-line tests share: the one-line error bad input must give,
+and NPZ archives rewritten with members replaced (or added, to plant foreign ones)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def one_error_line(err: str) -> str:
+    """The single ``gljmpa: error:`` line bad input must give on stderr."""
+    assert err.startswith("gljmpa: error: "), err
+    assert err.count("\n") == 1 and err.endswith("\n"), err
+    return err
+
+
+def rewrite(src: Path, dst: Path, *, new_members: bool = False, **changes) -> Path:
+    """A copy of the NPZ archive ``src`` with members replaced; ``new_members`` allows members
+    the archive does not have."""
+    with np.load(src, allow_pickle=False) as archive:
+        arrays = {key: archive[key] for key in archive.files}
+    if not new_members:
+        assert set(changes) <= set(arrays)
+    arrays.update(changes)
+    np.savez_compressed(dst, **arrays)
+    return dst
