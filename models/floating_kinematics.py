@@ -37,6 +37,8 @@ import math
 import numba
 import numpy as np
 
+from gljmpa.planner.system import FD_STEP
+
 from .mjcf_tree import BODY_ROW, HEADER, JOINT_ROW, PLANAR
 
 HINGE = 3
@@ -222,19 +224,28 @@ def momentum_matrix(x, p):
 
 
 @numba.njit(cache=True, nogil=True)
+def _planar_fg(K, a3, fx, gx):
+    """Planar f = a3 K / (K·K) and g = [−K_θ / K_φ; I] from the momentum row K, into the
+    buffers."""
+    n = K.size
+    kk = K @ K
+    for i in range(n):
+        fx[i] = K[i] * (a3 / kk)
+    gx[:, :] = 0.0
+    for i in range(1, n):
+        gx[0, i - 1] = -K[i] / K[0]
+        gx[i, i - 1] = 1.0
+
+
+@numba.njit(cache=True, nogil=True)
 def _reduced(x, p):
     """(M#(x) a, W(x)) in the velocity ν (module docstring)."""
     kind, nb, nj, na, nv = sizes(p)
     A = momentum_matrix(x, p)
     end = HEADER + nb * BODY_ROW + nj * JOINT_ROW
     if kind == PLANAR:
-        K = np.ascontiguousarray(A[2, 2:])  # φ', θ' columns, the z row
-        a3 = p[end]
-        nu0 = K * (a3 / (K @ K))
-        W = np.zeros((1 + na, na))
-        for i in range(na):
-            W[0, i] = -K[1 + i] / K[0]
-            W[1 + i, i] = 1.0
+        nu0, W = np.empty(1 + na), np.empty((1 + na, na))
+        _planar_fg(np.ascontiguousarray(A[2, 2:]), p[end], nu0, W)  # φ', θ' columns, z row
         return nu0, W
     Ar = np.ascontiguousarray(A[:, 3:])  # ω (base frame), θ' columns
     a = p[end:end + 3]
@@ -326,8 +337,6 @@ def output(x, p):
     return out
 
 
-#: Relative step of the central differences below (as gljmpa.planner.system's).
-FD_STEP = float(np.finfo(float).eps ** (1.0 / 3.0))
 
 
 @numba.njit(cache=True, nogil=True)
@@ -477,25 +486,34 @@ def planar_terms(x, p):
 
 
 @numba.njit(cache=True, nogil=True)
-def planar_state_jacobian(x, u, p):
-    """A(x, u) = ∂(f + g u)/∂x of a planar robot, exact (the section's comment)."""
-    K, dK, e, de = planar_terms(x, p)
+def _planar_A(K, dK, u, a3, Ax):
+    """A(x, u) = ∂(f + g u)/∂x into ``Ax`` from K and dK: ∂f/∂θ_j = a3 (∂K/(K·K) −
+    2 K (K·∂K)/(K·K)²), ∂(g u)_φ/∂θ_j = −∂K_θ·u / K_φ + (K_θ·u) ∂K_φ / K_φ²; nothing depends
+    on φ."""
     n = K.size
-    a3 = p[p.size - 1]
     kk = K @ K
-    A = np.zeros((n, n))
     Ku = 0.0
     for i in range(1, n):
         Ku += K[i] * u[i - 1]
+    Ax[:, :] = 0.0
     for j in range(1, n):
-        col = np.ascontiguousarray(dK[:, j])
-        kd = K @ col
+        kd = 0.0
         for i in range(n):
-            A[i, j] = a3 * (col[i] / kk - 2.0 * K[i] * kd / (kk * kk))
+            kd += K[i] * dK[i, j]
+        for i in range(n):
+            Ax[i, j] = a3 * (dK[i, j] / kk - 2.0 * K[i] * kd / (kk * kk))
         dKu = 0.0
         for i in range(1, n):
-            dKu += col[i] * u[i - 1]
-        A[0, j] += -dKu / K[0] + Ku * col[0] / (K[0] * K[0])
+            dKu += dK[i, j] * u[i - 1]
+        Ax[0, j] += -dKu / K[0] + Ku * dK[0, j] / (K[0] * K[0])
+
+
+@numba.njit(cache=True, nogil=True)
+def planar_state_jacobian(x, u, p):
+    """A(x, u) = ∂(f + g u)/∂x of a planar robot, exact (the section's comment)."""
+    K, dK, e, de = planar_terms(x, p)
+    A = np.empty((K.size, K.size))
+    _planar_A(K, dK, u, p[p.size - 1], A)
     return A
 
 
@@ -516,26 +534,6 @@ def planar_stage(x, u, p, fx, gx, Ax):
     its derivatives: the sweep's fused stage (the same numbers as drift, input_matrix and
     planar_state_jacobian, up to round-off)."""
     K, dK, e, de = planar_terms(x, p)
-    n = K.size
     a3 = p[p.size - 1]
-    kk = K @ K
-    for i in range(n):
-        fx[i] = K[i] * (a3 / kk)
-    gx[:, :] = 0.0
-    for i in range(1, n):
-        gx[0, i - 1] = -K[i] / K[0]
-        gx[i, i - 1] = 1.0
-    Ku = 0.0
-    for i in range(1, n):
-        Ku += K[i] * u[i - 1]
-    Ax[:, :] = 0.0
-    for j in range(1, n):
-        kd = 0.0
-        for i in range(n):
-            kd += K[i] * dK[i, j]
-        for i in range(n):
-            Ax[i, j] = a3 * (dK[i, j] / kk - 2.0 * K[i] * kd / (kk * kk))
-        dKu = 0.0
-        for i in range(1, n):
-            dKu += dK[i, j] * u[i - 1]
-        Ax[0, j] += -dKu / K[0] + Ku * dK[0, j] / (K[0] * K[0])
+    _planar_fg(K, a3, fx, gx)
+    _planar_A(K, dK, u, a3, Ax)

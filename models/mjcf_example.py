@@ -84,8 +84,7 @@ def mjcf_problem(model: str, *, x0=None, target=None, momentum=None, horizon=Non
     example = read_example(path)
     ee, name = ee_site or example.get("ee_site", "ee"), example.get("name", path.stem)
     momentum = momentum if momentum is not None else example.get("momentum")
-    robot = (MJCFRobot.from_file(path, ee_site=ee, momentum=momentum, name=name)
-             if momentum is not None else _zero_momentum(path, ee, name))
+    robot = MJCFRobot.from_file(path, ee_site=ee, momentum=momentum, name=name)
     system = robot.system
     target = target if target is not None else example.get("target")
     if target is None:
@@ -103,17 +102,6 @@ def mjcf_problem(model: str, *, x0=None, target=None, momentum=None, horizon=Non
         lam0[1::basis.size] = 0.04 / basis.scale[1]
     return PlanningProblem(system=system, x0=x0, y_d=target, basis=basis, lambda0=lam0,
                            name=f"{robot.name}: example", max_coefficients=max_coefficients)
-
-
-def _zero_momentum(path: Path, ee_site: str, name: str) -> MJCFRobot:
-    """The robot with zero momentum, its size found from the robot's own base."""
-    for momentum in ((0.0,), (0.0, 0.0, 0.0)):
-        try:
-            return MJCFRobot.from_file(path, ee_site=ee_site, momentum=momentum, name=name)
-        except ValueError as exc:
-            if "momentum" not in str(exc):
-                raise
-    raise AssertionError("unreachable")
 
 
 def _rest_state(robot: MJCFRobot) -> np.ndarray:

@@ -55,7 +55,7 @@ class MJCFRobot(RobotModel):
 
     xml: str
     ee_site: str = "ee"
-    momentum: tuple = (0.0,)
+    momentum: tuple | None = None  # None: zero, of the base's size
     name: str = "MJCF robot"
 
     def __post_init__(self) -> None:
@@ -63,7 +63,8 @@ class MJCFRobot(RobotModel):
             raise ValueError(f"the MJCF must be text of at most {MAX_XML_CHARS} characters")
         tree = tree_from_model(_compile(self.xml), self.ee_site)
         size = 1 if tree.kind == "planar" else 3
-        momentum = tuple(np.atleast_1d(np.asarray(self.momentum, dtype=float)).tolist())
+        given = (0.0,) * size if self.momentum is None else self.momentum
+        momentum = tuple(np.atleast_1d(np.asarray(given, dtype=float)).tolist())
         if len(momentum) != size or not all(math.isfinite(v) for v in momentum):
             raise ValueError(f"a {tree.kind} robot's momentum is {size} finite number(s) "
                              f"({'a3' if size == 1 else 'L about the centre of mass'}), got "

@@ -176,12 +176,7 @@ def tree_from_model(model, ee_site: str = "ee") -> Tree:
                 arm_joints=tuple(joint_name(j) for j in arm), ee_site=ee_site,
                 total_mass=float(model.body_mass[1:].sum()), body_rows=body_rows,
                 joint_rows=joint_rows, ee_body=int(model.site_bodyid[site]) - 1,
-                ee_pos=_site_in_body(model, site))
-
-
-def _site_in_body(model, site: int) -> np.ndarray:
-    """The site's position in its body's frame."""
-    return np.array(model.site_pos[site], dtype=float)
+                ee_pos=np.array(model.site_pos[site], dtype=float))  # in its body's frame
 
 
 def _check_planar(model, base: int, first: int, arm: list[int], joint_name) -> None:
