@@ -66,7 +66,8 @@ class SRCModel(RobotModel):
             params=np.array([p.I, p.B, p.C, p.D, self.a3, p.l1, p.l2]),
             state_labels=src_robot.STATE_LABELS, input_labels=src_robot.INPUT_LABELS,
             output_labels=src_robot.OUTPUT_LABELS, name="SRC space robot (17)",
-            target_check=src_robot.reach_check(p), model=self, stage=src_robot.stage)
+            target_check=src_robot.reach_check(p), model=self, stage=src_robot.stage,
+            lean_stage=True)
 
     @property
     def angular_momentum(self) -> float:

@@ -80,7 +80,7 @@ def state_jacobian(x, u, p):
     return out
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")  # inlined: no refcounting per call
 def stage(x, u, p, fx, gx, Ax):
     """f(x), g(x) and A(x, u) into the buffers in one pass (F, G, H, N once): the sweep's fused
     stage. The same operations, in the same order, as drift, input_matrix, state_jacobian."""
@@ -95,7 +95,9 @@ def stage(x, u, p, fx, gx, Ax):
     dF = -2.0 * D * s2
     dH = -D * s2
     dN = 2.0 * (F * dF + G * dF + H * dH)
-    Ax[:, :] = 0.0
+    for i in range(3):  # loops, not Ax[:, :] = 0: a slice is a view, refcounted atomically
+        for j in range(3):
+            Ax[i, j] = 0.0
     Ax[0, 2] = a3 * (dF * N - F * dN) / (N * N)
     Ax[1, 2] = a3 * (dF * N - G * dN) / (N * N)
     Ax[2, 2] = a3 * (dH * N - H * dN) / (N * N)

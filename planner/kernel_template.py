@@ -11,6 +11,7 @@ the equations.
 f = g = dfgu = k = dk = basis = wupdate = None  # compiled f(x,p), g(x,p), A(x,u,p), k, C, P_b, Ω
 stage = None  # the system's fused f, g, A into buffers, if it has one (else _stage_separate)
 n = m = nb = 1  # state, control, basis-functions-per-input dimensions
+LEAN = False  # the loop without reference counting (a fused stage, no Ω function)
 CACHE = False  # numba on-disk cache, on when every bound function is importable
 
 # ---- KERNEL SOURCE ----
@@ -52,40 +53,59 @@ def basis_table(basis_params, T, N, c):
 
 
 @numba.njit(cache=CACHE, nogil=True)
+def _fg_separate(x, p, fx, gx):
+    """f(x), g(x) into buffers (the sweep without sensitivities)."""
+    fx[:] = f(x, p)
+    gx[:, :] = g(x, p)
+
+
+@numba.njit(cache=CACHE, nogil=True)
 def sweep(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, alpha, with_sens, record, xs,
           eps, grads, q_zero, s_zero, phis):
     """One fixed-step RK pass of x, Z, W, ℓ, E and (``grads``) the length gradients
     (gljmpa.planner.sweep). ``q_zero``, ``s_zero``: the constant Q, S are zero (skipped).
     ``phis``: :func:`basis_table` for this N, or an empty (0, nb) array to compute P_b here."""
     stages = b.size
-    h = T / N
     x = x0.copy()
     Z = np.zeros((n, s))
     W = np.zeros((s, s))
+    smooth_grad = np.zeros(s)
+    kinetic_grad = np.zeros(s)
+    adm = np.array([np.inf, 0.0, np.inf, 0.0, np.inf, 0.0, 0.0])
+    work = (np.zeros((stages, n)), np.zeros((stages, n, s)), np.empty(n), np.zeros((n, s)),
+            np.empty(nb), np.empty(m), np.zeros((nm, nm)), np.empty((nm, s)), np.empty((n, s)),
+            np.empty((s, m)), np.empty(n), np.empty((n, m)), np.empty((n, n)))
+    length, energy, smooth, kinetic = _sweep_loop(
+        p, basis_params, lam, T, N, a, b, c, wkind, omega, alpha, with_sens, record, xs, eps,
+        grads, q_zero, s_zero, phis, x, Z, W, smooth_grad, kinetic_grad, adm, *work)
+    return x, Z, W, length, energy, adm, smooth, smooth_grad, kinetic, kinetic_grad
+
+
+# The loop allocates nothing. When everything it calls allocates nothing too (LEAN: a fused
+# stage, no Ω function), it is compiled without reference counting (_nrt=False): each array
+# handed to a helper otherwise costs an atomic increment and decrement at every RK stage, a
+# quarter of the SRC sweep's time. Numba compiles the helpers with the caller's flags.
+@numba.njit(cache=CACHE, nogil=True, _nrt=not LEAN)
+def _sweep_loop(p, basis_params, lam, T, N, a, b, c, wkind, omega, alpha, with_sens, record, xs,
+                eps, grads, q_zero, s_zero, phis, x, Z, W, smooth_grad, kinetic_grad, adm,
+                kx, kZ, xi, Zi, phi, u, Om, OY, QZ, SZ, fx, gx, A):
+    """The sweep's RK loop over preallocated buffers (x, Z, W, the gradients and ``adm``
+    updated in place); returns (ℓ, E, smoothed ℓ, kinetic)."""
+    stages = b.size
+    h = T / N
     length = 0.0
     energy = 0.0
     smooth = 0.0  # ∫ √(‖x'‖² + ε²) dt
     kinetic = 0.0  # ∫ ‖x'‖² dt
-    smooth_grad = np.zeros(s)
-    kinetic_grad = np.zeros(s)
-    kx = np.zeros((stages, n))
-    kZ = np.zeros((stages, n, s))
-    xi = np.empty(n)
-    Zi = np.empty((n, s))
-    phi = np.empty(nb)
-    u = np.empty(m)
-    Om = np.zeros((nm, nm))
-    OY = np.empty((nm, s))
-    QZ = np.empty((n, s))
-    SZ = np.empty((s, m))
-    fx = np.empty(n)
-    gx = np.empty((n, m))
-    A = np.empty((n, n))
-    adm = np.array([np.inf, 0.0, np.inf, 0.0, np.inf, 0.0, 0.0])
     if wkind == 0:
-        Om[:, :] = omega
+        for q in range(nm):
+            for j in range(nm):
+                Om[q, j] = omega[q, j]
+    # Z_i's rows read whatever A is: all with a Q, S or Ω function (else only through A)
+    every_row = wkind == 2 or (wkind == 0 and not (q_zero and s_zero))
     if record:
-        xs[0, :] = x
+        for q in range(n):
+            xs[0, q] = x[q]
     for step in range(N):
         t = step * h
         for i in range(stages):
@@ -93,20 +113,11 @@ def sweep(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, alpha, with_sen
             # stage state x_i = x + h Σ_j a_ij k_j (and the same for Z)
             for q in range(n):
                 xi[q] = x[q]
-            if with_sens:
-                for q in range(n):
-                    for col in range(s):
-                        Zi[q, col] = Z[q, col]
             for j in range(i):
                 ha = h * a[i, j]
-                if ha == 0.0:
-                    continue
-                for q in range(n):
-                    xi[q] += ha * kx[j, q]
-                if with_sens:
+                if ha != 0.0:
                     for q in range(n):
-                        for col in range(s):
-                            Zi[q, col] += ha * kZ[j, q, col]
+                        xi[q] += ha * kx[j, q]
             # u = P(t_i) λ  (11)
             if phis.shape[0] > 0:
                 for l in range(nb):
@@ -122,9 +133,27 @@ def sweep(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, alpha, with_sen
                 usq += acc * acc
             if with_sens:
                 stage(xi, u, p, fx, gx, A)  # f(x_i), g(x_i), A(x_i, u_i)
+                # Z_i = Z + h Σ_j a_ij kZ_j, only the rows something reads: without Q, S or an
+                # Ω function, row j only through A[:, j] (a zero column of a robot's A, e.g.
+                # the base angle's, leaves its row unread and uncomputed)
+                for j in range(n):
+                    needed = every_row
+                    for q in range(n):
+                        if A[q, j] != 0.0:
+                            needed = True
+                    if not needed:
+                        continue
+                    for col in range(s):
+                        Zi[j, col] = Z[j, col]
+                    for jj in range(i):
+                        ha = h * a[i, jj]
+                        if ha != 0.0:
+                            for col in range(s):
+                                Zi[j, col] += ha * kZ[jj, j, col]
+            elif LEAN:
+                stage(xi, u, p, fx, gx, A)  # A unused
             else:
-                fx[:] = f(xi, p)
-                gx[:, :] = g(xi, p)
+                _fg_separate(xi, p, fx, gx)
             speed_sq = 0.0
             for q in range(n):
                 acc = fx[q]
@@ -254,8 +283,9 @@ def sweep(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, alpha, with_sen
                     for col in range(s):
                         Z[q, col] += hb * kZ[i, q, col]
         if record:
-            xs[step + 1, :] = x
+            for q in range(n):
+                xs[step + 1, q] = x[q]
     for r1 in range(s):
         for r2 in range(r1):
             W[r1, r2] = W[r2, r1]
-    return x, Z, W, length, energy, adm, smooth, smooth_grad, kinetic, kinetic_grad
+    return length, energy, smooth, kinetic

@@ -80,20 +80,23 @@ def kernels_for(system, basis, weights) -> types.ModuleType:
     update = no_weight_update if weights is None else weights.update
     functions = (system.drift, system.input_matrix, system.state_jacobian, system.output,
                  system.output_jacobian, basis.kernel, update, system.stage)
-    key = (*functions, system.n, system.m, basis.size)
+    # the loop runs without reference counting (kernel_template._sweep_loop) when nothing it
+    # calls allocates: a lean fused stage and no Ω function
+    lean = system.lean_stage and update is no_weight_update
+    key = (*functions, system.n, system.m, basis.size, lean)
     module = _loaded.get(key)
     if module is None:
         with _lock:
             module = _loaded.get(key)
             if module is None:
-                module = _build(functions, system.n, system.m, basis.size)
+                module = _build(functions, system.n, system.m, basis.size, lean)
                 _loaded[key] = module
     return module
 
 
-def _build(functions, n: int, m: int, nb: int) -> types.ModuleType:
+def _build(functions, n: int, m: int, nb: int, lean: bool) -> types.ModuleType:
     body = _template_body()
-    dims = f"n = {n}\nm = {m}\nnb = {nb}\n"
+    dims = f"n = {n}\nm = {m}\nnb = {nb}\nLEAN = {lean}\n"
     paths = [_import_path(fn) for fn in functions]  # an optional function may be None
     if all(path or fn is None for path, fn in zip(paths, functions, strict=True)):
         imports = "".join(f"from {path[0]} import {path[1]} as {alias}\n" if path

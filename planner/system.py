@@ -160,9 +160,14 @@ class ControlAffineSystem:
         Raises ``ValueError`` for targets the system cannot reach (e.g. outside an arm's
         workspace); called before any iteration.
     stage : callable ``stage(x, u, p, f_out, g_out, A_out) -> None``, optional
-        f(x), g(x) and A(x, u) written into the given buffers in one call, without allocating:
-        a faster fusion of ``drift``, ``input_matrix`` and ``state_jacobian`` that the sweep
-        uses when given. It must compute the same numbers (the SRC model's does, to the bit).
+        f(x), g(x) and A(x, u) written into the given buffers in one call: a faster fusion of
+        ``drift``, ``input_matrix`` and ``state_jacobian`` that the sweep uses when given. It
+        must compute the same numbers (the SRC model's does, to the bit).
+    lean_stage : bool
+        ``stage`` creates no array (it only reads and writes its arguments), so the sweep's loop
+        can run without numba's reference counting, about a third faster for the SRC
+        (:mod:`gljmpa.planner.kernel_template`). Default False; a stage that allocates and
+        claims this fails to compile.
     model : object, optional
         The robot model this system was derived from (a :class:`gljmpa.models.RobotModel`), or
         None. A saved plan stores ``model.to_dict()`` so that it can be rebuilt, and validation
@@ -185,6 +190,7 @@ class ControlAffineSystem:
     target_check: Callable[[np.ndarray], None] | None = None
     model: object | None = None
     stage: Callable | None = None
+    lean_stage: bool = False
     jacobians_analytic: tuple[bool, bool] = field(init=False)
 
     def __post_init__(self) -> None:
@@ -223,6 +229,9 @@ class ControlAffineSystem:
                 raise ValueError("ControlAffineSystem: a fused stage function needs the "
                                  "analytic state Jacobian it fuses (state_jacobian=)")
             set_(self, "stage", _jit(self.stage, "stage"))
+        elif self.lean_stage:
+            raise ValueError("ControlAffineSystem: lean_stage=True needs a stage function")
+        set_(self, "lean_stage", bool(self.lean_stage))
         set_(self, "state_labels", _labels(self.state_labels, self.n, "x", "state_labels"))
         set_(self, "input_labels", _labels(self.input_labels, self.m, "u", "input_labels"))
         set_(self, "output_labels", _labels(self.output_labels, self.r, "y", "output_labels"))

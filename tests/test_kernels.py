@@ -163,3 +163,37 @@ def test_threads_give_the_same_plans_as_one_thread(paper_problem):
 def test_plan_many_rejects_zero_workers(paper_problem):
     with pytest.raises(ValueError, match="workers must be >= 1"):
         plan_many(planner.plan, paper_problem, ["JP"], None, workers=0)
+
+
+def test_lean_loop_gives_the_sweep_of_the_reference_counted_loop(paper_problem):
+    """The SRC's sweep without reference counting (lean_stage) equals, to the bit, the same
+    system's sweep compiled with it (a second build of the same loop), for every kind of W."""
+    from dataclasses import replace
+
+    from gljmpa.planner.sweep import run_sweep
+    from gljmpa.planner.tableau import get_tableau
+    from gljmpa.planner.weights import named_weights
+
+    lean_system = paper_problem.system
+    assert lean_system.lean_stage
+    counted = replace(paper_problem, system=replace(lean_system, lean_stage=False))
+    tableau = get_tableau("dop853")
+    lam = paper_problem.lambda0 + 0.01
+    for inverse in ("JP", "GLJI2", "GLJI_AB"):
+        weights = named_weights(inverse)
+        assert kernels_for(lean_system, paper_problem.basis, weights).LEAN
+        assert not kernels_for(counted.system, counted.basis, weights).LEAN
+        for sensitivities in (True, False):
+            a, b = (run_sweep(problem, weights, lam, steps=32, tableau=tableau, record=True,
+                              sensitivities=sensitivities)
+                    for problem in (paper_problem, counted))
+            for field in ("x_T", "Z_T", "W", "xs"):
+                assert np.array_equal(getattr(a, field), getattr(b, field)), (inverse, field)
+            assert (a.length, a.energy) == (b.length, b.energy)
+
+
+def test_lean_stage_needs_a_stage():
+    with pytest.raises(ValueError, match="lean_stage=True needs a stage"):
+        planner.ControlAffineSystem(n=1, m=1, r=1, drift=None,
+                                    input_matrix=lambda x, p: np.ones((1, 1)),
+                                    output=lambda x, p: x.copy(), lean_stage=True)
