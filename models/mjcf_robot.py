@@ -23,6 +23,7 @@ from gljmpa.planner.system import ControlAffineSystem
 
 from . import floating_kinematics as fk
 from .mjcf_tree import Tree, tree_from_model
+from .reach import reach
 from .robot import RobotModel, register
 
 #: MJCF text a model may have at most (a saved plan stores it).
@@ -72,6 +73,7 @@ class MJCFRobot(RobotModel):
         set_ = object.__setattr__
         set_(self, "momentum", momentum)
         set_(self, "tree", tree)
+        set_(self, "reach", reach(tree))
         set_(self, "base_joints", tree.base_joints)
         set_(self, "arm_joints", tree.arm_joints)
         set_(self, "base_body", tree.base_body)
@@ -112,7 +114,8 @@ class MJCFRobot(RobotModel):
             stage=fk.planar_stage if planar else None,
             params=np.concatenate([tree.packed(), self.momentum]), state_labels=state,
             input_labels=tuple(f"{j}'" for j in tree.arm_joints), output_labels=outputs,
-            name=f"{self.name} ({tree.kind}, {tree.n_arm} joints)", model=self)
+            name=f"{self.name} ({tree.kind}, {tree.n_arm} joints)", model=self,
+            target_check=self.reach.check)
 
     @property
     def angular_momentum(self) -> float:

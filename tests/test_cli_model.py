@@ -48,6 +48,10 @@ def _copy_src(tmp_path, example: str | None):
     ('ee_site = "end_effector"\nspeed = 3\n', [], "unknown key\\(s\\) speed"),
     ('ee_site = "end_effector"\ntarget = [0, "a", 0]\n', [], "list of finite numbers"),
     ('ee_site = \n', [], "not valid TOML"),
+    ('ee_site = "end_effector"\ntarget = [0, 1.5, 0]\n', [],
+     "target end effector \\(1.5, 0\\) is at distance 1.5 m from the joint 'theta1', outside "
+     "the arm's reach \\[0.019, 1.219\\] m"),
+    ('ee_site = "end_effector"\n', ["--target", "0", "0.01", "0"], "outside the arm's reach"),
 ])
 def test_bad_model_input_is_named_before_planning(tmp_path, capsys, example, argv, message):
     xml = _copy_src(tmp_path, example)
