@@ -97,45 +97,12 @@ def sizes(p):
 
 @numba.njit(cache=True, nogil=True)
 def poses(x, p):
-    """Body frames (R (nb, 3, 3), o (nb, 3)) relative to the base's translation, the joints'
-    world axes and anchors (nj, 3), and the body of each joint."""
+    """Body frames (R (nb, 3, 3), o (nb, 3)) relative to the base's translation, and the joints'
+    world axes and anchors (nj, 3)."""
     kind, nb, nj, na, _ = sizes(p)
-    bodies = p[HEADER:HEADER + nb * BODY_ROW].reshape((nb, BODY_ROW))
-    joints = p[HEADER + nb * BODY_ROW:HEADER + nb * BODY_ROW + nj * JOINT_ROW].reshape(
-        (nj, JOINT_ROW))
-    R = np.empty((nb, 3, 3))
-    o = np.empty((nb, 3))
-    axes = np.zeros((nj, 3))
-    anchors = np.zeros((nj, 3))
-    j = 0
-    for b in range(nb):
-        parent = int(bodies[b, 0])
-        if parent < 0:
-            Rp, op = np.eye(3), np.zeros(3)
-        else:
-            Rp, op = R[parent], o[parent]
-        Rb = Rp @ quat_to_mat(bodies[b, 4:8])
-        ob = op + Rp @ bodies[b, 1:4]
-        while j < nj and int(joints[j, 0]) == b:
-            jtype, state = int(joints[j, 1]), int(joints[j, 9])
-            axis, jpos = joints[j, 2:5], joints[j, 5:8]
-            if jtype == 0:  # free: the base's orientation is its quaternion, position 0
-                Rb = quat_to_mat(x[0:4])
-                ob = np.zeros(3)
-                axes[j] = 0.0
-                anchors[j] = ob
-            elif jtype == HINGE:
-                anchor = ob + Rb @ jpos
-                axes[j] = Rb @ axis
-                anchors[j] = anchor
-                Rb = Rb @ axis_angle_mat(axis, x[state] - joints[j, 8])
-                ob = anchor - Rb @ jpos
-            else:  # the base's slides: translation is cyclic, left at qpos0
-                axes[j] = Rb @ axis
-                anchors[j] = ob
-            j += 1
-        R[b] = Rb
-        o[b] = ob
+    R, o = np.empty((nb, 3, 3)), np.empty((nb, 3))
+    axes, anchors = np.empty((nj, 3)), np.empty((nj, 3))
+    poses_into(x, p, R, o, axes, anchors, np.empty((3, 3)), np.empty((3, 3)))
     return R, o, axes, anchors
 
 
@@ -205,22 +172,9 @@ def mass_matrix(x, p):
 @numba.njit(cache=True, nogil=True)
 def momentum_matrix(x, p):
     """A (3, nv): the angular momentum about the centre of mass is A qvel (world frame)."""
-    com, inertia, Jv, Jw = body_jacobians(x, p)
-    nb = com.shape[0]
-    nv = Jv.shape[2]
-    bodies = p[HEADER:HEADER + nb * BODY_ROW].reshape((nb, BODY_ROW))
-    total = 0.0
-    c = np.zeros(3)
-    for b in range(nb):
-        total += bodies[b, 15]
-        c += bodies[b, 15] * com[b]
-    c /= total
-    A = np.zeros((3, nv))
-    for b in range(nb):
-        m, r = bodies[b, 15], com[b] - c
-        skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-        A += m * (skew @ Jv[b]) + inertia[b] @ Jw[b]
-    return A
+    ws = workspace(p)
+    momentum_into(x, p, ws)
+    return ws[6]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -228,7 +182,9 @@ def _planar_fg(K, a3, fx, gx):
     """Planar f = a3 K / (K·K) and g = [−K_θ / K_φ; I] from the momentum row K, into the
     buffers."""
     n = K.size
-    kk = K @ K
+    kk = 0.0
+    for i in range(n):
+        kk += K[i] * K[i]
     for i in range(n):
         fx[i] = K[i] * (a3 / kk)
     gx[:, :] = 0.0
@@ -237,24 +193,264 @@ def _planar_fg(K, a3, fx, gx):
         gx[i, i - 1] = 1.0
 
 
+# -- the tree walk into buffers --------------------------------------------------------------
+#
+# The reduced model is evaluated 2n + 2 times per RK stage (f, g and A by central differences
+# for a spatial robot), so the walk below writes into buffers the caller allocates once and does
+# its 3×3 algebra in loops: numba's small-array temporaries and the reference counts of their
+# views, not the arithmetic, were most of its time.
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _quat_into(q0, q1, q2, q3, T):
+    """T = the rotation matrix of the quaternion (q0, q1, q2, q3), normalised first."""
+    s = 1.0 / math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+    w, x, y, z = q0 * s, q1 * s, q2 * s, q3 * s
+    T[0, 0] = 1 - 2 * (y * y + z * z)
+    T[0, 1] = 2 * (x * y - w * z)
+    T[0, 2] = 2 * (x * z + w * y)
+    T[1, 0] = 2 * (x * y + w * z)
+    T[1, 1] = 1 - 2 * (x * x + z * z)
+    T[1, 2] = 2 * (y * z - w * x)
+    T[2, 0] = 2 * (x * z - w * y)
+    T[2, 1] = 2 * (y * z + w * x)
+    T[2, 2] = 1 - 2 * (x * x + y * y)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _axis_angle_into(x, y, z, angle, T):
+    """T = the rotation by ``angle`` about the unit vector (x, y, z) (Rodrigues)."""
+    c, s = math.cos(angle), math.sin(angle)
+    t = 1.0 - c
+    T[0, 0] = c + x * x * t
+    T[0, 1] = x * y * t - z * s
+    T[0, 2] = x * z * t + y * s
+    T[1, 0] = y * x * t + z * s
+    T[1, 1] = c + y * y * t
+    T[1, 2] = y * z * t - x * s
+    T[2, 0] = z * x * t - y * s
+    T[2, 1] = z * y * t + x * s
+    T[2, 2] = c + z * z * t
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _times_into(R, b, T, U):
+    """R[b] = R[b] T (U: scratch)."""
+    for i in range(3):
+        for k in range(3):
+            U[i, k] = R[b, i, 0] * T[0, k] + R[b, i, 1] * T[1, k] + R[b, i, 2] * T[2, k]
+    for i in range(3):
+        for k in range(3):
+            R[b, i, k] = U[i, k]
+
+
+@numba.njit(cache=True, nogil=True)
+def poses_into(x, p, R, o, axes, anchors, T, U):
+    """:func:`poses` into the buffers R (nb, 3, 3), o (nb, 3), axes, anchors (nj, 3); T, U
+    (3, 3) scratch."""
+    nb, nj = int(p[1]), int(p[2])
+    j = 0
+    for b in range(nb):
+        row = HEADER + b * BODY_ROW
+        parent = int(p[row])
+        # R_b = R_parent Q(body_quat), o_b = o_parent + R_parent body_pos
+        _quat_into(p[row + 4], p[row + 5], p[row + 6], p[row + 7], T)
+        for i in range(3):
+            if parent < 0:
+                for k in range(3):
+                    R[b, i, k] = T[i, k]
+                o[b, i] = p[row + 1 + i]
+            else:
+                for k in range(3):
+                    R[b, i, k] = (R[parent, i, 0] * T[0, k] + R[parent, i, 1] * T[1, k]
+                                  + R[parent, i, 2] * T[2, k])
+                o[b, i] = o[parent, i] + (R[parent, i, 0] * p[row + 1]
+                                          + R[parent, i, 1] * p[row + 2]
+                                          + R[parent, i, 2] * p[row + 3])
+        while j < nj and int(p[HEADER + nb * BODY_ROW + j * JOINT_ROW]) == b:
+            jr = HEADER + nb * BODY_ROW + j * JOINT_ROW
+            jtype, state = int(p[jr + 1]), int(p[jr + 9])
+            if jtype == 0:  # free: the base's orientation is its quaternion, position 0
+                _quat_into(x[0], x[1], x[2], x[3], T)
+                for i in range(3):
+                    for k in range(3):
+                        R[b, i, k] = T[i, k]
+                    o[b, i] = 0.0
+                    axes[j, i] = 0.0
+                    anchors[j, i] = 0.0
+            elif jtype == HINGE:
+                for i in range(3):
+                    anchors[j, i] = o[b, i] + (R[b, i, 0] * p[jr + 5] + R[b, i, 1] * p[jr + 6]
+                                               + R[b, i, 2] * p[jr + 7])
+                    axes[j, i] = (R[b, i, 0] * p[jr + 2] + R[b, i, 1] * p[jr + 3]
+                                  + R[b, i, 2] * p[jr + 4])
+                _axis_angle_into(p[jr + 2], p[jr + 3], p[jr + 4], x[state] - p[jr + 8], T)
+                _times_into(R, b, T, U)
+                for i in range(3):
+                    o[b, i] = anchors[j, i] - (R[b, i, 0] * p[jr + 5] + R[b, i, 1] * p[jr + 6]
+                                               + R[b, i, 2] * p[jr + 7])
+            else:  # the base's slides: translation is cyclic, left at qpos0
+                for i in range(3):
+                    axes[j, i] = (R[b, i, 0] * p[jr + 2] + R[b, i, 1] * p[jr + 3]
+                                  + R[b, i, 2] * p[jr + 4])
+                    anchors[j, i] = o[b, i]
+            j += 1
+
+
+@numba.njit(cache=True, nogil=True)
+def workspace(p):
+    """Buffers for :func:`momentum_into` and :func:`reduced_into`, allocated once per caller:
+    (R, o, axes, anchors, com, world inertias, A (3, nv), K, T, U)."""
+    kind, nb, nj, na, nv = sizes(p)
+    return (np.empty((nb, 3, 3)), np.empty((nb, 3)), np.empty((nj, 3)), np.empty((nj, 3)),
+            np.empty((nb, 3)), np.empty((nb, 3, 3)), np.empty((3, nv)), np.empty(1 + na),
+            np.empty((3, 3)), np.empty((3, 3)))
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _add_column(A, col, m, r, v, Iw, b, w0, w1, w2):
+    """A[:, col] += m r × v + I_b w (the momentum of body b moving with J_v = v, J_ω = w)."""
+    A[0, col] += m * (r[1] * v[2] - r[2] * v[1]) + Iw[b, 0, 0] * w0 + Iw[b, 0, 1] * w1 \
+        + Iw[b, 0, 2] * w2
+    A[1, col] += m * (r[2] * v[0] - r[0] * v[2]) + Iw[b, 1, 0] * w0 + Iw[b, 1, 1] * w1 \
+        + Iw[b, 1, 2] * w2
+    A[2, col] += m * (r[0] * v[1] - r[1] * v[0]) + Iw[b, 2, 0] * w0 + Iw[b, 2, 1] * w1 \
+        + Iw[b, 2, 2] * w2
+
+
+@numba.njit(cache=True, nogil=True)
+def momentum_into(x, p, ws):
+    """:func:`momentum_matrix` into ``ws``'s A (module docstring: L = Σ_b m_b (c_b − c) ×
+    (J_v,b ν) + I_b J_ω,b ν = A ν, column by column over the joints that move each body)."""
+    R, o, axes, anchors, com, Iw, A, K, T, U = ws
+    kind, nb, nj, na, nv = sizes(p)
+    poses_into(x, p, R, o, axes, anchors, T, U)
+    J0 = HEADER + nb * BODY_ROW
+    base = 0
+    for j in range(nj):
+        if p[J0 + j * JOINT_ROW + 10] == 0.0:
+            base = int(p[J0 + j * JOINT_ROW])
+    total, c0, c1, c2 = 0.0, 0.0, 0.0, 0.0
+    for b in range(nb):
+        row = HEADER + b * BODY_ROW
+        for i in range(3):
+            com[b, i] = o[b, i] + (R[b, i, 0] * p[row + 8] + R[b, i, 1] * p[row + 9]
+                                   + R[b, i, 2] * p[row + 10])
+        # I_b = R_i diag(I) R_iᵀ with R_i = R_b Q(iquat)
+        _quat_into(p[row + 11], p[row + 12], p[row + 13], p[row + 14], T)
+        for i in range(3):
+            for k in range(3):
+                U[i, k] = R[b, i, 0] * T[0, k] + R[b, i, 1] * T[1, k] + R[b, i, 2] * T[2, k]
+        for i in range(3):
+            for k in range(3):
+                Iw[b, i, k] = (U[i, 0] * p[row + 16] * U[k, 0] + U[i, 1] * p[row + 17] * U[k, 1]
+                               + U[i, 2] * p[row + 18] * U[k, 2])
+        m = p[row + 15]
+        total += m
+        c0 += m * com[b, 0]
+        c1 += m * com[b, 1]
+        c2 += m * com[b, 2]
+    c0, c1, c2 = c0 / total, c1 / total, c2 / total
+    for i in range(3):
+        for k in range(nv):
+            A[i, k] = 0.0
+    r = np.empty(3)
+    v = np.empty(3)
+    for b in range(nb):
+        m = p[HEADER + b * BODY_ROW + 15]
+        r[0], r[1], r[2] = com[b, 0] - c0, com[b, 1] - c1, com[b, 2] - c2
+        a = b
+        while a >= 0:
+            for j in range(nj):
+                jr = J0 + j * JOINT_ROW
+                if int(p[jr]) != a:
+                    continue
+                jtype = int(p[jr + 1])
+                if p[jr + 10] == 1.0 or jtype == HINGE:  # a hinge, the arm's or planar base's
+                    if p[jr + 10] == 1.0:
+                        col = (3 if kind == PLANAR else 6) + int(p[jr + 9]) - (
+                            1 if kind == PLANAR else 4)
+                    else:
+                        col = 2
+                    d0, d1, d2 = (com[b, 0] - anchors[j, 0], com[b, 1] - anchors[j, 1],
+                                  com[b, 2] - anchors[j, 2])
+                    w0, w1, w2 = axes[j, 0], axes[j, 1], axes[j, 2]
+                    v[0], v[1], v[2] = w1 * d2 - w2 * d1, w2 * d0 - w0 * d2, w0 * d1 - w1 * d0
+                    _add_column(A, col, m, r, v, Iw, b, w0, w1, w2)
+                elif jtype == 0:  # free joint: v (world), ω (base frame)
+                    d0, d1, d2 = com[b, 0] - o[base, 0], com[b, 1] - o[base, 1], \
+                        com[b, 2] - o[base, 2]
+                    for k in range(3):
+                        v[0], v[1], v[2] = 0.0, 0.0, 0.0
+                        v[k] = 1.0
+                        _add_column(A, k, m, r, v, Iw, b, 0.0, 0.0, 0.0)
+                        w0, w1, w2 = R[base, 0, k], R[base, 1, k], R[base, 2, k]
+                        v[0], v[1], v[2] = w1 * d2 - w2 * d1, w2 * d0 - w0 * d2, \
+                            w0 * d1 - w1 * d0
+                        _add_column(A, 3 + k, m, r, v, Iw, b, w0, w1, w2)
+                else:  # a slide of the planar base: column 0 or 1
+                    col = 0 if j == 0 or int(p[jr - JOINT_ROW]) != a else 1
+                    v[0], v[1], v[2] = axes[j, 0], axes[j, 1], axes[j, 2]
+                    _add_column(A, col, m, r, v, Iw, b, 0.0, 0.0, 0.0)
+            a = int(p[HEADER + a * BODY_ROW])
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _solve3(M, b0, b1, b2):
+    """M⁻¹ (b0, b1, b2) for a 3×3 M, by its adjugate."""
+    c00 = M[1, 1] * M[2, 2] - M[1, 2] * M[2, 1]
+    c01 = M[1, 2] * M[2, 0] - M[1, 0] * M[2, 2]
+    c02 = M[1, 0] * M[2, 1] - M[1, 1] * M[2, 0]
+    det = M[0, 0] * c00 + M[0, 1] * c01 + M[0, 2] * c02
+    c10 = M[0, 2] * M[2, 1] - M[0, 1] * M[2, 2]
+    c11 = M[0, 0] * M[2, 2] - M[0, 2] * M[2, 0]
+    c12 = M[0, 1] * M[2, 0] - M[0, 0] * M[2, 1]
+    c20 = M[0, 1] * M[1, 2] - M[0, 2] * M[1, 1]
+    c21 = M[0, 2] * M[1, 0] - M[0, 0] * M[1, 2]
+    c22 = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
+    return ((c00 * b0 + c10 * b1 + c20 * b2) / det, (c01 * b0 + c11 * b1 + c21 * b2) / det,
+            (c02 * b0 + c12 * b1 + c22 * b2) / det)
+
+
+@numba.njit(cache=True, nogil=True)
+def reduced_into(x, p, ws, nu0, W):
+    """(M#(x) a, W(x)) in the velocity ν (module docstring) into ``nu0`` (nν,), ``W`` (nν, na)."""
+    kind, nb, nj, na, nv = sizes(p)
+    momentum_into(x, p, ws)
+    A, K, T = ws[6], ws[7], ws[8]
+    end = HEADER + nb * BODY_ROW + nj * JOINT_ROW
+    if kind == PLANAR:
+        for i in range(1 + na):
+            K[i] = A[2, 2 + i]  # φ', θ' columns, z row
+        _planar_fg(K, p[end], nu0, W)
+        return
+    # spatial: A_r = A[:, 3:] (ω, θ'); ν0 = A_rᵀ (A_r A_rᵀ)⁻¹ a, W = [−A_b⁻¹ A_θ; I]
+    for i in range(3):
+        for k in range(3):
+            acc = 0.0
+            for col in range(3 + na):
+                acc += A[i, 3 + col] * A[k, 3 + col]
+            T[i, k] = acc
+    y0, y1, y2 = _solve3(T, p[end], p[end + 1], p[end + 2])
+    for col in range(3 + na):
+        nu0[col] = A[0, 3 + col] * y0 + A[1, 3 + col] * y1 + A[2, 3 + col] * y2
+    for i in range(3):
+        for k in range(3):
+            T[i, k] = A[i, 3 + k]
+    for col in range(na):
+        w0, w1, w2 = _solve3(T, A[0, 6 + col], A[1, 6 + col], A[2, 6 + col])
+        W[0, col], W[1, col], W[2, col] = -w0, -w1, -w2
+        for i in range(na):
+            W[3 + i, col] = 1.0 if i == col else 0.0
+
+
 @numba.njit(cache=True, nogil=True)
 def _reduced(x, p):
     """(M#(x) a, W(x)) in the velocity ν (module docstring)."""
     kind, nb, nj, na, nv = sizes(p)
-    A = momentum_matrix(x, p)
-    end = HEADER + nb * BODY_ROW + nj * JOINT_ROW
-    if kind == PLANAR:
-        nu0, W = np.empty(1 + na), np.empty((1 + na, na))
-        _planar_fg(np.ascontiguousarray(A[2, 2:]), p[end], nu0, W)  # φ', θ' columns, z row
-        return nu0, W
-    Ar = np.ascontiguousarray(A[:, 3:])  # ω (base frame), θ' columns
-    a = p[end:end + 3]
-    nu0 = Ar.T @ np.linalg.solve(Ar @ Ar.T, a)
-    W = np.zeros((3 + na, na))
-    W[:3, :] = -np.linalg.solve(np.ascontiguousarray(Ar[:, :3]),
-                                np.ascontiguousarray(Ar[:, 3:]))
-    for i in range(na):
-        W[3 + i, i] = 1.0
+    size = (1 if kind == PLANAR else 3) + na
+    nu0, W = np.empty(size), np.empty((size, na))
+    reduced_into(x, p, workspace(p), nu0, W)
     return nu0, W
 
 
@@ -272,9 +468,24 @@ def _in_state(x, p, v):
     if int(p[0]) == PLANAR:
         return v
     out = np.empty((x.shape[0],) + v.shape[1:])
-    out[:4] = _quat_rate(x[0:4]) @ np.ascontiguousarray(v[:3])
-    out[4:] = v[3:]
+    flat_v = v.reshape((v.shape[0], -1))
+    flat = out.reshape((out.shape[0], -1))
+    _spatial_rows(x, flat_v, flat)
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _spatial_rows(x, v, out):
+    """out = [E(q) v[:3]; v[3:]] column by column, q' = ½ q ⊗ (0, ω) written out."""
+    q0, q1, q2, q3 = x[0], x[1], x[2], x[3]
+    for col in range(v.shape[1]):
+        w0, w1, w2 = v[0, col], v[1, col], v[2, col]
+        out[0, col] = 0.5 * (-q1 * w0 - q2 * w1 - q3 * w2)
+        out[1, col] = 0.5 * (q0 * w0 - q3 * w1 + q2 * w2)
+        out[2, col] = 0.5 * (q3 * w0 + q0 * w1 - q1 * w2)
+        out[3, col] = 0.5 * (-q2 * w0 + q1 * w1 + q0 * w2)
+        for i in range(3, v.shape[0]):
+            out[1 + i, col] = v[i, col]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -340,20 +551,72 @@ def output(x, p):
 
 
 @numba.njit(cache=True, nogil=True)
-def state_jacobian(x, u, p):
-    """A(x, u) = ∂(f + g u)/∂x by central differences, step ε^(1/3) max(1, |x_j|): accurate to
-    about 4e-11 relative (gljmpa.planner.system); a module function, so kernels are cached."""
+def _rate_into(x, u, p, ws, nu0, W, out):
+    """f(x) + g(x) u into ``out`` (state coordinates), over the buffers."""
+    reduced_into(x, p, ws, nu0, W)
+    size, na = W.shape
+    if int(p[0]) == PLANAR:
+        for i in range(size):
+            acc = nu0[i]
+            for k in range(na):
+                acc += W[i, k] * u[k]
+            out[i] = acc
+        return
+    w0, w1, w2 = nu0[0], nu0[1], nu0[2]  # ω, then q' = ½ q ⊗ (0, ω)
+    for k in range(na):
+        w0 += W[0, k] * u[k]
+        w1 += W[1, k] * u[k]
+        w2 += W[2, k] * u[k]
+    q0, q1, q2, q3 = x[0], x[1], x[2], x[3]
+    out[0] = 0.5 * (-q1 * w0 - q2 * w1 - q3 * w2)
+    out[1] = 0.5 * (q0 * w0 - q3 * w1 + q2 * w2)
+    out[2] = 0.5 * (q3 * w0 + q0 * w1 - q1 * w2)
+    out[3] = 0.5 * (-q2 * w0 + q1 * w1 + q0 * w2)
+    for i in range(na):
+        acc = nu0[3 + i]
+        for k in range(na):
+            acc += W[3 + i, k] * u[k]
+        out[4 + i] = acc
+
+
+@numba.njit(cache=True, nogil=True)
+def _rate_jacobian_into(x, u, p, ws, nu0, W, Ax):
+    """A(x, u) = ∂(f + g u)/∂x into ``Ax`` by central differences, step ε^(1/3) max(1, |x_j|):
+    accurate to about 4e-11 relative (gljmpa.planner.system)."""
     n = x.size
-    out = np.empty((n, n))
+    fp, fm = np.empty(n), np.empty(n)
     xp, xm = x.copy(), x.copy()
     for j in range(n):
         h = FD_STEP * max(1.0, abs(x[j]))
         xp[j], xm[j] = x[j] + h, x[j] - h
-        fp, fm = _rate(xp, u, p), _rate(xm, u, p)
+        _rate_into(xp, u, p, ws, nu0, W, fp)
+        _rate_into(xm, u, p, ws, nu0, W, fm)
         for i in range(n):
-            out[i, j] = (fp[i] - fm[i]) / (xp[j] - xm[j])
+            Ax[i, j] = (fp[i] - fm[i]) / (xp[j] - xm[j])
         xp[j], xm[j] = x[j], x[j]
+
+
+@numba.njit(cache=True, nogil=True)
+def state_jacobian(x, u, p):
+    """A(x, u) = ∂(f + g u)/∂x by central differences (:func:`_rate_jacobian_into`); a module
+    function, so kernels are cached."""
+    size = (1 if int(p[0]) == PLANAR else 3) + u.size  # ν
+    out = np.empty((x.size, x.size))
+    _rate_jacobian_into(x, u, p, workspace(p), np.empty(size), np.empty((size, u.size)), out)
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def spatial_stage(x, u, p, fx, gx, Ax):
+    """f(x), g(x) and A(x, u) of a spatial robot into the buffers over one workspace: the
+    sweep's fused stage (the same numbers as drift, input_matrix and state_jacobian)."""
+    n, na = x.size, u.size
+    ws = workspace(p)
+    nu0, W = np.empty(3 + na), np.empty((3 + na, na))
+    reduced_into(x, p, ws, nu0, W)
+    _spatial_rows(x, nu0.reshape((3 + na, 1)), fx.reshape((n, 1)))
+    _spatial_rows(x, W, gx)
+    _rate_jacobian_into(x, u, p, ws, nu0, W, Ax)
 
 
 @numba.njit(cache=True, nogil=True)

@@ -105,13 +105,13 @@ class MJCFRobot(RobotModel):
                  else ("q_w", "q_x", "q_y", "q_z", *tree.arm_joints))
         outputs = (("φ", "x_e", "y_e") if planar
                    else ("r_x", "r_y", "r_z", "x_e", "y_e", "z_e"))
-        # Planar robots: exact Jacobians and a fused stage; spatial: central differences.
+        # Planar robots: exact Jacobians; spatial: central differences; both a fused stage.
         return ControlAffineSystem(
             n=n, m=tree.n_arm, r=3 if planar else 6, drift=fk.drift,
             input_matrix=fk.input_matrix, output=fk.output,
             state_jacobian=fk.planar_state_jacobian if planar else fk.state_jacobian,
             output_jacobian=fk.planar_output_jacobian if planar else fk.output_jacobian,
-            stage=fk.planar_stage if planar else None,
+            stage=fk.planar_stage if planar else fk.spatial_stage,
             params=np.concatenate([tree.packed(), self.momentum]), state_labels=state,
             input_labels=tuple(f"{j}'" for j in tree.arm_joints), output_labels=outputs,
             name=f"{self.name} ({tree.kind}, {tree.n_arm} joints)", model=self,

@@ -194,3 +194,29 @@ def test_the_src_jacobians_through_the_generic_path_are_model_17s():
         C = src_robot.output_jacobian(x, hand)
         assert np.max(np.abs(fk.planar_output_jacobian(x, p) - C)) <= 1e-12 * np.max(
             np.abs(C))
+
+
+@pytest.mark.parametrize("seed,kind,links", [(11, "spatial", 3), (12, "spatial", 7),
+                                             (13, "planar", 4)])
+def test_the_fused_stage_gives_f_g_and_a(seed, kind, links):
+    """The sweep's stage equals drift, input_matrix and the state Jacobian called one by one:
+    to the bit for a spatial robot (one workspace, the same operations); to round-off for a
+    planar one (its stage takes K from the closed form of planar_terms)."""
+    model = random_robot(seed, kind, links)
+    tree = tree_from_model(model, "ee")
+    rng = np.random.default_rng(seed)
+    p = np.concatenate([tree.packed(), rng.normal(size=1 if kind == "planar" else 3)])
+    stage = fk.planar_stage if kind == "planar" else fk.spatial_stage
+    jacobian = fk.planar_state_jacobian if kind == "planar" else fk.state_jacobian
+    check = (np.testing.assert_array_equal if kind == "spatial" else
+             lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-16))
+    for _ in range(3):
+        x = (rng.uniform(-3, 3, 1 + links) if kind == "planar"
+             else np.concatenate([_unit(rng.normal(size=4)), rng.uniform(-3, 3, links)]))
+        u = rng.normal(size=links)
+        n = x.size
+        fx, gx, Ax = np.empty(n), np.empty((n, links)), np.empty((n, n))
+        stage(x, u, p, fx, gx, Ax)
+        check(fx, fk.drift(x, p))
+        check(gx, fk.input_matrix(x, p))
+        check(Ax, jacobian(x, u, p))
