@@ -43,6 +43,11 @@ from .mjcf_tree import BODY_ROW, HEADER, JOINT_ROW, PLANAR
 
 HINGE = 3
 
+# The functions ``*_into`` and the fused stages allocate nothing and are compiled without
+# numba's reference counting (_nrt=False): otherwise every array passed to them, the
+# workspace's two dozen included, costs an atomic increment and decrement per call, which was
+# most of a spatial stage's time. They only read and write arrays their callers own.
+
 
 @numba.njit(cache=True, nogil=True)
 def quat_to_mat(q):
@@ -174,10 +179,10 @@ def momentum_matrix(x, p):
     """A (3, nv): the angular momentum about the centre of mass is A qvel (world frame)."""
     ws = workspace(p)
     momentum_into(x, p, ws)
-    return ws[6]
+    return ws[WS_A]
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, _nrt=False)
 def _planar_fg(K, a3, fx, gx):
     """Planar f = a3 K / (K·K) and g = [−K_θ / K_φ; I] from the momentum row K, into the
     buffers."""
@@ -187,7 +192,9 @@ def _planar_fg(K, a3, fx, gx):
         kk += K[i] * K[i]
     for i in range(n):
         fx[i] = K[i] * (a3 / kk)
-    gx[:, :] = 0.0
+    for i in range(n):
+        for k in range(n - 1):
+            gx[i, k] = 0.0
     for i in range(1, n):
         gx[0, i - 1] = -K[i] / K[0]
         gx[i, i - 1] = 1.0
@@ -244,7 +251,7 @@ def _times_into(R, b, T, U):
             R[b, i, k] = U[i, k]
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, _nrt=False)
 def poses_into(x, p, R, o, axes, anchors, T, U):
     """:func:`poses` into the buffers R (nb, 3, 3), o (nb, 3), axes, anchors (nj, 3); T, U
     (3, 3) scratch."""
@@ -299,12 +306,51 @@ def poses_into(x, p, R, o, axes, anchors, T, U):
 
 @numba.njit(cache=True, nogil=True)
 def workspace(p):
-    """Buffers for :func:`momentum_into` and :func:`reduced_into`, allocated once per caller:
-    (R, o, axes, anchors, com, world inertias, A (3, nv), K, T, U)."""
+    """Every buffer the functions ``*_into`` and the fused stages use, allocated once per
+    caller (the sweep: once per sweep, :func:`stage_workspace`). Fields by index: see
+    ``WS_*``. The planar hinge map (the joint row of the state's hinge k) and which bodies each
+    hinge moves depend on the tree only and are filled here."""
     kind, nb, nj, na, nv = sizes(p)
+    n = (1 if kind == PLANAR else 4) + na  # the state
+    nu = (1 if kind == PLANAR else 3) + na  # ν
+    J0 = HEADER + nb * BODY_ROW
+    row = np.zeros(1 + na, dtype=np.int64)
+    moves = np.zeros((1 + na, nb), dtype=np.bool_)
+    if kind == PLANAR:
+        for j in range(nj):
+            if int(p[J0 + j * JOINT_ROW + 1]) == HINGE:
+                row[int(p[J0 + j * JOINT_ROW + 9])] = j
+        for k in range(1 + na):
+            jb = int(p[J0 + row[k] * JOINT_ROW])
+            for b in range(nb):
+                a = b
+                while a >= 0:
+                    if a == jb:
+                        moves[k, b] = True
+                        break
+                    a = int(p[HEADER + a * BODY_ROW])
+    carries = np.zeros((nj, nb), dtype=np.bool_)  # joint j's body is b or an ancestor of b
+    for j in range(nj):
+        jb = int(p[J0 + j * JOINT_ROW])
+        for b in range(nb):
+            a = b
+            while a >= 0:
+                if a == jb:
+                    carries[j, b] = True
+                    break
+                a = int(p[HEADER + a * BODY_ROW])
     return (np.empty((nb, 3, 3)), np.empty((nb, 3)), np.empty((nj, 3)), np.empty((nj, 3)),
             np.empty((nb, 3)), np.empty((nb, 3, 3)), np.empty((3, nv)), np.empty(1 + na),
-            np.empty((3, 3)), np.empty((3, 3)))
+            np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(nu),
+            np.empty((nu, na)), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
+            row, moves, np.empty(nb), np.empty(1 + na), np.empty((1 + na, 1 + na)),
+            np.empty((nb, 2)), np.empty(2), np.empty((2, 1 + na)), carries)
+
+
+# workspace fields: poses, momentum, reduced model, differences, planar terms
+(WS_R, WS_O, WS_AXES, WS_ANCHORS, WS_COM, WS_IW, WS_A, WS_K, WS_T, WS_U, WS_R3, WS_V3,
+ WS_NU0, WS_W, WS_FP, WS_FM, WS_XP, WS_XM, WS_ROW, WS_MOVES, WS_IZZ, WS_SIGN, WS_DK, WS_DC,
+ WS_E, WS_DE, WS_CARRIES) = range(27)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -318,11 +364,12 @@ def _add_column(A, col, m, r, v, Iw, b, w0, w1, w2):
         + Iw[b, 2, 2] * w2
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, _nrt=False)
 def momentum_into(x, p, ws):
     """:func:`momentum_matrix` into ``ws``'s A (module docstring: L = Σ_b m_b (c_b − c) ×
     (J_v,b ν) + I_b J_ω,b ν = A ν, column by column over the joints that move each body)."""
-    R, o, axes, anchors, com, Iw, A, K, T, U = ws
+    R, o, axes, anchors, com, Iw, A = ws[0], ws[1], ws[2], ws[3], ws[4], ws[5], ws[6]
+    T, U, r, v = ws[WS_T], ws[WS_U], ws[WS_R3], ws[WS_V3]
     kind, nb, nj, na, nv = sizes(p)
     poses_into(x, p, R, o, axes, anchors, T, U)
     J0 = HEADER + nb * BODY_ROW
@@ -354,45 +401,41 @@ def momentum_into(x, p, ws):
     for i in range(3):
         for k in range(nv):
             A[i, k] = 0.0
-    r = np.empty(3)
-    v = np.empty(3)
-    for b in range(nb):
-        m = p[HEADER + b * BODY_ROW + 15]
-        r[0], r[1], r[2] = com[b, 0] - c0, com[b, 1] - c1, com[b, 2] - c2
-        a = b
-        while a >= 0:
-            for j in range(nj):
-                jr = J0 + j * JOINT_ROW
-                if int(p[jr]) != a:
-                    continue
-                jtype = int(p[jr + 1])
-                if p[jr + 10] == 1.0 or jtype == HINGE:  # a hinge, the arm's or planar base's
-                    if p[jr + 10] == 1.0:
-                        col = (3 if kind == PLANAR else 6) + int(p[jr + 9]) - (
-                            1 if kind == PLANAR else 4)
-                    else:
-                        col = 2
-                    d0, d1, d2 = (com[b, 0] - anchors[j, 0], com[b, 1] - anchors[j, 1],
-                                  com[b, 2] - anchors[j, 2])
-                    w0, w1, w2 = axes[j, 0], axes[j, 1], axes[j, 2]
-                    v[0], v[1], v[2] = w1 * d2 - w2 * d1, w2 * d0 - w0 * d2, w0 * d1 - w1 * d0
-                    _add_column(A, col, m, r, v, Iw, b, w0, w1, w2)
-                elif jtype == 0:  # free joint: v (world), ω (base frame)
-                    d0, d1, d2 = com[b, 0] - o[base, 0], com[b, 1] - o[base, 1], \
-                        com[b, 2] - o[base, 2]
-                    for k in range(3):
-                        v[0], v[1], v[2] = 0.0, 0.0, 0.0
-                        v[k] = 1.0
-                        _add_column(A, k, m, r, v, Iw, b, 0.0, 0.0, 0.0)
-                        w0, w1, w2 = R[base, 0, k], R[base, 1, k], R[base, 2, k]
-                        v[0], v[1], v[2] = w1 * d2 - w2 * d1, w2 * d0 - w0 * d2, \
-                            w0 * d1 - w1 * d0
-                        _add_column(A, 3 + k, m, r, v, Iw, b, w0, w1, w2)
-                else:  # a slide of the planar base: column 0 or 1
-                    col = 0 if j == 0 or int(p[jr - JOINT_ROW]) != a else 1
-                    v[0], v[1], v[2] = axes[j, 0], axes[j, 1], axes[j, 2]
-                    _add_column(A, col, m, r, v, Iw, b, 0.0, 0.0, 0.0)
-            a = int(p[HEADER + a * BODY_ROW])
+    carries = ws[WS_CARRIES]
+    for j in range(nj):  # column by column, the bodies in order (as MuJoCo's cdof)
+        jr = J0 + j * JOINT_ROW
+        jtype = int(p[jr + 1])
+        for b in range(nb):
+            if not carries[j, b]:
+                continue
+            m = p[HEADER + b * BODY_ROW + 15]
+            r[0], r[1], r[2] = com[b, 0] - c0, com[b, 1] - c1, com[b, 2] - c2
+            if p[jr + 10] == 1.0 or jtype == HINGE:  # a hinge, the arm's or planar base's
+                if p[jr + 10] == 1.0:
+                    col = (3 if kind == PLANAR else 6) + int(p[jr + 9]) - (
+                        1 if kind == PLANAR else 4)
+                else:
+                    col = 2
+                d0, d1, d2 = (com[b, 0] - anchors[j, 0], com[b, 1] - anchors[j, 1],
+                              com[b, 2] - anchors[j, 2])
+                w0, w1, w2 = axes[j, 0], axes[j, 1], axes[j, 2]
+                v[0], v[1], v[2] = w1 * d2 - w2 * d1, w2 * d0 - w0 * d2, w0 * d1 - w1 * d0
+                _add_column(A, col, m, r, v, Iw, b, w0, w1, w2)
+            elif jtype == 0:  # free joint: v (world), ω (base frame)
+                d0, d1, d2 = com[b, 0] - o[base, 0], com[b, 1] - o[base, 1], \
+                    com[b, 2] - o[base, 2]
+                for k in range(3):
+                    v[0], v[1], v[2] = 0.0, 0.0, 0.0
+                    v[k] = 1.0
+                    _add_column(A, k, m, r, v, Iw, b, 0.0, 0.0, 0.0)
+                    w0, w1, w2 = R[base, 0, k], R[base, 1, k], R[base, 2, k]
+                    v[0], v[1], v[2] = w1 * d2 - w2 * d1, w2 * d0 - w0 * d2, \
+                        w0 * d1 - w1 * d0
+                    _add_column(A, 3 + k, m, r, v, Iw, b, w0, w1, w2)
+            else:  # a slide of the planar base: column 0 or 1
+                col = 0 if j == 0 or int(p[jr - JOINT_ROW]) != int(p[jr]) else 1
+                v[0], v[1], v[2] = axes[j, 0], axes[j, 1], axes[j, 2]
+                _add_column(A, col, m, r, v, Iw, b, 0.0, 0.0, 0.0)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -412,12 +455,12 @@ def _solve3(M, b0, b1, b2):
             (c02 * b0 + c12 * b1 + c22 * b2) / det)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, _nrt=False)
 def reduced_into(x, p, ws, nu0, W):
     """(M#(x) a, W(x)) in the velocity ν (module docstring) into ``nu0`` (nν,), ``W`` (nν, na)."""
     kind, nb, nj, na, nv = sizes(p)
     momentum_into(x, p, ws)
-    A, K, T = ws[6], ws[7], ws[8]
+    A, K, T = ws[WS_A], ws[WS_K], ws[WS_T]
     end = HEADER + nb * BODY_ROW + nj * JOINT_ROW
     if kind == PLANAR:
         for i in range(1 + na):
@@ -474,16 +517,20 @@ def _in_state(x, p, v):
     return out
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _q_rate(x, w0, w1, w2):
+    """q' = ½ q ⊗ (0, ω) for the state's quaternion q = x[:4] and ω in the base frame."""
+    q0, q1, q2, q3 = x[0], x[1], x[2], x[3]
+    return (0.5 * (-q1 * w0 - q2 * w1 - q3 * w2), 0.5 * (q0 * w0 - q3 * w1 + q2 * w2),
+            0.5 * (q3 * w0 + q0 * w1 - q1 * w2), 0.5 * (-q2 * w0 + q1 * w1 + q0 * w2))
+
+
 @numba.njit(cache=True, nogil=True)
 def _spatial_rows(x, v, out):
-    """out = [E(q) v[:3]; v[3:]] column by column, q' = ½ q ⊗ (0, ω) written out."""
-    q0, q1, q2, q3 = x[0], x[1], x[2], x[3]
+    """out = [E(q) v[:3]; v[3:]] column by column."""
     for col in range(v.shape[1]):
-        w0, w1, w2 = v[0, col], v[1, col], v[2, col]
-        out[0, col] = 0.5 * (-q1 * w0 - q2 * w1 - q3 * w2)
-        out[1, col] = 0.5 * (q0 * w0 - q3 * w1 + q2 * w2)
-        out[2, col] = 0.5 * (q3 * w0 + q0 * w1 - q1 * w2)
-        out[3, col] = 0.5 * (-q2 * w0 + q1 * w1 + q0 * w2)
+        out[0, col], out[1, col], out[2, col], out[3, col] = _q_rate(x, v[0, col], v[1, col],
+                                                                     v[2, col])
         for i in range(3, v.shape[0]):
             out[1 + i, col] = v[i, col]
 
@@ -550,7 +597,7 @@ def output(x, p):
 
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, _nrt=False)
 def _rate_into(x, u, p, ws, nu0, W, out):
     """f(x) + g(x) u into ``out`` (state coordinates), over the buffers."""
     reduced_into(x, p, ws, nu0, W)
@@ -567,11 +614,7 @@ def _rate_into(x, u, p, ws, nu0, W, out):
         w0 += W[0, k] * u[k]
         w1 += W[1, k] * u[k]
         w2 += W[2, k] * u[k]
-    q0, q1, q2, q3 = x[0], x[1], x[2], x[3]
-    out[0] = 0.5 * (-q1 * w0 - q2 * w1 - q3 * w2)
-    out[1] = 0.5 * (q0 * w0 - q3 * w1 + q2 * w2)
-    out[2] = 0.5 * (q3 * w0 + q0 * w1 - q1 * w2)
-    out[3] = 0.5 * (-q2 * w0 + q1 * w1 + q0 * w2)
+    out[0], out[1], out[2], out[3] = _q_rate(x, w0, w1, w2)
     for i in range(na):
         acc = nu0[3 + i]
         for k in range(na):
@@ -579,18 +622,19 @@ def _rate_into(x, u, p, ws, nu0, W, out):
         out[4 + i] = acc
 
 
-@numba.njit(cache=True, nogil=True)
-def _rate_jacobian_into(x, u, p, ws, nu0, W, Ax):
+@numba.njit(cache=True, nogil=True, _nrt=False)
+def _rate_jacobian_into(x, u, p, ws, Ax):
     """A(x, u) = ∂(f + g u)/∂x into ``Ax`` by central differences, step ε^(1/3) max(1, |x_j|):
     accurate to about 4e-11 relative (gljmpa.planner.system)."""
     n = x.size
-    fp, fm = np.empty(n), np.empty(n)
-    xp, xm = x.copy(), x.copy()
+    nu0, W, fp, fm, xp, xm = ws[WS_NU0], ws[WS_W], ws[WS_FP], ws[WS_FM], ws[WS_XP], ws[WS_XM]
+    for j in range(n):
+        xp[j], xm[j] = x[j], x[j]
     for j in range(n):
         h = FD_STEP * max(1.0, abs(x[j]))
         xp[j], xm[j] = x[j] + h, x[j] - h
-        _rate_into(xp, u, p, ws, nu0, W, fp)
-        _rate_into(xm, u, p, ws, nu0, W, fm)
+        for side in range(2):  # one call site: the inlined model is compiled once
+            _rate_into(xp if side == 0 else xm, u, p, ws, nu0, W, fp if side == 0 else fm)
         for i in range(n):
             Ax[i, j] = (fp[i] - fm[i]) / (xp[j] - xm[j])
         xp[j], xm[j] = x[j], x[j]
@@ -600,23 +644,46 @@ def _rate_jacobian_into(x, u, p, ws, nu0, W, Ax):
 def state_jacobian(x, u, p):
     """A(x, u) = ∂(f + g u)/∂x by central differences (:func:`_rate_jacobian_into`); a module
     function, so kernels are cached."""
-    size = (1 if int(p[0]) == PLANAR else 3) + u.size  # ν
     out = np.empty((x.size, x.size))
-    _rate_jacobian_into(x, u, p, workspace(p), np.empty(size), np.empty((size, u.size)), out)
+    _rate_jacobian_into(x, u, p, workspace(p), out)
     return out
 
 
 @numba.njit(cache=True, nogil=True)
-def spatial_stage(x, u, p, fx, gx, Ax):
-    """f(x), g(x) and A(x, u) of a spatial robot into the buffers over one workspace: the
-    sweep's fused stage (the same numbers as drift, input_matrix and state_jacobian)."""
+def stage_workspace(p):
+    """The fused stages' workspace, made once per sweep by the kernel (:func:`workspace`)."""
+    return workspace(p)
+
+
+@numba.njit(cache=True, nogil=True, _nrt=False)
+def spatial_stage(x, u, p, fx, gx, Ax, ws):
+    """f(x), g(x) and A(x, u) of a spatial robot into the buffers, over the workspace ``ws``
+    and allocating nothing: the sweep's fused stage (the same numbers as drift, input_matrix
+    and state_jacobian). The model is evaluated at x, then at x ± h e_j, from one call site."""
+    nu0, W, fp, fm, xp, xm = ws[WS_NU0], ws[WS_W], ws[WS_FP], ws[WS_FM], ws[WS_XP], ws[WS_XM]
     n, na = x.size, u.size
-    ws = workspace(p)
-    nu0, W = np.empty(3 + na), np.empty((3 + na, na))
-    reduced_into(x, p, ws, nu0, W)
-    _spatial_rows(x, nu0.reshape((3 + na, 1)), fx.reshape((n, 1)))
-    _spatial_rows(x, W, gx)
-    _rate_jacobian_into(x, u, p, ws, nu0, W, Ax)
+    for j in range(n):
+        xp[j], xm[j] = x[j], x[j]
+    for j in range(-1, n):
+        if j >= 0:
+            h = FD_STEP * max(1.0, abs(x[j]))
+            xp[j], xm[j] = x[j] + h, x[j] - h
+        for side in range(1 if j < 0 else 2):
+            _rate_into(x if j < 0 else (xp if side == 0 else xm), u, p, ws, nu0, W,
+                       fp if side == 0 else fm)
+            if j < 0:  # at x: f and g from the same ν0 and W
+                fx[0], fx[1], fx[2], fx[3] = _q_rate(x, nu0[0], nu0[1], nu0[2])
+                for i in range(3, 3 + na):
+                    fx[1 + i] = nu0[i]
+                for col in range(na):
+                    gx[0, col], gx[1, col], gx[2, col], gx[3, col] = _q_rate(
+                        x, W[0, col], W[1, col], W[2, col])
+                    for i in range(3, 3 + na):
+                        gx[1 + i, col] = W[i, col]
+        if j >= 0:
+            for i in range(n):
+                Ax[i, j] = (fp[i] - fm[i]) / (xp[j] - xm[j])
+            xp[j], xm[j] = x[j], x[j]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -654,111 +721,120 @@ def _perp(v0, v1):
     return -v1, v0
 
 
-@numba.njit(cache=True, nogil=True)
-def planar_terms(x, p):
-    """(K (1+n,), dK (1+n, 1+n) with dK[k, j] = ∂K_k/∂x_j, e (2,), de (2, 1+n)): the momentum
-    row, its derivatives, the end effector in the base frame and its derivatives."""
+@numba.njit(cache=True, nogil=True, _nrt=False)
+def planar_terms_into(x, p, ws):
+    """Into ``ws``: K (1+n,) and dK (1+n, 1+n) with dK[k, j] = ∂K_k/∂x_j, the momentum row and
+    its derivatives, e (2,) and de (2, 1+n), the end effector in the base frame and its
+    derivatives (the section's comment); allocates nothing."""
     kind, nb, nj, na, nv = sizes(p)
-    bodies = p[HEADER:HEADER + nb * BODY_ROW].reshape((nb, BODY_ROW))
-    joints = p[HEADER + nb * BODY_ROW:HEADER + nb * BODY_ROW + nj * JOINT_ROW].reshape(
-        (nj, JOINT_ROW))
-    R, o, axes, anchors = poses(x, p)
-    com = np.empty((nb, 3))
-    izz = np.empty(nb)  # the spin inertia about z, world frame
+    R, o, axes, anchors = ws[WS_R], ws[WS_O], ws[WS_AXES], ws[WS_ANCHORS]
+    com, izz, T, U = ws[WS_COM], ws[WS_IZZ], ws[WS_T], ws[WS_U]
+    row, moves, sign, dc = ws[WS_ROW], ws[WS_MOVES], ws[WS_SIGN], ws[WS_DC]
+    K, dK, e, de = ws[WS_K], ws[WS_DK], ws[WS_E], ws[WS_DE]
+    poses_into(x, p, R, o, axes, anchors, T, U)
+    J0 = HEADER + nb * BODY_ROW
+    total, c0, c1 = 0.0, 0.0, 0.0
     for b in range(nb):
-        com[b] = o[b] + R[b] @ bodies[b, 8:11]
-        Ri = R[b] @ quat_to_mat(bodies[b, 11:15])
-        izz[b] = (Ri[2, 0] ** 2 * bodies[b, 16] + Ri[2, 1] ** 2 * bodies[b, 17]
-                  + Ri[2, 2] ** 2 * bodies[b, 18])
+        br = HEADER + b * BODY_ROW
+        for i in range(3):
+            com[b, i] = o[b, i] + (R[b, i, 0] * p[br + 8] + R[b, i, 1] * p[br + 9]
+                                   + R[b, i, 2] * p[br + 10])
+        # the spin inertia about z, world frame: Σ_c (R_b Q(iquat))[2, c]² I_c
+        _quat_into(p[br + 11], p[br + 12], p[br + 13], p[br + 14], T)
+        acc = 0.0
+        for c in range(3):
+            r2c = R[b, 2, 0] * T[0, c] + R[b, 2, 1] * T[1, c] + R[b, 2, 2] * T[2, c]
+            acc += r2c * r2c * p[br + 16 + c]
+        izz[b] = acc
+        m = p[br + 15]
+        total += m
+        c0 += m * com[b, 0]
+        c1 += m * com[b, 1]
+    c0, c1 = c0 / total, c1 / total
     n = 1 + na
-    # hinge k of the state (0: the base's), its joint row, body, sign and anchor
-    row = np.empty(n, dtype=np.int64)
-    for j in range(nj):
-        if int(joints[j, 1]) == HINGE:
-            row[int(joints[j, 9])] = j
-    moves = np.zeros((n, nb), dtype=np.bool_)  # hinge k moves body b
-    for k in range(n):
-        jb = int(joints[row[k], 0])
-        for b in range(nb):
-            a = b
-            while a >= 0:
-                if a == jb:
-                    moves[k, b] = True
-                    break
-                a = int(bodies[a, 0])
-    sign = np.empty(n)
     for k in range(n):
         sign[k] = 1.0 if axes[row[k], 2] > 0 else -1.0
-    mass = bodies[:, 15]
-    total = mass.sum()
-    c0, c1 = 0.0, 0.0
-    for b in range(nb):
-        c0 += mass[b] * com[b, 0]
-        c1 += mass[b] * com[b, 1]
-    c0, c1 = c0 / total, c1 / total
-    K = np.zeros(n)
-    dK = np.zeros((n, n))
     for k in range(n):
         ak0, ak1 = anchors[row[k], 0], anchors[row[k], 1]
+        acc = 0.0
         for b in range(nb):
             if moves[k, b]:
-                K[k] += mass[b] * ((com[b, 0] - c0) * (com[b, 0] - ak0)
-                                   + (com[b, 1] - c1) * (com[b, 1] - ak1)) + izz[b]
-        K[k] *= sign[k]
-    for j in range(1, n):  # ∂/∂θ_j; column 0 (φ) stays zero
+                acc += p[HEADER + b * BODY_ROW + 15] * (
+                    (com[b, 0] - c0) * (com[b, 0] - ak0)
+                    + (com[b, 1] - c1) * (com[b, 1] - ak1)) + izz[b]
+        K[k] = acc * sign[k]
+        dK[k, 0] = 0.0  # column 0 (φ) stays zero
+    for j in range(1, n):  # ∂/∂θ_j
         aj0, aj1 = anchors[row[j], 0], anchors[row[j], 1]
-        dc = np.zeros((nb, 2))
         dcm0, dcm1 = 0.0, 0.0
         for b in range(nb):
             if moves[j, b]:
                 v0, v1 = _perp(com[b, 0] - aj0, com[b, 1] - aj1)
                 dc[b, 0], dc[b, 1] = sign[j] * v0, sign[j] * v1
-                dcm0 += mass[b] * dc[b, 0]
-                dcm1 += mass[b] * dc[b, 1]
+                m = p[HEADER + b * BODY_ROW + 15]
+                dcm0 += m * dc[b, 0]
+                dcm1 += m * dc[b, 1]
+            else:
+                dc[b, 0], dc[b, 1] = 0.0, 0.0
         dcm0, dcm1 = dcm0 / total, dcm1 / total
         for k in range(n):
             ak0, ak1 = anchors[row[k], 0], anchors[row[k], 1]
             da0, da1 = 0.0, 0.0
-            bk, bj = int(joints[row[k], 0]), int(joints[row[j], 0])
+            bk, bj = int(p[J0 + row[k] * JOINT_ROW]), int(p[J0 + row[j] * JOINT_ROW])
             if moves[j, bk] and (bk != bj or row[j] < row[k]):
                 v0, v1 = _perp(ak0 - aj0, ak1 - aj1)
                 da0, da1 = sign[j] * v0, sign[j] * v1
             total_k = 0.0
             for b in range(nb):
                 if moves[k, b]:
-                    total_k += mass[b] * (
+                    total_k += p[HEADER + b * BODY_ROW + 15] * (
                         (dc[b, 0] - dcm0) * (com[b, 0] - ak0)
                         + (dc[b, 1] - dcm1) * (com[b, 1] - ak1)
                         + (com[b, 0] - c0) * (dc[b, 0] - da0)
                         + (com[b, 1] - c1) * (dc[b, 1] - da1))
             dK[k, j] = sign[k] * total_k
     # the end effector in the base frame and its derivatives
-    base = int(joints[row[0], 0])
+    base = int(p[J0 + row[0] * JOINT_ROW])
     ee = int(p[4])
-    s = o[ee] + R[ee] @ p[5:8]
-    Rb = R[base]
-    e = Rb.T @ (s - o[base])
-    de = np.zeros((2, n))
+    s0 = o[ee, 0] + R[ee, 0, 0] * p[5] + R[ee, 0, 1] * p[6] + R[ee, 0, 2] * p[7]
+    s1 = o[ee, 1] + R[ee, 1, 0] * p[5] + R[ee, 1, 1] * p[6] + R[ee, 1, 2] * p[7]
+    s2 = o[ee, 2] + R[ee, 2, 0] * p[5] + R[ee, 2, 1] * p[6] + R[ee, 2, 2] * p[7]
+    d0, d1, d2 = s0 - o[base, 0], s1 - o[base, 1], s2 - o[base, 2]
+    for i in range(2):  # Rbᵀ (s − o_base)
+        e[i] = R[base, 0, i] * d0 + R[base, 1, i] * d1 + R[base, 2, i] * d2
+        de[i, 0] = 0.0
     for j in range(1, n):
         if moves[j, ee]:
-            aj = anchors[row[j]]
-            v0, v1 = _perp(s[0] - aj[0], s[1] - aj[1])
-            w = Rb.T @ np.array([sign[j] * v0, sign[j] * v1, 0.0])
-            de[0, j], de[1, j] = w[0], w[1]
-    return K, dK, e[:2].copy(), de
+            v0, v1 = _perp(s0 - anchors[row[j], 0], s1 - anchors[row[j], 1])
+            w0, w1 = sign[j] * v0, sign[j] * v1
+            for i in range(2):
+                de[i, j] = R[base, 0, i] * w0 + R[base, 1, i] * w1
+        else:
+            de[0, j], de[1, j] = 0.0, 0.0
 
 
 @numba.njit(cache=True, nogil=True)
+def planar_terms(x, p):
+    """(K, dK, e, de) of :func:`planar_terms_into`, as new arrays."""
+    ws = workspace(p)
+    planar_terms_into(x, p, ws)
+    return ws[WS_K], ws[WS_DK], ws[WS_E], ws[WS_DE]
+
+
+@numba.njit(cache=True, nogil=True, _nrt=False)
 def _planar_A(K, dK, u, a3, Ax):
     """A(x, u) = ∂(f + g u)/∂x into ``Ax`` from K and dK: ∂f/∂θ_j = a3 (∂K/(K·K) −
     2 K (K·∂K)/(K·K)²), ∂(g u)_φ/∂θ_j = −∂K_θ·u / K_φ + (K_θ·u) ∂K_φ / K_φ²; nothing depends
     on φ."""
     n = K.size
-    kk = K @ K
+    kk = 0.0
+    for i in range(n):
+        kk += K[i] * K[i]
     Ku = 0.0
     for i in range(1, n):
         Ku += K[i] * u[i - 1]
-    Ax[:, :] = 0.0
+    for i in range(n):
+        Ax[i, 0] = 0.0
     for j in range(1, n):
         kd = 0.0
         for i in range(n):
@@ -791,12 +867,13 @@ def planar_output_jacobian(x, p):
     return C
 
 
-@numba.njit(cache=True, nogil=True)
-def planar_stage(x, u, p, fx, gx, Ax):
+@numba.njit(cache=True, nogil=True, _nrt=False)
+def planar_stage(x, u, p, fx, gx, Ax, ws):
     """f(x), g(x) and A(x, u) of a planar robot into the buffers, from one evaluation of K and
-    its derivatives: the sweep's fused stage (the same numbers as drift, input_matrix and
-    planar_state_jacobian, up to round-off)."""
-    K, dK, e, de = planar_terms(x, p)
+    its derivatives over the workspace ``ws``, allocating nothing: the sweep's fused stage (the
+    same numbers as drift, input_matrix and planar_state_jacobian, up to round-off)."""
+    planar_terms_into(x, p, ws)
+    K, dK = ws[WS_K], ws[WS_DK]
     a3 = p[p.size - 1]
     _planar_fg(K, a3, fx, gx)
     _planar_A(K, dK, u, a3, Ax)

@@ -112,6 +112,7 @@ class MJCFRobot(RobotModel):
             state_jacobian=fk.planar_state_jacobian if planar else fk.state_jacobian,
             output_jacobian=fk.planar_output_jacobian if planar else fk.output_jacobian,
             stage=fk.planar_stage if planar else fk.spatial_stage,
+            stage_workspace=fk.stage_workspace, lean_stage=True,
             params=np.concatenate([tree.packed(), self.momentum]), state_labels=state,
             input_labels=tuple(f"{j}'" for j in tree.arm_joints), output_labels=outputs,
             name=f"{self.name} ({tree.kind}, {tree.n_arm} joints)", model=self,

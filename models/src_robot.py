@@ -30,7 +30,7 @@ INPUT_LABELS = ("u1", "u2")
 OUTPUT_LABELS = ("phi", "x_e", "y_e")
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)  # no reference count on p at each call
 def _FGH(theta2, p):
     I, B, C, D = p[0], p[1], p[2], p[3]
     c2 = math.cos(theta2)

@@ -10,6 +10,7 @@ the equations.
 # Bound per system by gljmpa.planner.kernels (placeholders so that this file parses and lints).
 f = g = dfgu = k = dk = basis = wupdate = None  # compiled f(x,p), g(x,p), A(x,u,p), k, C, P_b, Ω
 stage = None  # the system's fused f, g, A into buffers, if it has one (else _stage_separate)
+stagews = None  # the stage's workspace maker, if it takes one: stage(x, u, p, f, g, A, ws)
 n = m = nb = 1  # state, control, basis-functions-per-input dimensions
 LEAN = False  # the loop without reference counting (a fused stage, no Ω function)
 CACHE = False  # numba on-disk cache, on when every bound function is importable
@@ -34,6 +35,16 @@ def _stage_separate(x, u, p, fx, gx, Ax):
 
 if stage is None:
     stage = _stage_separate
+HAS_WS = stagews is not None  # a constant: numba prunes the branches it decides
+
+
+@numba.njit(cache=CACHE, nogil=True, inline="always")
+def _stage(x, u, p, fx, gx, Ax, ws):
+    """The system's stage, with its workspace if it takes one."""
+    if HAS_WS:
+        stage(x, u, p, fx, gx, Ax, ws)
+    else:
+        stage(x, u, p, fx, gx, Ax)
 
 
 @numba.njit(cache=CACHE, nogil=True)
@@ -72,12 +83,13 @@ def sweep(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, alpha, with_sen
     smooth_grad = np.zeros(s)
     kinetic_grad = np.zeros(s)
     adm = np.array([np.inf, 0.0, np.inf, 0.0, np.inf, 0.0, 0.0])
+    ws = stagews(p) if HAS_WS else 0  # the stage's workspace, made once per sweep
     work = (np.zeros((stages, n)), np.zeros((stages, n, s)), np.empty(n), np.zeros((n, s)),
             np.empty(nb), np.empty(m), np.zeros((nm, nm)), np.empty((nm, s)), np.empty((n, s)),
             np.empty((s, m)), np.empty(n), np.empty((n, m)), np.empty((n, n)))
     length, energy, smooth, kinetic = _sweep_loop(
         p, basis_params, lam, T, N, a, b, c, wkind, omega, alpha, with_sens, record, xs, eps,
-        grads, q_zero, s_zero, phis, x, Z, W, smooth_grad, kinetic_grad, adm, *work)
+        grads, q_zero, s_zero, phis, x, Z, W, smooth_grad, kinetic_grad, adm, ws, *work)
     return x, Z, W, length, energy, adm, smooth, smooth_grad, kinetic, kinetic_grad
 
 
@@ -87,7 +99,7 @@ def sweep(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, alpha, with_sen
 # quarter of the SRC sweep's time. Numba compiles the helpers with the caller's flags.
 @numba.njit(cache=CACHE, nogil=True, _nrt=not LEAN)
 def _sweep_loop(p, basis_params, lam, T, N, a, b, c, wkind, omega, alpha, with_sens, record, xs,
-                eps, grads, q_zero, s_zero, phis, x, Z, W, smooth_grad, kinetic_grad, adm,
+                eps, grads, q_zero, s_zero, phis, x, Z, W, smooth_grad, kinetic_grad, adm, ws,
                 kx, kZ, xi, Zi, phi, u, Om, OY, QZ, SZ, fx, gx, A):
     """The sweep's RK loop over preallocated buffers (x, Z, W, the gradients and ``adm``
     updated in place); returns (ℓ, E, smoothed ℓ, kinetic)."""
@@ -131,8 +143,11 @@ def _sweep_loop(p, basis_params, lam, T, N, a, b, c, wkind, omega, alpha, with_s
                     acc += phi[l] * lam[kk * nb + l]
                 u[kk] = acc
                 usq += acc * acc
+            if with_sens or LEAN:  # one call site: an inlined stage is compiled once
+                _stage(xi, u, p, fx, gx, A, ws)  # f(x_i), g(x_i), A(x_i, u_i) (A unused
+            else:  # without sensitivities)
+                _fg_separate(xi, p, fx, gx)
             if with_sens:
-                stage(xi, u, p, fx, gx, A)  # f(x_i), g(x_i), A(x_i, u_i)
                 # Z_i = Z + h Σ_j a_ij kZ_j, only the rows something reads: without Q, S or an
                 # Ω function, row j only through A[:, j] (a zero column of a robot's A, e.g.
                 # the base angle's, leaves its row unread and uncomputed)
@@ -150,10 +165,6 @@ def _sweep_loop(p, basis_params, lam, T, N, a, b, c, wkind, omega, alpha, with_s
                         if ha != 0.0:
                             for col in range(s):
                                 Zi[j, col] += ha * kZ[jj, j, col]
-            elif LEAN:
-                stage(xi, u, p, fx, gx, A)  # A unused
-            else:
-                _fg_separate(xi, p, fx, gx)
             speed_sq = 0.0
             for q in range(n):
                 acc = fx[q]

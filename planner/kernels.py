@@ -39,7 +39,7 @@ from .kernel_cache import load_module, trusted_cache_dir, write_source
 from .weights import no_weight_update
 
 MARKER = "# ---- KERNEL SOURCE ----"
-BOUND = ("f", "g", "dfgu", "k", "dk", "basis", "wupdate", "stage")
+BOUND = ("f", "g", "dfgu", "k", "dk", "basis", "wupdate", "stage", "stagews")
 
 _loaded: dict[tuple, types.ModuleType] = {}
 _lock = threading.Lock()
@@ -79,7 +79,8 @@ def kernels_for(system, basis, weights) -> types.ModuleType:
     """The kernel module for (``system``, ``basis``, ``weights`` or None): attribute ``sweep``."""
     update = no_weight_update if weights is None else weights.update
     functions = (system.drift, system.input_matrix, system.state_jacobian, system.output,
-                 system.output_jacobian, basis.kernel, update, system.stage)
+                 system.output_jacobian, basis.kernel, update, system.stage,
+                 system.stage_workspace)
     # the loop runs without reference counting (kernel_template._sweep_loop) when nothing it
     # calls allocates: a lean fused stage and no Ω function
     lean = system.lean_stage and update is no_weight_update

@@ -163,6 +163,10 @@ class ControlAffineSystem:
         f(x), g(x) and A(x, u) written into the given buffers in one call: a faster fusion of
         ``drift``, ``input_matrix`` and ``state_jacobian`` that the sweep uses when given. It
         must compute the same numbers (the SRC model's does, to the bit).
+    stage_workspace : callable ``stage_workspace(p) -> tuple of arrays``, optional
+        Buffers the stage works in, made once per sweep; the stage is then called as
+        ``stage(x, u, p, f_out, g_out, A_out, ws)`` (the generic robot models' stages do, so
+        that they allocate nothing).
     lean_stage : bool
         ``stage`` creates no array (it only reads and writes its arguments), so the sweep's loop
         can run without numba's reference counting, about a third faster for the SRC
@@ -190,6 +194,7 @@ class ControlAffineSystem:
     target_check: Callable[[np.ndarray], None] | None = None
     model: object | None = None
     stage: Callable | None = None
+    stage_workspace: Callable | None = None
     lean_stage: bool = False
     jacobians_analytic: tuple[bool, bool] = field(init=False)
 
@@ -229,8 +234,11 @@ class ControlAffineSystem:
                 raise ValueError("ControlAffineSystem: a fused stage function needs the "
                                  "analytic state Jacobian it fuses (state_jacobian=)")
             set_(self, "stage", _jit(self.stage, "stage"))
-        elif self.lean_stage:
-            raise ValueError("ControlAffineSystem: lean_stage=True needs a stage function")
+        elif self.lean_stage or self.stage_workspace is not None:
+            raise ValueError("ControlAffineSystem: lean_stage and stage_workspace need a stage "
+                             "function")
+        if self.stage_workspace is not None:
+            set_(self, "stage_workspace", _jit(self.stage_workspace, "stage_workspace"))
         set_(self, "lean_stage", bool(self.lean_stage))
         set_(self, "state_labels", _labels(self.state_labels, self.n, "x", "state_labels"))
         set_(self, "input_labels", _labels(self.input_labels, self.m, "u", "input_labels"))

@@ -174,7 +174,7 @@ def test_the_planar_exact_jacobians_against_central_differences(seed, links):
         C, C_fd = fk.planar_output_jacobian(x, p), fk.output_jacobian(x, p)
         assert np.max(np.abs(C - C_fd)) <= 1e-7 * max(1.0, np.max(np.abs(C_fd)))
         fx, gx, Ax = np.empty(n), np.empty((n, links)), np.empty((n, n))
-        fk.planar_stage(x, u, p, fx, gx, Ax)
+        fk.planar_stage(x, u, p, fx, gx, Ax, fk.stage_workspace(p))
         np.testing.assert_allclose(fx, fk.drift(x, p), rtol=1e-13, atol=1e-15)
         np.testing.assert_allclose(gx, fk.input_matrix(x, p), rtol=1e-13, atol=1e-15)
         np.testing.assert_allclose(Ax, A, rtol=1e-13, atol=1e-15)
@@ -216,7 +216,7 @@ def test_the_fused_stage_gives_f_g_and_a(seed, kind, links):
         u = rng.normal(size=links)
         n = x.size
         fx, gx, Ax = np.empty(n), np.empty((n, links)), np.empty((n, n))
-        stage(x, u, p, fx, gx, Ax)
+        stage(x, u, p, fx, gx, Ax, fk.stage_workspace(p))
         check(fx, fk.drift(x, p))
         check(gx, fk.input_matrix(x, p))
         check(Ax, jacobian(x, u, p))

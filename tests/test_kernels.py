@@ -193,7 +193,7 @@ def test_lean_loop_gives_the_sweep_of_the_reference_counted_loop(paper_problem):
 
 
 def test_lean_stage_needs_a_stage():
-    with pytest.raises(ValueError, match="lean_stage=True needs a stage"):
+    with pytest.raises(ValueError, match="lean_stage and stage_workspace need a stage"):
         planner.ControlAffineSystem(n=1, m=1, r=1, drift=None,
                                     input_matrix=lambda x, p: np.ones((1, 1)),
                                     output=lambda x, p: x.copy(), lean_stage=True)
