@@ -2,8 +2,9 @@
 
 Rows (``--rows`` selects, in this order): the six-inverse experiment in this process, the six
 MuJoCo replays in this process, whole processes ``gljmpa plan --inverse all``, ``gljmpa
-simulate`` and ``gljmpa render`` (per second of video), then one sweep, the scipy oracle and a
-cold start. The whole-process rows run the commands with their defaults (the paper's problem),
+simulate`` and ``gljmpa render`` (per second of video), then one sweep, the scipy oracle, a
+cold start, and the SRC planned through its MJCF (the generic model) against model (17). The
+whole-process rows run the commands with their defaults (the paper's problem),
 after the in-process rows have warmed the kernel cache. The measuring code is in
 :mod:`gljmpa.app.bench_rows`, imported only when the command runs.
 """
@@ -25,6 +26,7 @@ ROWS = (
     ("sweep", "one sweep (GLJI_AB, DOP853)", None, "ms"),
     ("oracle", "one scipy DOP853 oracle sweep (rtol 1e-12)", None, "ms"),
     ("cold-start", "new process: import and plan six, kernels from the disk cache", None, "s"),
+    ("generic", "GLJI_AB plan of the SRC through its MJCF (generic path)", None, "s"),
 )
 ROW_NAMES = tuple(name for name, *_ in ROWS)
 
@@ -113,6 +115,15 @@ def bench(problem, options, rows, *, repeats: int = 5, process_repeats: int = 3,
     if "cold-start" in rows:
         say("bench: cold start")
         out["cold-start"] = r.time_cold_start()
+    if "generic" in rows:
+        from gljmpa.models.src_model import SRCModel
+
+        if isinstance(problem.system.model, SRCModel):
+            say("bench: the SRC through the generic path")
+            out["generic"] = r.time_generic(problem, options, repeats=max(3, repeats // 2))
+        else:
+            say("bench: the generic row compares with the SRC's model (17): skipped for "
+                "--model")
     for name, _, target, _ in ROWS:
         if name in out:
             out[name]["target"] = target
@@ -164,6 +175,12 @@ def format_bench(result: dict) -> str:
         o = result["oracle"]
         lines.append(f"oracle: {o['ratio_to_fast']:.0f}x the fast sweep; fast vs oracle: "
                      f"|dx(T)| = {o['x_T_error']:.1e}, |dZ(T)| = {o['Z_T_error']:.1e}")
+    if "generic" in result:
+        g = result["generic"]
+        lines.append(f"generic: {g['plan_ratio']:.2f}x the hand-written model's plan "
+                     f"({g['hand_written']['plan']['median']:.3f} s); one sweep "
+                     f"{g['generic']['sweep_seconds'] * 1e3:.3f} ms, "
+                     f"{g['sweep_ratio']:.2f}x model (17)'s")
     if "cold-start" in result:
         c = result["cold-start"]
         lines.append(f"cold start: {c['python_seconds']:.2f} s after interpreter start-up")

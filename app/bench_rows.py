@@ -177,3 +177,31 @@ def time_cold_start(*, empty_cache: bool = False) -> dict:
         wall = time.perf_counter() - start
     return {"seconds": stats([wall]), "python_seconds": float(done.stdout.split()[-1]),
             "empty_kernel_cache": empty_cache}
+
+
+def time_generic(problem, options: PlanOptions, *, repeats: int = 3) -> dict:
+    """The SRC through the generic path (its MJCF, models/floating_kinematics) against the
+    hand-written model (17): one sweep and one GLJI(AB) plan of ``problem`` with each."""
+    from dataclasses import replace
+
+    from gljmpa.models.mjcf_example import model_path
+    from gljmpa.models.mjcf_robot import MJCFRobot
+
+    src = problem.system.model
+    robot = MJCFRobot.from_file(model_path("src"), ee_site="end_effector",
+                                momentum=src.angular_momentum)
+    generic = replace(problem, system=robot.system)
+    out: dict = {}
+    for label, prob in (("generic", generic), ("hand_written", problem)):
+        sweep = time_sweep(prob, repeats=repeats, calls=20)
+        plan(prob, "GLJI_AB", options)  # compile
+        runs = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            plan(prob, "GLJI_AB", options)
+            runs.append(time.perf_counter() - start)
+        out[label] = {"sweep_seconds": sweep["seconds"]["median"], "plan": stats(runs)}
+    out["seconds"] = out["generic"]["plan"]
+    out["plan_ratio"] = out["generic"]["plan"]["median"] / out["hand_written"]["plan"]["median"]
+    out["sweep_ratio"] = out["generic"]["sweep_seconds"] / out["hand_written"]["sweep_seconds"]
+    return out

@@ -26,6 +26,15 @@ def test_the_replay_row_reports_the_agreement_with_the_planner(capsys):
     assert "worst vs planner" in text
 
 
+def test_the_generic_row_times_the_src_both_ways(capsys):
+    assert main(["bench", "--rows", "generic", "--repeats", "1", "--json", "--quiet"]) == 0
+    g = json.loads(capsys.readouterr().out)["generic"]
+    for way in ("generic", "hand_written"):
+        assert g[way]["plan"]["runs"] == 3 and g[way]["sweep_seconds"] > 0
+    assert g["plan_ratio"] == pytest.approx(
+        g["generic"]["plan"]["median"] / g["hand_written"]["plan"]["median"])
+
+
 @pytest.mark.parametrize("rows", ["nonsense", "sweep,plot", ","])
 def test_unknown_rows_are_refused(rows, capsys):
     with pytest.raises(SystemExit) as stop:
