@@ -25,3 +25,12 @@ def rewrite(src: Path, dst: Path, *, new_members: bool = False, **changes) -> Pa
     arrays.update(changes)
     np.savez_compressed(dst, **arrays)
     return dst
+
+
+def default_sigint() -> None:
+    """``preexec_fn`` for a child the test interrupts with SIGINT: the default disposition, so
+    that Python installs its KeyboardInterrupt handler even when the test run itself was started
+    with SIGINT ignored (a background job of a non-interactive shell, nohup-style harnesses)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)

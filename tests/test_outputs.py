@@ -25,7 +25,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
-from cli_checks import one_error_line, rewrite  # noqa: E402
+from cli_checks import default_sigint, one_error_line, rewrite  # noqa: E402
 
 import gljmpa.planner.atomic  # noqa: E402
 from gljmpa.app.cli import Terminated, main  # noqa: E402
@@ -444,7 +444,7 @@ def test_a_signal_stops_a_plan_cleanly(tmp_path, signum, code, word):
     out = tmp_path / "run"
     process = subprocess.Popen([sys.executable, "-m", "gljmpa", "plan", "--inverse", "all",
                                 "--out", str(out)], cwd=tmp_path, stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
+                               stderr=subprocess.PIPE, text=True, preexec_fn=default_sigint)
     try:
         deadline = time.monotonic() + 60
         while not out.exists() and process.poll() is None and time.monotonic() < deadline:

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import study_tasks as st
+from cli_checks import default_sigint
 from distributed import LocalCluster
 
 from gljmpa.app.progress import task_progress
@@ -324,7 +325,7 @@ def start_driver(tmp_path: Path, n: int, sleep: float) -> subprocess.Popen:
     args = [str(tmp_path / "j.csv"), str(tmp_path), str(n), str(sleep), "2"]
     return subprocess.Popen([sys.executable, str(TESTS / "study_tasks.py"), *args],
                             start_new_session=True, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE)
+                            stderr=subprocess.PIPE, preexec_fn=default_sigint)
 
 
 def wait_for_rows(tmp_path: Path, driver: subprocess.Popen, count: int) -> set[str]:
