@@ -593,29 +593,87 @@ def _rate_into(x, u, p, ws, nu0, W, out):
 
 
 @numba.njit(cache=True, nogil=True, _nrt=False)
-def _rate_jacobian_into(x, u, p, ws, Ax):
-    """A(x, u) = ∂(f + g u)/∂x into ``Ax`` by central differences, step ε^(1/3) max(1, |x_j|):
-    accurate to about 4e-11 relative (gljmpa.planner.system)."""
+def _fd_columns(x, u, p, ws, Ax, first):
+    """Columns j ≥ ``first`` of A(x, u) = ∂(f + g u)/∂x into ``Ax`` by central differences,
+    step ε^(1/3) max(1, |x_j|): accurate to about 4e-11 relative (gljmpa.planner.system)."""
     n = x.size
     nu0, W, fp, fm, xp, xm = ws[WS_NU0], ws[WS_W], ws[WS_FP], ws[WS_FM], ws[WS_XP], ws[WS_XM]
     for j in range(n):
         xp[j], xm[j] = x[j], x[j]
-    for j in range(n):
+    for j in range(first, n):
         h = FD_STEP * max(1.0, abs(x[j]))
         xp[j], xm[j] = x[j] + h, x[j] - h
-        for side in range(2):  # one call site: the inlined model is compiled once
+        for side in range(2):  # one call site
             _rate_into(xp if side == 0 else xm, u, p, ws, nu0, W, fp if side == 0 else fm)
         for i in range(n):
             Ax[i, j] = (fp[i] - fm[i]) / (xp[j] - xm[j])
         xp[j], xm[j] = x[j], x[j]
 
 
+@numba.njit(cache=True, nogil=True, _nrt=False)
+def _quaternion_columns(x, u, p, ws, Ax):
+    """Columns 0–3 of a spatial robot's A, ∂(f + g u)/∂q, by the same central differences,
+    from the model just evaluated at x (in ``ws``): turning the base leaves the base-frame
+    momentum map alone, A_r(q') = R(q') Â_r, so W does not change and ν0(q') is the ν0 of x for
+    the momentum R(q) R(q')ᵀ a. No tree walk is needed."""
+    kind, nb, nj, na, nv = sizes(p)
+    A, R, T, U = ws[WS_A], ws[WS_R], ws[WS_T], ws[WS_U]
+    W, fp, fm, xp = ws[WS_W], ws[WS_FP], ws[WS_FM], ws[WS_XP]
+    nu0 = ws[WS_NU0]
+    J0 = HEADER + nb * BODY_ROW
+    base = 0
+    for j in range(nj):
+        if p[J0 + j * JOINT_ROW + 10] == 0.0:
+            base = int(p[J0 + j * JOINT_ROW])
+    end = J0 + nj * JOINT_ROW
+    a0, a1, a2 = p[end], p[end + 1], p[end + 2]
+    for i in range(3):  # A_r A_rᵀ
+        for k in range(3):
+            acc = 0.0
+            for col in range(3 + na):
+                acc += A[i, 3 + col] * A[k, 3 + col]
+            T[i, k] = acc
+    n = x.size
+    for j in range(n):
+        xp[j] = x[j]
+    for j in range(4):
+        h = FD_STEP * max(1.0, abs(x[j]))
+        for side in range(2):
+            xp[j] = x[j] + h if side == 0 else x[j] - h
+            out = fp if side == 0 else fm
+            _quat_into(xp[0], xp[1], xp[2], xp[3], U)  # R(q'), normalised
+            v0 = U[0, 0] * a0 + U[1, 0] * a1 + U[2, 0] * a2  # R(q')ᵀ a
+            v1 = U[0, 1] * a0 + U[1, 1] * a1 + U[2, 1] * a2
+            v2 = U[0, 2] * a0 + U[1, 2] * a1 + U[2, 2] * a2
+            b0 = R[base, 0, 0] * v0 + R[base, 0, 1] * v1 + R[base, 0, 2] * v2  # R(q) ·
+            b1 = R[base, 1, 0] * v0 + R[base, 1, 1] * v1 + R[base, 1, 2] * v2
+            b2 = R[base, 2, 0] * v0 + R[base, 2, 1] * v1 + R[base, 2, 2] * v2
+            y0, y1, y2 = _solve3(T, b0, b1, b2)
+            for col in range(3 + na):  # ν = A_rᵀ (A_r A_rᵀ)⁻¹ a' + W u
+                acc = A[0, 3 + col] * y0 + A[1, 3 + col] * y1 + A[2, 3 + col] * y2
+                for k in range(na):
+                    acc += W[col, k] * u[k]
+                nu0[col] = acc
+            out[0], out[1], out[2], out[3] = _q_rate(xp, nu0[0], nu0[1], nu0[2])
+            for i in range(3, 3 + na):
+                out[1 + i] = nu0[i]
+        xp[j] = x[j]
+        for i in range(n):
+            Ax[i, j] = (fp[i] - fm[i]) / ((x[j] + h) - (x[j] - h))
+
+
 @numba.njit(cache=True, nogil=True)
 def state_jacobian(x, u, p):
-    """A(x, u) = ∂(f + g u)/∂x by central differences (:func:`_rate_jacobian_into`); a module
-    function, so kernels are cached."""
-    out = np.empty((x.size, x.size))
-    _rate_jacobian_into(x, u, p, workspace(p), out)
+    """A(x, u) = ∂(f + g u)/∂x by central differences (planar: every column by
+    :func:`_fd_columns`; spatial: as the fused stage computes it); a module function, so
+    kernels are cached."""
+    n = x.size
+    out = np.empty((n, n))
+    ws = workspace(p)
+    if int(p[0]) == PLANAR:
+        _fd_columns(x, u, p, ws, out, 0)
+    else:
+        spatial_stage(x, u, p, np.empty(n), np.empty((n, u.size)), out, ws)
     return out
 
 
@@ -628,32 +686,22 @@ def stage_workspace(p):
 @numba.njit(cache=True, nogil=True, _nrt=False)
 def spatial_stage(x, u, p, fx, gx, Ax, ws):
     """f(x), g(x) and A(x, u) of a spatial robot into the buffers, over the workspace ``ws``
-    and allocating nothing: the sweep's fused stage (the same numbers as drift, input_matrix
-    and state_jacobian). The model is evaluated at x, then at x ± h e_j, from one call site."""
-    nu0, W, fp, fm, xp, xm = ws[WS_NU0], ws[WS_W], ws[WS_FP], ws[WS_FM], ws[WS_XP], ws[WS_XM]
-    n, na = x.size, u.size
-    for j in range(n):
-        xp[j], xm[j] = x[j], x[j]
-    for j in range(-1, n):
-        if j >= 0:
-            h = FD_STEP * max(1.0, abs(x[j]))
-            xp[j], xm[j] = x[j] + h, x[j] - h
-        for side in range(1 if j < 0 else 2):
-            _rate_into(x if j < 0 else (xp if side == 0 else xm), u, p, ws, nu0, W,
-                       fp if side == 0 else fm)
-            if j < 0:  # at x: f and g from the same ν0 and W
-                fx[0], fx[1], fx[2], fx[3] = _q_rate(x, nu0[0], nu0[1], nu0[2])
-                for i in range(3, 3 + na):
-                    fx[1 + i] = nu0[i]
-                for col in range(na):
-                    gx[0, col], gx[1, col], gx[2, col], gx[3, col] = _q_rate(
-                        x, W[0, col], W[1, col], W[2, col])
-                    for i in range(3, 3 + na):
-                        gx[1 + i, col] = W[i, col]
-        if j >= 0:
-            for i in range(n):
-                Ax[i, j] = (fp[i] - fm[i]) / (xp[j] - xm[j])
-            xp[j], xm[j] = x[j], x[j]
+    and allocating nothing: the sweep's fused stage. The model is evaluated at x; A's
+    quaternion columns follow from that evaluation (:func:`_quaternion_columns`), its joint
+    columns by central differences."""
+    nu0, W = ws[WS_NU0], ws[WS_W]
+    na = u.size
+    reduced_into(x, p, ws, nu0, W)
+    fx[0], fx[1], fx[2], fx[3] = _q_rate(x, nu0[0], nu0[1], nu0[2])
+    for i in range(3, 3 + na):
+        fx[1 + i] = nu0[i]
+    for col in range(na):
+        gx[0, col], gx[1, col], gx[2, col], gx[3, col] = _q_rate(x, W[0, col], W[1, col],
+                                                                 W[2, col])
+        for i in range(3, 3 + na):
+            gx[1 + i, col] = W[i, col]
+    _quaternion_columns(x, u, p, ws, Ax)
+    _fd_columns(x, u, p, ws, Ax, 4)
 
 
 @numba.njit(cache=True, nogil=True)

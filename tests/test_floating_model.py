@@ -220,3 +220,28 @@ def test_the_fused_stage_gives_f_g_and_a(seed, kind, links):
         check(fx, fk.drift(x, p))
         check(gx, fk.input_matrix(x, p))
         check(Ax, jacobian(x, u, p))
+
+
+@pytest.mark.parametrize("seed,links", [(21, 2), (22, 7)])
+def test_the_spatial_jacobian_against_differences_of_f_and_g(seed, links):
+    """A = ∂(f + g u)/∂x of a spatial robot (its quaternion columns taken from the base-frame
+    momentum map, its joint columns by differences) against central differences of drift and
+    input_matrix computed here, with numpy, column by column (momentum nonzero, q not unit)."""
+    model = random_robot(seed, "spatial", links)
+    tree = tree_from_model(model, "ee")
+    rng = np.random.default_rng(seed)
+    p = np.concatenate([tree.packed(), rng.normal(size=3)])
+    for _ in range(3):
+        x = np.concatenate([1.3 * _unit(rng.normal(size=4)), rng.uniform(-3, 3, links)])
+        u = rng.normal(size=links)
+
+        def rate(y):
+            return fk.drift(y, p) + fk.input_matrix(y, p) @ u
+
+        expected = np.empty((x.size, x.size))
+        for j in range(x.size):
+            step = np.zeros(x.size)
+            step[j] = 1e-6
+            expected[:, j] = (rate(x + step) - rate(x - step)) / 2e-6
+        A = fk.state_jacobian(x, u, p)
+        assert np.max(np.abs(A - expected)) <= 1e-7 * max(1.0, np.max(np.abs(expected)))
