@@ -77,7 +77,9 @@ def poses(x, p):
     kind, nb, nj, na, _ = sizes(p)
     R, o = np.empty((nb, 3, 3)), np.empty((nb, 3))
     axes, anchors = np.empty((nj, 3)), np.empty((nj, 3))
-    poses_into(x, p, R, o, axes, anchors, np.empty((3, 3)), np.empty((3, 3)))
+    Qb, Qi = np.empty((nb, 3, 3)), np.empty((nb, 3, 3))
+    body_rotations_into(p, Qb, Qi)
+    poses_into(x, p, R, o, axes, anchors, Qb, np.empty((3, 3)), np.empty((3, 3)))
     return R, o, axes, anchors
 
 
@@ -222,25 +224,34 @@ def _times_into(R, b, T, U):
 
 
 @numba.njit(cache=True, nogil=True, _nrt=False)
-def poses_into(x, p, R, o, axes, anchors, T, U):
-    """:func:`poses` into the buffers R (nb, 3, 3), o (nb, 3), axes, anchors (nj, 3); T, U
-    (3, 3) scratch."""
+def body_rotations_into(p, Qb, Qi):
+    """The rotations the tree fixes, once: Qb[b] of body b's quaternion in its parent, Qi[b] of
+    its principal inertia axes in the body (each (nb, 3, 3))."""
+    for b in range(int(p[1])):
+        row = HEADER + b * BODY_ROW
+        _quat_into(p[row + 4], p[row + 5], p[row + 6], p[row + 7], Qb[b])
+        _quat_into(p[row + 11], p[row + 12], p[row + 13], p[row + 14], Qi[b])
+
+
+@numba.njit(cache=True, nogil=True, _nrt=False)
+def poses_into(x, p, R, o, axes, anchors, Qb, T, U):
+    """:func:`poses` into the buffers R (nb, 3, 3), o (nb, 3), axes, anchors (nj, 3), from the
+    bodies' fixed rotations Qb (nb, 3, 3) (:func:`body_rotations`); T, U (3, 3) scratch."""
     nb, nj = int(p[1]), int(p[2])
     j = 0
     for b in range(nb):
         row = HEADER + b * BODY_ROW
         parent = int(p[row])
         # R_b = R_parent Q(body_quat), o_b = o_parent + R_parent body_pos
-        _quat_into(p[row + 4], p[row + 5], p[row + 6], p[row + 7], T)
         for i in range(3):
             if parent < 0:
                 for k in range(3):
-                    R[b, i, k] = T[i, k]
+                    R[b, i, k] = Qb[b, i, k]
                 o[b, i] = p[row + 1 + i]
             else:
                 for k in range(3):
-                    R[b, i, k] = (R[parent, i, 0] * T[0, k] + R[parent, i, 1] * T[1, k]
-                                  + R[parent, i, 2] * T[2, k])
+                    R[b, i, k] = (R[parent, i, 0] * Qb[b, 0, k] + R[parent, i, 1] * Qb[b, 1, k]
+                                  + R[parent, i, 2] * Qb[b, 2, k])
                 o[b, i] = o[parent, i] + (R[parent, i, 0] * p[row + 1]
                                           + R[parent, i, 1] * p[row + 2]
                                           + R[parent, i, 2] * p[row + 3])
@@ -309,18 +320,20 @@ def workspace(p):
                     carries[j, b] = True
                     break
                 a = int(p[HEADER + a * BODY_ROW])
+    Qb, Qi = np.empty((nb, 3, 3)), np.empty((nb, 3, 3))
+    body_rotations_into(p, Qb, Qi)
     return (np.empty((nb, 3, 3)), np.empty((nb, 3)), np.empty((nj, 3)), np.empty((nj, 3)),
             np.empty((nb, 3)), np.empty((nb, 3, 3)), np.empty((3, nv)), np.empty(1 + na),
             np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(nu),
             np.empty((nu, na)), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
             row, moves, np.empty(nb), np.empty(1 + na), np.empty((1 + na, 1 + na)),
-            np.empty((nb, 2)), np.empty(2), np.empty((2, 1 + na)), carries)
+            np.empty((nb, 2)), np.empty(2), np.empty((2, 1 + na)), carries, Qb, Qi)
 
 
 # workspace fields: poses, momentum, reduced model, differences, planar terms
 (WS_R, WS_O, WS_AXES, WS_ANCHORS, WS_COM, WS_IW, WS_A, WS_K, WS_T, WS_U, WS_R3, WS_V3,
  WS_NU0, WS_W, WS_FP, WS_FM, WS_XP, WS_XM, WS_ROW, WS_MOVES, WS_IZZ, WS_SIGN, WS_DK, WS_DC,
- WS_E, WS_DE, WS_CARRIES) = range(27)
+ WS_E, WS_DE, WS_CARRIES, WS_QB, WS_QI) = range(29)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -339,9 +352,9 @@ def momentum_into(x, p, ws):
     """:func:`momentum_matrix` into ``ws``'s A (module docstring: L = Σ_b m_b (c_b − c) ×
     (J_v,b ν) + I_b J_ω,b ν = A ν, column by column over the joints that move each body)."""
     R, o, axes, anchors, com, Iw, A = ws[0], ws[1], ws[2], ws[3], ws[4], ws[5], ws[6]
-    T, U, r, v = ws[WS_T], ws[WS_U], ws[WS_R3], ws[WS_V3]
+    T, U, r, v, Qi = ws[WS_T], ws[WS_U], ws[WS_R3], ws[WS_V3], ws[WS_QI]
     kind, nb, nj, na, nv = sizes(p)
-    poses_into(x, p, R, o, axes, anchors, T, U)
+    poses_into(x, p, R, o, axes, anchors, ws[WS_QB], T, U)
     J0 = HEADER + nb * BODY_ROW
     base = 0
     for j in range(nj):
@@ -354,10 +367,10 @@ def momentum_into(x, p, ws):
             com[b, i] = o[b, i] + (R[b, i, 0] * p[row + 8] + R[b, i, 1] * p[row + 9]
                                    + R[b, i, 2] * p[row + 10])
         # I_b = R_i diag(I) R_iᵀ with R_i = R_b Q(iquat)
-        _quat_into(p[row + 11], p[row + 12], p[row + 13], p[row + 14], T)
         for i in range(3):
             for k in range(3):
-                U[i, k] = R[b, i, 0] * T[0, k] + R[b, i, 1] * T[1, k] + R[b, i, 2] * T[2, k]
+                U[i, k] = R[b, i, 0] * Qi[b, 0, k] + R[b, i, 1] * Qi[b, 1, k] \
+                    + R[b, i, 2] * Qi[b, 2, k]
         for i in range(3):
             for k in range(3):
                 Iw[b, i, k] = (U[i, 0] * p[row + 16] * U[k, 0] + U[i, 1] * p[row + 17] * U[k, 1]
@@ -746,10 +759,10 @@ def planar_terms_into(x, p, ws):
     derivatives (the section's comment); allocates nothing."""
     kind, nb, nj, na, nv = sizes(p)
     R, o, axes, anchors = ws[WS_R], ws[WS_O], ws[WS_AXES], ws[WS_ANCHORS]
-    com, izz, T, U = ws[WS_COM], ws[WS_IZZ], ws[WS_T], ws[WS_U]
+    com, izz, T, U, Qi = ws[WS_COM], ws[WS_IZZ], ws[WS_T], ws[WS_U], ws[WS_QI]
     row, moves, sign, dc = ws[WS_ROW], ws[WS_MOVES], ws[WS_SIGN], ws[WS_DC]
     K, dK, e, de = ws[WS_K], ws[WS_DK], ws[WS_E], ws[WS_DE]
-    poses_into(x, p, R, o, axes, anchors, T, U)
+    poses_into(x, p, R, o, axes, anchors, ws[WS_QB], T, U)
     J0 = HEADER + nb * BODY_ROW
     total, c0, c1 = 0.0, 0.0, 0.0
     for b in range(nb):
@@ -758,10 +771,9 @@ def planar_terms_into(x, p, ws):
             com[b, i] = o[b, i] + (R[b, i, 0] * p[br + 8] + R[b, i, 1] * p[br + 9]
                                    + R[b, i, 2] * p[br + 10])
         # the spin inertia about z, world frame: Σ_c (R_b Q(iquat))[2, c]² I_c
-        _quat_into(p[br + 11], p[br + 12], p[br + 13], p[br + 14], T)
         acc = 0.0
         for c in range(3):
-            r2c = R[b, 2, 0] * T[0, c] + R[b, 2, 1] * T[1, c] + R[b, 2, 2] * T[2, c]
+            r2c = R[b, 2, 0] * Qi[b, 0, c] + R[b, 2, 1] * Qi[b, 1, c] + R[b, 2, 2] * Qi[b, 2, c]
             acc += r2c * r2c * p[br + 16 + c]
         izz[b] = acc
         m = p[br + 15]
