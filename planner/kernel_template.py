@@ -96,7 +96,9 @@ def sweep(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, alpha, with_sen
 # The loop allocates nothing. When everything it calls allocates nothing too (LEAN: a fused
 # stage, no Ω function), it is compiled without reference counting (_nrt=False): each array
 # handed to a helper otherwise costs an atomic increment and decrement at every RK stage, a
-# quarter of the SRC sweep's time. Numba compiles the helpers with the caller's flags.
+# quarter of the SRC sweep's time. The stage and its helpers must be lean themselves (inlined,
+# or compiled with _nrt=False): numba reuses a function's first compiled version, whatever the
+# flags of a later caller.
 @numba.njit(cache=CACHE, nogil=True, _nrt=not LEAN)
 def _sweep_loop(p, basis_params, lam, T, N, a, b, c, wkind, omega, alpha, with_sens, record, xs,
                 eps, grads, q_zero, s_zero, phis, x, Z, W, smooth_grad, kinetic_grad, adm, ws,
@@ -143,9 +145,11 @@ def _sweep_loop(p, basis_params, lam, T, N, a, b, c, wkind, omega, alpha, with_s
                     acc += phi[l] * lam[kk * nb + l]
                 u[kk] = acc
                 usq += acc * acc
-            if with_sens or LEAN:  # one call site: an inlined stage is compiled once
-                _stage(xi, u, p, fx, gx, A, ws)  # f(x_i), g(x_i), A(x_i, u_i) (A unused
-            else:  # without sensitivities)
+            # f(x_i), g(x_i), A(x_i, u_i); one call site, so that an inlined stage is compiled
+            # once (without sensitivities A is not used)
+            if with_sens or LEAN:
+                _stage(xi, u, p, fx, gx, A, ws)
+            else:
                 _fg_separate(xi, p, fx, gx)
             if with_sens:
                 # Z_i = Z + h Σ_j a_ij kZ_j, only the rows something reads: without Q, S or an
