@@ -289,27 +289,18 @@ def poses_into(x, p, R, o, axes, anchors, Qb, T, U):
 def workspace(p):
     """Every buffer the functions ``*_into`` and the fused stages use, allocated once per
     caller (the sweep: once per sweep, :func:`stage_workspace`). Fields by index: see
-    ``WS_*``. The planar hinge map (the joint row of the state's hinge k) and which bodies each
-    hinge moves depend on the tree only and are filled here."""
+    ``WS_*``. The planar hinge map (the joint row of the state's hinge k), which bodies each
+    joint carries and the bodies' fixed rotations depend on the tree only and are filled
+    here."""
     kind, nb, nj, na, nv = sizes(p)
     n = (1 if kind == PLANAR else 4) + na  # the state
     nu = (1 if kind == PLANAR else 3) + na  # ν
     J0 = HEADER + nb * BODY_ROW
     row = np.zeros(1 + na, dtype=np.int64)
-    moves = np.zeros((1 + na, nb), dtype=np.bool_)
     if kind == PLANAR:
         for j in range(nj):
             if int(p[J0 + j * JOINT_ROW + 1]) == HINGE:
                 row[int(p[J0 + j * JOINT_ROW + 9])] = j
-        for k in range(1 + na):
-            jb = int(p[J0 + row[k] * JOINT_ROW])
-            for b in range(nb):
-                a = b
-                while a >= 0:
-                    if a == jb:
-                        moves[k, b] = True
-                        break
-                    a = int(p[HEADER + a * BODY_ROW])
     carries = np.zeros((nj, nb), dtype=np.bool_)  # joint j's body is b or an ancestor of b
     for j in range(nj):
         jb = int(p[J0 + j * JOINT_ROW])
@@ -326,14 +317,14 @@ def workspace(p):
             np.empty((nb, 3)), np.empty((nb, 3, 3)), np.empty((3, nv)), np.empty(1 + na),
             np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(nu),
             np.empty((nu, na)), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
-            row, moves, np.empty(nb), np.empty(1 + na), np.empty((1 + na, 1 + na)),
+            row, np.empty(nb), np.empty(1 + na), np.empty((1 + na, 1 + na)),
             np.empty((nb, 2)), np.empty(2), np.empty((2, 1 + na)), carries, Qb, Qi)
 
 
 # workspace fields: poses, momentum, reduced model, differences, planar terms
 (WS_R, WS_O, WS_AXES, WS_ANCHORS, WS_COM, WS_IW, WS_A, WS_K, WS_T, WS_U, WS_R3, WS_V3,
- WS_NU0, WS_W, WS_FP, WS_FM, WS_XP, WS_XM, WS_ROW, WS_MOVES, WS_IZZ, WS_SIGN, WS_DK, WS_DC,
- WS_E, WS_DE, WS_CARRIES, WS_QB, WS_QI) = range(29)
+ WS_NU0, WS_W, WS_FP, WS_FM, WS_XP, WS_XM, WS_ROW, WS_IZZ, WS_SIGN, WS_DK, WS_DC,
+ WS_E, WS_DE, WS_CARRIES, WS_QB, WS_QI) = range(28)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -760,7 +751,7 @@ def planar_terms_into(x, p, ws):
     kind, nb, nj, na, nv = sizes(p)
     R, o, axes, anchors = ws[WS_R], ws[WS_O], ws[WS_AXES], ws[WS_ANCHORS]
     com, izz, T, U, Qi = ws[WS_COM], ws[WS_IZZ], ws[WS_T], ws[WS_U], ws[WS_QI]
-    row, moves, sign, dc = ws[WS_ROW], ws[WS_MOVES], ws[WS_SIGN], ws[WS_DC]
+    row, carries, sign, dc = ws[WS_ROW], ws[WS_CARRIES], ws[WS_SIGN], ws[WS_DC]
     K, dK, e, de = ws[WS_K], ws[WS_DK], ws[WS_E], ws[WS_DE]
     poses_into(x, p, R, o, axes, anchors, ws[WS_QB], T, U)
     J0 = HEADER + nb * BODY_ROW
@@ -788,7 +779,7 @@ def planar_terms_into(x, p, ws):
         ak0, ak1 = anchors[row[k], 0], anchors[row[k], 1]
         acc = 0.0
         for b in range(nb):
-            if moves[k, b]:
+            if carries[row[k], b]:
                 acc += p[HEADER + b * BODY_ROW + 15] * (
                     (com[b, 0] - c0) * (com[b, 0] - ak0)
                     + (com[b, 1] - c1) * (com[b, 1] - ak1)) + izz[b]
@@ -798,7 +789,7 @@ def planar_terms_into(x, p, ws):
         aj0, aj1 = anchors[row[j], 0], anchors[row[j], 1]
         dcm0, dcm1 = 0.0, 0.0
         for b in range(nb):
-            if moves[j, b]:
+            if carries[row[j], b]:
                 v0, v1 = _perp(com[b, 0] - aj0, com[b, 1] - aj1)
                 dc[b, 0], dc[b, 1] = sign[j] * v0, sign[j] * v1
                 m = p[HEADER + b * BODY_ROW + 15]
@@ -811,12 +802,12 @@ def planar_terms_into(x, p, ws):
             ak0, ak1 = anchors[row[k], 0], anchors[row[k], 1]
             da0, da1 = 0.0, 0.0
             bk, bj = int(p[J0 + row[k] * JOINT_ROW]), int(p[J0 + row[j] * JOINT_ROW])
-            if moves[j, bk] and (bk != bj or row[j] < row[k]):
+            if carries[row[j], bk] and (bk != bj or row[j] < row[k]):
                 v0, v1 = _perp(ak0 - aj0, ak1 - aj1)
                 da0, da1 = sign[j] * v0, sign[j] * v1
             total_k = 0.0
             for b in range(nb):
-                if moves[k, b]:
+                if carries[row[k], b]:
                     total_k += p[HEADER + b * BODY_ROW + 15] * (
                         (dc[b, 0] - dcm0) * (com[b, 0] - ak0)
                         + (dc[b, 1] - dcm1) * (com[b, 1] - ak1)
@@ -834,7 +825,7 @@ def planar_terms_into(x, p, ws):
         e[i] = R[base, 0, i] * d0 + R[base, 1, i] * d1 + R[base, 2, i] * d2
         de[i, 0] = 0.0
     for j in range(1, n):
-        if moves[j, ee]:
+        if carries[row[j], ee]:
             v0, v1 = _perp(s0 - anchors[row[j], 0], s1 - anchors[row[j], 1])
             w0, w1 = sign[j] * v0, sign[j] * v1
             for i in range(2):
