@@ -58,52 +58,45 @@ def input_matrix(x, p):
     return out
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _theta2_column(F, G, H, N, theta2, u, p):
+    """The θ2 column of A = ∂(f + g u)/∂x, the only non-zero one (eq. (3)), from F, G, H and
+    N = F² + G² + H²."""
+    D, a3 = p[3], p[4]
+    s2 = math.sin(theta2)
+    dF = -2.0 * D * s2  # dF/dθ2 = dG/dθ2
+    dH = -D * s2
+    dN = 2.0 * (F * dF + G * dF + H * dH)
+    # d/dθ2 of a3 (F, G, H)/N, then of −(G u1 + H u2)/F, with dG = dF
+    num = G * u[0] + H * u[1]
+    dnum = dF * u[0] + dH * u[1]
+    return (a3 * (dF * N - F * dN) / (N * N) - (dnum * F - num * dF) / (F * F),
+            a3 * (dF * N - G * dN) / (N * N), a3 * (dH * N - H * dN) / (N * N))
+
+
 @numba.njit(cache=True)
 def state_jacobian(x, u, p):
     """A = ∂(f + g u)/∂x, (3, 3): only the θ2 column is non-zero (eq. (3))."""
-    D, a3 = p[3], p[4]
     F, G, H = _FGH(x[2], p)
-    s2 = math.sin(x[2])
-    dF = -2.0 * D * s2  # dF/dθ2 = dG/dθ2
-    dH = -D * s2
-    N = F * F + G * G + H * H
-    dN = 2.0 * (F * dF + G * dF + H * dH)
     out = np.zeros((3, 3))
-    # d/dθ2 of a3 (F, G, H)/N
-    out[0, 2] = a3 * (dF * N - F * dN) / (N * N)
-    out[1, 2] = a3 * (dF * N - G * dN) / (N * N)
-    out[2, 2] = a3 * (dH * N - H * dN) / (N * N)
-    # d/dθ2 of −(G u1 + H u2)/F, with dG = dF
-    num = G * u[0] + H * u[1]
-    dnum = dF * u[0] + dH * u[1]
-    out[0, 2] -= (dnum * F - num * dF) / (F * F)
+    out[0, 2], out[1, 2], out[2, 2] = _theta2_column(F, G, H, F * F + G * G + H * H, x[2], u, p)
     return out
 
 
 @numba.njit(cache=True, nogil=True, inline="always")  # inlined: no refcounting per call
 def stage(x, u, p, fx, gx, Ax):
-    """f(x), g(x) and A(x, u) into the buffers in one pass (F, G, H, N once): the sweep's fused
+    """f(x), g(x) and A(x, u) into the buffers in one pass (F, G, H once): the sweep's fused
     stage. The same operations, in the same order, as drift, input_matrix, state_jacobian."""
-    D, a3 = p[3], p[4]
     F, G, H = _FGH(x[2], p)
     N = F * F + G * G + H * H
-    k = a3 / N
+    k = p[4] / N
     fx[0], fx[1], fx[2] = F * k, G * k, H * k
     gx[0, 0], gx[0, 1] = -G / F, -H / F
     gx[1, 0], gx[1, 1], gx[2, 0], gx[2, 1] = 1.0, 0.0, 0.0, 1.0
-    s2 = math.sin(x[2])
-    dF = -2.0 * D * s2
-    dH = -D * s2
-    dN = 2.0 * (F * dF + G * dF + H * dH)
     for i in range(3):  # loops, not Ax[:, :] = 0: a slice is a view, refcounted atomically
         for j in range(3):
             Ax[i, j] = 0.0
-    Ax[0, 2] = a3 * (dF * N - F * dN) / (N * N)
-    Ax[1, 2] = a3 * (dF * N - G * dN) / (N * N)
-    Ax[2, 2] = a3 * (dH * N - H * dN) / (N * N)
-    num = G * u[0] + H * u[1]
-    dnum = dF * u[0] + dH * u[1]
-    Ax[0, 2] -= (dnum * F - num * dF) / (F * F)
+    Ax[0, 2], Ax[1, 2], Ax[2, 2] = _theta2_column(F, G, H, N, x[2], u, p)
 
 
 @numba.njit(cache=True)
