@@ -26,10 +26,16 @@ nm = n + m
 
 
 @numba.njit(cache=CACHE, nogil=True)
-def _stage_separate(x, u, p, fx, gx, Ax):
-    """f(x), g(x), A(x, u) into buffers, from the system's three functions."""
+def _fg_separate(x, p, fx, gx):
+    """f(x), g(x) into buffers (also the sweep without sensitivities)."""
     fx[:] = f(x, p)
     gx[:, :] = g(x, p)
+
+
+@numba.njit(cache=CACHE, nogil=True)
+def _stage_separate(x, u, p, fx, gx, Ax):
+    """f(x), g(x), A(x, u) into buffers, from the system's three functions."""
+    _fg_separate(x, p, fx, gx)
     Ax[:, :] = dfgu(x, u, p)
 
 
@@ -61,13 +67,6 @@ def basis_table(basis_params, T, N, c):
             basis(t + c[i] * h, basis_params, phi)
             table[step * stages + i, :] = phi
     return table
-
-
-@numba.njit(cache=CACHE, nogil=True)
-def _fg_separate(x, p, fx, gx):
-    """f(x), g(x) into buffers (the sweep without sensitivities)."""
-    fx[:] = f(x, p)
-    gx[:, :] = g(x, p)
 
 
 @numba.njit(cache=CACHE, nogil=True)
