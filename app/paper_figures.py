@@ -60,11 +60,21 @@ def length_figure(results: list[PlanResult], problem) -> Figure:
     return fig
 
 
-def output_path_figure(results: list[PlanResult], problem, axes_idx=(1, 2)) -> Figure:
-    """Fig. 6: the path of two outputs (the end effector in the base frame for SRC)."""
-    i, j = axes_idx
+def end_effector_axes(labels) -> tuple[int, int]:
+    """Where the end effector's x_e and y_e are in the output: (1, 2) after the SRC's or a
+    planar robot's φ, (3, 4) after a spatial robot's rotation vector."""
+    labels = list(labels)
+    if "x_e" in labels and "y_e" in labels:
+        return labels.index("x_e"), labels.index("y_e")
+    return 1, 2
+
+
+def output_path_figure(results: list[PlanResult], problem, axes_idx=None) -> Figure:
+    """Fig. 6: the path of two outputs, by default the end effector's x_e, y_e in the base
+    frame (:func:`end_effector_axes`; a spatial robot's path seen from above)."""
     problem = Labels.of(problem)
     labels = problem.output_labels
+    i, j = end_effector_axes(labels) if axes_idx is None else axes_idx
     fig = Figure(figsize=(6.5, 6), layout="constrained")
     ax = fig.subplots()
     for res in results:
@@ -77,7 +87,8 @@ def output_path_figure(results: list[PlanResult], problem, axes_idx=(1, 2)) -> F
     ax.set_xlabel(f"{labels[i]} [m]")
     ax.set_ylabel(f"{labels[j]} [m]")
     ax.set_aspect("equal", adjustable="datalim")
-    ax.set_title("End-effector paths (base frame)")
+    ax.set_title("End-effector paths (base frame)" if "z_e" not in labels
+                 else "End-effector paths (base frame, x–y view)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return fig

@@ -75,3 +75,32 @@ def test_a_missing_model_file(tmp_path, capsys):
 def test_model_options_without_a_model(tmp_path, capsys, argv, message):
     assert main(["plan", *argv, "--out", str(tmp_path), "--quiet"]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_fig6_draws_the_end_effector_of_planar_and_spatial_robots():
+    """Fig. 6 plots x_e against y_e: after φ for the SRC and a planar MJCF robot, after the
+    rotation vector for a spatial one (whose output is (r_x, r_y, r_z, x_e, y_e, z_e))."""
+    import numpy as np
+
+    from gljmpa.app.paper_figures import output_path_figure
+    from gljmpa.models.mjcf_robot import MJCFRobot
+    from gljmpa.models.paper import paper_problem
+    from gljmpa.planner import FourierBasis, PlanningProblem
+
+    spatial = MJCFRobot(xml="""<mujoco><option gravity="0 0 0"/><worldbody>
+      <body name="base"><freejoint name="free"/>
+        <inertial pos="0 0 0" mass="10" diaginertia="1 1 1"/>
+        <body name="l1" pos="0.5 0 0"><joint name="q1" type="hinge" axis="0 1 0"/>
+          <inertial pos="0.2 0 0" mass="1" diaginertia="0.1 0.1 0.1"/>
+          <site name="ee" pos="0.4 0 0"/></body>
+      </body></worldbody></mujoco>""")
+    x0 = np.array([1.0, 0.0, 0.0, 0.0, 0.2])
+    y_d = np.array([0.0, 0.1, 0.0, 0.75, 0.0, -0.05])
+    problem = PlanningProblem(system=spatial.system, x0=x0, y_d=y_d,
+                              basis=FourierBasis(T=1.0, harmonics=3), lambda0=np.zeros(7))
+    for prob, x_e, y_e in ((problem, y_d[3], y_d[4]),
+                           (paper_problem(), paper_problem().y_d[1], paper_problem().y_d[2])):
+        ax = output_path_figure([], prob).axes[0]
+        target = ax.lines[-1]
+        assert (target.get_xdata()[0], target.get_ydata()[0]) == (x_e, y_e)
+        assert ax.get_xlabel() == "x_e [m]" and ax.get_ylabel() == "y_e [m]"
