@@ -1,12 +1,7 @@
-"""The objective J(λ), the constraint e(λ) = 0 and their exact gradients, from one sweep.
+"""The optimizer's objective J(λ) and constraint e(λ) = 0 with their exact gradients, from one
+sweep: J as :mod:`gljmpa.planner.objectives` defines it, and
 
-    "length"   ℓ_ε(λ) = ∫ √(‖x'‖² + ε²) dt     ∂ℓ_ε/∂λ = ∫ (x'/√(‖x'‖² + ε²))ᵀ (A Z + B P) dt
-    "energy"   E(λ)   = ∫ ‖u‖² dt = λᵀ G λ     ∂E/∂λ = 2 G λ
-    "kinetic"  K(λ)   = ∫ ‖x'‖² dt             ∂K/∂λ = 2 ∫ x'ᵀ (A Z + B P) dt
     e(λ) = k(x_λ(T)) − y_d                     ∂e/∂λ = C(x(T)) Z(T), eq. (5)
-
-The length and kinetic gradients come out of the sweep itself (Z's stages are the derivatives
-of x's stages), so they are exact for the integrated values.
 """
 
 from __future__ import annotations
@@ -16,10 +11,12 @@ import math
 
 import numpy as np
 
+from ..objectives import check_objective, gram_matrix, objective_and_gradient
 from ..problem import PlanningProblem
 from ..sweep import SweepResult, run_sweep
 from ..tableau import Tableau
-from .options import OBJECTIVES
+
+__all__ = ["NonFiniteSweepError", "ObjectivePoint", "ObjectiveFunctions", "gram_matrix"]
 
 
 class NonFiniteSweepError(ArithmeticError):
@@ -44,11 +41,6 @@ class ObjectivePoint:
     sweep: SweepResult
 
 
-def gram_matrix(problem: PlanningProblem) -> np.ndarray:
-    """G = blockdiag(∫ P_bᵀ P_b dt, …) (m blocks), (s, s): ∫_0^T ‖u‖² dt = λᵀ G λ."""
-    return np.kron(np.eye(problem.system.m), problem.basis.gram())
-
-
 class ObjectiveFunctions:
     """J(λ), ∂J/∂λ, e(λ) and ∂e/∂λ of ``objective`` at a fixed step count.
 
@@ -66,9 +58,7 @@ class ObjectiveFunctions:
 
     def __init__(self, problem: PlanningProblem, objective: str, *, steps: int,
                  tableau: Tableau, smoothing: float):
-        if objective not in OBJECTIVES:
-            raise ValueError(f"unknown objective {objective!r}; choose one of "
-                             f"{', '.join(OBJECTIVES)}")
+        check_objective(objective)
         self.problem, self.objective = problem, objective
         self.steps, self.tableau, self.smoothing = int(steps), tableau, float(smoothing)
         self.gram = gram_matrix(problem)
@@ -90,15 +80,7 @@ class ObjectiveFunctions:
 
     def objective_of(self, lam: np.ndarray, sw: SweepResult) -> tuple[float, np.ndarray]:
         """(J, ∂J/∂λ) from a sweep at λ."""
-        if self.objective == "length":
-            # ℓ_ε = ∫ √(‖x'‖² + ε²) dt,  ∂ℓ_ε/∂λ = ∫ (x'/√(‖x'‖² + ε²))ᵀ (A Z + B P) dt
-            return sw.smooth_length, sw.length_grad
-        if self.objective == "kinetic":
-            # K = ∫ ‖x'‖² dt,  ∂K/∂λ = 2 ∫ x'ᵀ (A Z + B P) dt
-            return sw.kinetic, sw.kinetic_grad
-        # E = ∫ ‖P λ‖² dt = λᵀ G λ exactly,  ∂E/∂λ = 2 G λ
-        G_lam = self.gram @ lam
-        return float(lam @ G_lam), 2.0 * G_lam
+        return objective_and_gradient(self.objective, lam, sw, self.gram)
 
     def evaluate(self, lam: np.ndarray) -> ObjectivePoint:
         lam = np.array(lam, dtype=float)

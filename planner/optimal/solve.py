@@ -10,6 +10,7 @@ from collections.abc import Callable, Mapping, Sequence
 import numpy as np
 from scipy.optimize import BFGS, NonlinearConstraint, minimize
 
+from ..objectives import length_smoothing
 from ..problem import PlanningProblem
 from ..steps import (
     LENGTH_SLACK,
@@ -27,8 +28,6 @@ from .options import OBJECTIVES, OptimalOptions, check_count
 from .result import START_MESSAGE, OptimalResult, StartOutcome, StartStatus
 from .starts import given_starts, seeded_starts
 
-#: Relative smoothing of the length: ε = SMOOTHING_FACTOR · (mean speed at λ0).
-SMOOTHING_FACTOR = 1e-4
 #: The step count at an optimum is refined (and the optimisation resumed) at most this often.
 MAX_REFINEMENTS = 3
 #: The step count is accurate at an optimum when the estimate is ≤ this factor × sweep_tol.
@@ -100,9 +99,8 @@ def optimize(problem: PlanningProblem, objective: str = "length",
     given = given_starts(problem, starts, branch_starts)
     tableau = get_tableau(options.integrator)
     steps0, sw0, sweeps = _sweep_at_lambda0(problem, options, tableau)
-    mean_speed = sw0.length / problem.T
     smoothing = (options.smoothing if options.smoothing is not None
-                 else SMOOTHING_FACTOR * (mean_speed if mean_speed > 0 else 1.0))
+                 else length_smoothing(problem, sw0.length))
     given += seeded_starts(problem, gram_matrix(problem), [lam for _, lam in given],
                            random_starts, seed, options.random_scale)
     total = len(given) * len(objectives)
