@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .descent import with_descent
 from .evaluation import Evaluation
 from .glji import SingularStepError, glji_step
 from .grid import SweepGrid
@@ -72,7 +73,8 @@ def plan_flow(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI
     """The limit of the flow (12) from λ0 for the inverse ``inverse``.
 
     ``options`` supplies the sweep settings (integrator, steps, sweep_tol, max_steps,
-    singular_tol, samples); γ and the iteration cap do not apply. The sweep accuracy is
+    singular_tol, samples, and the null-space descent's objective); γ and the iteration cap do
+    not apply. The sweep accuracy is
     tightened to ``polish_tol / 100`` if needed. Statuses are those of :func:`plan`, and
     ``path_budget`` when the path spends ``max_path_sweeps`` before s = 1.
     """
@@ -118,8 +120,9 @@ def plan_flow(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI
     info = FlowInfo(s=np.array(path.s), defect=np.array(path.defect),
                     max_defect=float(max(path.defect)) if path.defect else 0.0,
                     rtol=flow.rtol, path_sweeps=path.sweeps, polish_iterations=polish)
-    return plan_result(grid, history, last, status, detail, accuracy, options, method="flow",
-                       started=started, flow=info)
+    plain = plan_result(grid, history, last, status, detail, accuracy, options, method="flow",
+                        started=started, flow=info)
+    return with_descent(problem, weights, plain, options, progress=progress, started=started)
 
 
 def _step(ev: Evaluation, error: np.ndarray, options: PlanOptions, where: str) -> np.ndarray:

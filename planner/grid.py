@@ -48,6 +48,10 @@ class SweepGrid:
     options : PlanOptions        integrator, steps (None: automatic), sweep_tol, max_steps
     lam0 : (s,) array            where N is chosen
     sweep_tol : float, optional  overrides ``options.sweep_tol`` (the flow tightens it)
+    steps : int, optional        start from this N, known to be accurate at λ0 (a plan that
+                                 goes on from another's end), instead of choosing it
+    smoothing : float, optional  with it, the sweeps compute the objectives' gradients too, ε
+                                 being the length's smoothing (the null-space descent)
 
     Raises
     ------
@@ -56,7 +60,8 @@ class SweepGrid:
     """
 
     def __init__(self, problem, weights, options: PlanOptions, lam0: np.ndarray, *,
-                 sweep_tol: float | None = None):
+                 sweep_tol: float | None = None, steps: int | None = None,
+                 smoothing: float | None = None):
         self.problem, self.weights = problem, weights
         self.tableau = get_tableau(options.integrator)
         self.tol = options.sweep_tol if sweep_tol is None else sweep_tol
@@ -64,7 +69,10 @@ class SweepGrid:
         self.automatic = options.steps is None
         self.at_floor = False  # refinement reached the round-off floor above the target
         self.sweeps = 0
-        if self.automatic:
+        self.gradients, self.smoothing = smoothing is not None, smoothing or 0.0
+        if steps is not None:
+            self.steps = int(steps)
+        elif self.automatic:
             self.steps, _, self.sweeps = choose_steps(problem, weights, lam0, self.tableau,
                                                       self.tol, self.max_steps)
         else:
@@ -74,7 +82,8 @@ class SweepGrid:
     def sweep(self, lam: np.ndarray, steps: int | None = None) -> SweepResult:
         self.sweeps += 1
         return run_sweep(self.problem, self.weights, lam, steps=steps or self.steps,
-                         tableau=self.tableau)
+                         tableau=self.tableau, smoothing=self.smoothing,
+                         gradients=self.gradients)
 
     def evaluate(self, lam: np.ndarray, where: str) -> Evaluation:
         """e and J at λ from one sweep; :class:`PlanStop` (diverged) when not finite."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -27,13 +28,30 @@ class HistoryRecorder:
         self.energies: list[float] = []
         self.sigmas: list[float] = []
         self.step_norms: list[float] = []
+        self.projected: list[float] = []
 
-    def record(self, ev: Evaluation, index: int | None = None) -> None:
-        """Log the iterate ``ev``; report it to ``progress`` under ``index`` if given."""
+    @classmethod
+    def continuing(cls, history: History, progress: ProgressCallback | None = None
+                   ) -> HistoryRecorder:
+        """A recorder holding ``history`` so far, to append to."""
+        recorder = cls(progress)
+        recorder.errors = history.error_norm.tolist()
+        recorder.lengths = history.length.tolist()
+        recorder.energies = history.energy.tolist()
+        recorder.sigmas = history.sigma_min.tolist()
+        recorder.step_norms = history.step_norm.tolist()
+        recorder.projected = history.projected_gradient.tolist()
+        return recorder
+
+    def record(self, ev: Evaluation, index: int | None = None, *,
+               projected_gradient: float = math.nan) -> None:
+        """Log the iterate ``ev`` (with the norm of its projected gradient, where the descent
+        computed it); report it to ``progress`` under ``index`` if given."""
         self.errors.append(ev.e_norm)
         self.lengths.append(ev.sweep.length)
         self.energies.append(ev.sweep.energy)
         self.sigmas.append(sigma_min(ev.J))
+        self.projected.append(float(projected_gradient))
         if index is not None and self.progress is not None:
             self.progress(index, self.errors[-1])
 
@@ -52,4 +70,7 @@ class HistoryRecorder:
         """The log as arrays; a step norm per pair of consecutive iterates."""
         return History(error_norm=np.array(self.errors), length=np.array(self.lengths),
                        energy=np.array(self.energies), sigma_min=np.array(self.sigmas),
-                       step_norm=np.array(self.step_norms[:len(self.errors) - 1]))
+                       step_norm=np.array(self.step_norms[:len(self.errors) - 1]),
+                       projected_gradient=np.array(self.projected
+                                                   + [math.nan] * (len(self.errors)
+                                                                   - len(self.projected))))

@@ -25,7 +25,7 @@ PLAN_FORMAT = "gljmpa-plan-1"
 #: The members of a plan archive.
 PLAN_MEMBERS = ("format", "problem", "summary", "inverse", "status", "lam", "t", "x", "u", "y",
                 "history_error_norm", "history_length", "history_energy", "history_sigma_min",
-                "history_step_norm")
+                "history_step_norm", "history_projected_gradient")
 
 #: Largest total uncompressed size of an archive's members, in MiB (``max_mib`` raises it).
 MAX_ARCHIVE_MIB = 512
@@ -45,6 +45,7 @@ def save_plan(path: str | os.PathLike, problem, result: PlanResult) -> Path:
         "history_error_norm": h.error_norm, "history_length": h.length,
         "history_energy": h.energy, "history_sigma_min": h.sigma_min,
         "history_step_norm": h.step_norm,
+        "history_projected_gradient": h.projected_gradient,
     }
 
     def write(tmp: str) -> None:

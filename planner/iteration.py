@@ -13,6 +13,7 @@ import time
 import numpy as np
 
 from .compiled_iteration import compiles, plan_compiled
+from .descent import with_descent
 from .glji import SingularStepError, glji_step
 from .grid import SweepGrid
 from .history import HistoryRecorder, ProgressCallback
@@ -39,7 +40,12 @@ def plan(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI_AB",
         Initial guess; defaults to ``problem.lambda0``.
     progress : callable, optional
         ``progress(iteration, error_norm)``, called for each evaluated iterate in order (the
-        compiled loop calls it after each chunk of up to 25 iterations).
+        compiled loop calls it after each chunk of up to 25 iterations), and for each step of
+        the null-space descent.
+
+    With ``options.objective`` set, the converged plan goes on to a local minimum of that
+    objective on the solution set (:mod:`gljmpa.planner.descent`); the result then also
+    carries the objective's value and its projected gradient.
 
     Returns
     -------
@@ -58,7 +64,16 @@ def plan(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI_AB",
     weights = resolve_weights(inverse, problem.system.n, problem.system.m)
     lam = problem.initial_guess(lambda0)
     if options.loop == "compiled" and compiles(weights):
-        return plan_compiled(problem, weights, options, lam, progress, started)
+        plain = plan_compiled(problem, weights, options, lam, progress, started)
+    else:
+        plain = _plan_python(problem, weights, options, lam, progress, started)
+    return with_descent(problem, weights, plain, options, progress=progress, started=started)
+
+
+def _plan_python(problem: PlanningProblem, weights: LagrangianWeights, options: PlanOptions,
+                 lam: np.ndarray, progress: ProgressCallback | None, started: float
+                 ) -> PlanResult:
+    """(13) step by step, the reference of the compiled loop."""
     grid = SweepGrid(problem, weights, options, lam)
     history = HistoryRecorder(progress)
     last, accuracy, iteration = None, math.inf, 0

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .names import INTEGRATORS
+from .names import INTEGRATORS, OBJECTIVES
 
 
 def _positive(name: str, value, *, upper: float | None = None, closed: bool = True) -> None:
@@ -41,6 +41,12 @@ class PlanOptions:
     divergence: float = 1e3  # diverged when ‖e‖ > divergence · max(‖e0‖, tol); > 1
     samples: int = 201  # points of the returned trajectory grid; >= 2
     loop: str = "compiled"  # Euler: "compiled" (whole iteration in numba) or "python" (same)
+    # Null-space descent after ‖e‖ <= tol (gljmpa.planner.descent); None: the plain plan
+    objective: str | None = None  # "length" (∫‖x'‖), "energy" (∫‖u‖²), "kinetic" (∫‖x'‖²)
+    eta: float = 1.0  # the descent's gain: its first trial step is −η g; > 0 (a line search)
+    objective_tol: float = 1e-6  # stop, converged, when also ‖g‖₂ <= this; > 0
+    max_descent: int = 500  # descent steps at most; reaching it stops as STALLED; >= 1
+    smoothing: float | None = None  # ε of the length, >= 0; None: 1e-4 × mean speed at λ0
 
     def __post_init__(self) -> None:
         _positive("gamma", self.gamma, upper=1.0)
@@ -63,6 +69,16 @@ class PlanOptions:
         _count("samples", self.samples, 2)
         if self.loop not in ("compiled", "python"):
             raise ValueError(f"loop must be 'compiled' or 'python', got {self.loop!r}")
+        if self.objective is not None and self.objective not in OBJECTIVES:
+            raise ValueError(f"unknown objective {self.objective!r}; choose one of "
+                             f"{', '.join(OBJECTIVES)} (or None for the plain plan)")
+        _positive("eta", self.eta)
+        _positive("objective_tol", self.objective_tol)
+        _count("max_descent", self.max_descent, 1)
+        if self.smoothing is not None and (isinstance(self.smoothing, bool) or not isinstance(
+                self.smoothing, int | float) or not math.isfinite(self.smoothing)
+                or self.smoothing < 0):
+            raise ValueError(f"smoothing must be a finite number >= 0, got {self.smoothing!r}")
         if self.sweep_tol >= self.tol:
             raise ValueError(f"sweep_tol ({self.sweep_tol:g}) must be below tol ({self.tol:g}): "
                              "the integration error would hide the planning error")

@@ -11,8 +11,9 @@ import numpy as np
 from .evaluation import Evaluation
 from .grid import REFINE_FACTOR, SweepGrid
 from .history import HistoryRecorder
+from .objectives import gram_matrix, reported_value
 from .options import PlanOptions
-from .result import STATUS_MESSAGE, FlowInfo, PlanResult, Status, Trajectory
+from .result import STATUS_MESSAGE, DescentInfo, FlowInfo, PlanResult, Status, Trajectory
 from .sweep import SweepResult, run_sweep
 
 
@@ -35,8 +36,11 @@ def sample_trajectory(problem, weights, lam: np.ndarray, steps: int, tableau, sa
 
 def plan_result(grid: SweepGrid, history: HistoryRecorder, last: Evaluation, status: Status,
                 detail: str, accuracy: float, options: PlanOptions, *, method: str,
-                started: float, flow: FlowInfo | None = None) -> PlanResult:
-    """Assemble the result at the last iterate ``last``.
+                started: float, flow: FlowInfo | None = None,
+                descent: DescentInfo | None = None, projected: float | None = None
+                ) -> PlanResult:
+    """Assemble the result at the last iterate ``last``; with ``descent``, the objective's
+    value there (from the sampling sweep) and ``projected``, the norm of its projected gradient.
 
     ``accuracy`` is the sweep-error estimate at ``last`` if known (else ``inf``: it is measured
     now). An estimate above REFINE_FACTOR × sweep_tol gives a ``RuntimeWarning``.
@@ -55,6 +59,9 @@ def plan_result(grid: SweepGrid, history: HistoryRecorder, last: Evaluation, sta
     trajectory, fine = sample_trajectory(grid.problem, grid.weights, last.lam, grid.steps,
                                          grid.tableau, options.samples)
     grid.sweeps += 1
+    objective = descent.objective if descent is not None else None
+    value = (None if objective is None else
+             reported_value(objective, last.lam, fine, gram_matrix(grid.problem)))
     return PlanResult(
         inverse=grid.weights.name, status=status,
         message=f"{STATUS_MESSAGE[status]} ({detail})", lam=last.lam.copy(), error=last.e,
@@ -62,4 +69,5 @@ def plan_result(grid: SweepGrid, history: HistoryRecorder, last: Evaluation, sta
         energy=fine.energy, history=history.history(), trajectory=trajectory, steps=grid.steps,
         integration_error=accuracy, method=method,
         gamma=options.gamma if method == "euler" else None,
-        wall_time=time.perf_counter() - started, flow=flow)
+        wall_time=time.perf_counter() - started, flow=flow, objective=objective,
+        objective_value=value, projected_gradient=projected, descent=descent)

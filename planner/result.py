@@ -15,6 +15,7 @@ class Status(enum.Enum):
     DIVERGED = "diverged"
     INACCURATE = "inaccurate"
     PATH_BUDGET = "path_budget"
+    STALLED = "stalled"
 
 
 STATUS_MESSAGE = {
@@ -25,6 +26,8 @@ STATUS_MESSAGE = {
     Status.INACCURATE: "stopped: the sweep cannot reach its accuracy target within max_steps",
     Status.PATH_BUDGET: "stopped: the flow's path spent its sweep budget (max_path_sweeps) "
                         "before s = 1",
+    Status.STALLED: "feasible, not optimal: the null-space descent stopped before its "
+                    "projected gradient fell to objective_tol; the best feasible plan is kept",
 }
 
 
@@ -47,6 +50,8 @@ class History:
     energy : (K+1,) array       control energy ∫‖u_θ‖² dt
     sigma_min : (K+1,) array    smallest singular value of J_θ
     step_norm : (K,) array      ‖λ_{θ+1} − λ_θ‖₂
+    projected_gradient : (K+1,) array   ‖(I − J#J) W⁻¹ ∇F‖₂ of the objective F at the iterates
+                                the null-space descent visited; NaN before it (and without one)
     """
 
     error_norm: np.ndarray
@@ -54,6 +59,13 @@ class History:
     energy: np.ndarray
     sigma_min: np.ndarray
     step_norm: np.ndarray
+    projected_gradient: np.ndarray
+
+    @property
+    def descent_start(self) -> int | None:
+        """The index of the first iterate the descent evaluated (the plain solution), or None."""
+        visited = np.flatnonzero(np.isfinite(self.projected_gradient))
+        return int(visited[0]) if visited.size else None
 
 
 @dataclass(frozen=True)
@@ -90,6 +102,34 @@ class FlowInfo:
 
 
 @dataclass(frozen=True)
+class DescentInfo:
+    """The null-space descent of a plan with an objective (:mod:`gljmpa.planner.descent`).
+
+    objective : str            "length", "energy" or "kinetic"
+    smoothing : float          ε of the smoothed length it minimised (0 for the others)
+    status : Status            CONVERGED (‖e‖ <= tol and ‖g‖ <= objective_tol) or STALLED
+    detail : str               why it stopped
+    iterations : int           accepted descent steps
+    corrections : int          Newton steps (γ = 1) that restored ‖e‖ <= tol after them
+    backtracks : int           trial steps the line search rejected
+    sweeps : int               sweeps the descent used
+    start_value : float        the objective at the plain solution (as reported, unsmoothed)
+    start_projected_gradient : float   ‖g‖₂ there
+    """
+
+    objective: str
+    smoothing: float
+    status: Status
+    detail: str
+    iterations: int
+    corrections: int
+    backtracks: int
+    sweeps: int
+    start_value: float
+    start_projected_gradient: float
+
+
+@dataclass(frozen=True)
 class PlanResult:
     """What :func:`~gljmpa.planner.plan` and :func:`~gljmpa.planner.plan_flow` return.
 
@@ -113,6 +153,14 @@ class PlanResult:
     gamma : float or None    γ of (13); None for the flow, whose limit does not depend on γ
     wall_time : float        seconds
     flow : FlowInfo or None  the path, for method "flow"
+    objective : str or None  what the null-space descent minimised (None: the plain plan)
+    objective_value : float or None   its value at ``lam`` (the true length for "length")
+    projected_gradient : float or None   ‖(I − J#J) W⁻¹ ∇F‖₂ at ``lam``
+    descent : DescentInfo or None
+    branch : str or None     the inverse-kinematics branch x(T) lies in, where the robot has
+                             branches (set by the caller that knows them, e.g. --end-branch)
+    start : str or None      which initial guess the plan came from, where several were tried
+    tried : tuple or None    what became of each start then (``multistart.Tried``)
     """
 
     inverse: str
@@ -132,6 +180,13 @@ class PlanResult:
     gamma: float | None
     wall_time: float
     flow: FlowInfo | None = None
+    objective: str | None = None
+    objective_value: float | None = None
+    projected_gradient: float | None = None
+    descent: DescentInfo | None = None
+    branch: str | None = None
+    start: str | None = None
+    tried: tuple | None = None
 
     @property
     def converged(self) -> bool:
@@ -160,7 +215,21 @@ class PlanResult:
             "steps": self.steps,
             "integration_error": self.integration_error,
             "wall_time": self.wall_time,
+            "objective": self.objective,
+            "objective_value": self.objective_value,
+            "projected_gradient": self.projected_gradient,
+            "branch": self.branch,
             **({"max_defect": self.flow.max_defect, "flow_rtol": self.flow.rtol,
                 "path_sweeps": self.flow.path_sweeps,
                 "polish_iterations": self.flow.polish_iterations} if self.flow else {}),
+            **({"start": self.start} if self.start is not None else {}),
+            **({"starts": [t.to_dict() for t in self.tried]} if self.tried else {}),
+            **({"descent": {"status": self.descent.status.value, "detail": self.descent.detail,
+                            "iterations": self.descent.iterations,
+                            "corrections": self.descent.corrections,
+                            "backtracks": self.descent.backtracks,
+                            "sweeps": self.descent.sweeps, "smoothing": self.descent.smoothing,
+                            "start_value": self.descent.start_value,
+                            "start_projected_gradient": self.descent.start_projected_gradient}}
+               if self.descent else {}),
         }

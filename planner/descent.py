@@ -1,0 +1,289 @@
+"""Null-space descent: from GLJMPA's solution to a locally shortest (or least-energy) plan.
+
+Once the iteration (13), or the flow's limit (12), has reached ‖e‖ ≤ tol, the objective F
+(:mod:`gljmpa.planner.objectives`) is decreased on the solution set {λ : e(λ) = 0} by gradient
+projection with restoration, in the metric W of the chosen inverse::
+
+    g_k      = (I − J# J) W⁻¹ ∇F(λ_k)                   the projected gradient (nullspace)
+    λ_trial  = λ_k − α_k g_k                            a step in the null space of J
+    λ_{k+1}  = λ_trial restored: λ ← λ − J# e, the step (13) with γ = 1, until ‖e‖ ≤ tol
+    accepted when  L_k(λ_{k+1}) ≤ L_k(λ_k) − c α_k ‖g_k‖²_W,   else α_k ← α_k / 2
+
+L_k(λ) = F(λ) − μ_kᵀ e(λ) is the Lagrangian with the multipliers μ_k = M⁻¹ J W⁻¹ ∇F of λ_k: on
+points with ‖e‖ ≤ tol it differs from F by at most ‖μ_k‖ tol, and it does not see the first-order
+change of F that moving within that tolerance makes, which near a minimum is larger than the
+decrease being tested.
+
+Why restoration, rather than adding η g to (13): the solution set is curved, so a tangent step
+leaves it by O(α²); with γ = 0.02 the slow correction and the descent fight, the error grows past
+the tolerance and F stalls. Restoring after every step keeps each accepted iterate feasible, so
+the plans compared are all solutions; Newton's quadratic convergence makes a restoration cost one
+or two sweeps, and its corrections −J# e are W-orthogonal to the null space, so they do not undo
+the descent to first order. A second-order correction would save a sweep per step but needs the
+curvature of e, which the sweep does not compute.
+
+Step sizes: the first trial step is α = η (``PlanOptions.eta``); then the Barzilai–Borwein step in
+the metric W, α = sᵀ W s / sᵀ y with s = λ_{k+1} − λ_k and y the change of the Lagrangian's
+gradient ∇F − Jᵀ μ (the secant estimate of the inverse curvature along the path), kept within
+[α/10, 10 α] of the last accepted one, or 2α when the curvature is not positive.
+
+The descent stops CONVERGED when ‖g‖₂ ≤ ``objective_tol`` at an iterate with ‖e‖ ≤ tol (a
+first-order optimality test on the solution set), and STALLED when the line search finds no
+decrease, the budget ``max_descent`` runs out, or a sweep at an accepted point fails. A trial
+point whose sweep is not finite, or that cannot be restored, only shortens the step. Either way
+the plan returned is the last accepted iterate, the best feasible one.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .evaluation import Evaluation
+from .glji import SingularStepError, glji_step
+from .grid import SweepGrid
+from .history import HistoryRecorder, ProgressCallback
+from .nullspace import ProjectedGradient, projected_gradient
+from .objectives import gram_matrix, length_smoothing, objective_and_gradient, reported_value
+from .options import PlanOptions
+from .outcome import plan_result
+from .result import DescentInfo, PlanResult, PlanStop, Status
+from .smallmath import norm2
+from .sweep import run_sweep
+from .weights import LagrangianWeights
+
+#: Armijo's sufficient-decrease constant c.
+ARMIJO = 1e-4
+#: Halvings of a trial step before the descent counts as stalled.
+MAX_BACKTRACKS = 40
+#: Newton steps (γ = 1) a restoration may take.
+MAX_CORRECTIONS = 8
+
+
+class _Point:
+    """An iterate with its objective and projected gradient."""
+
+    def __init__(self, ev: Evaluation, value: float, gradient: np.ndarray,
+                 projected: ProjectedGradient):
+        self.ev, self.value, self.gradient, self.projected = ev, value, gradient, projected
+
+    @property
+    def lam(self) -> np.ndarray:
+        return self.ev.lam
+
+
+class _Descent:
+    """The state of one descent: the grid, the log, the counters."""
+
+    def __init__(self, problem, weights: LagrangianWeights, options: PlanOptions,
+                 grid: SweepGrid, history: HistoryRecorder):
+        self.problem, self.weights, self.options = problem, weights, options
+        self.grid, self.history = grid, history
+        self.objective = options.objective
+        self.gram = gram_matrix(problem)
+        self.corrections = self.backtracks = 0
+
+    def point(self, lam: np.ndarray, where: str) -> _Point:
+        """The iterate λ: e, J, W from one sweep, F and ∇F from the same sweep, and g.
+        :class:`PlanStop` when the sweep or F is not finite or J is singular there."""
+        ev = self.grid.evaluate(lam, where)
+        value, gradient = objective_and_gradient(self.objective, lam, ev.sweep, self.gram)
+        if not (math.isfinite(value) and np.all(np.isfinite(gradient))):
+            raise PlanStop(Status.DIVERGED, f"the {self.objective} or its gradient is not "
+                           f"finite {where}")
+        try:
+            projected = projected_gradient(ev.J, ev.sweep.W, gradient,
+                                           self.options.singular_tol)
+        except SingularStepError as exc:
+            raise PlanStop(Status.SINGULAR, f"{where}: {exc}") from None
+        return _Point(ev, value, gradient, projected)
+
+    def restore(self, lam: np.ndarray) -> _Point | None:
+        """Newton steps λ ← λ − J# e (13, γ = 1) from λ until ‖e‖ ≤ tol; None when that fails
+        within MAX_CORRECTIONS steps (or a sweep on the way is not finite or singular)."""
+        for correction in range(MAX_CORRECTIONS + 1):
+            try:
+                ev = self.grid.evaluate(lam, "at a descent trial")
+                if ev.e_norm <= self.options.tol:
+                    return self.point_from(ev)
+                if correction == MAX_CORRECTIONS:
+                    return None
+                step = glji_step(ev.J, ev.sweep.W, ev.e, 1.0, self.options.singular_tol)
+            except (PlanStop, SingularStepError):
+                return None
+            lam = lam + step.delta  # (13) with γ = 1: λ ← λ − J# e
+            self.corrections += 1
+        return None
+
+    def point_from(self, ev: Evaluation) -> _Point | None:
+        value, gradient = objective_and_gradient(self.objective, ev.lam, ev.sweep, self.gram)
+        if not (math.isfinite(value) and np.all(np.isfinite(gradient))):
+            return None
+        try:
+            projected = projected_gradient(ev.J, ev.sweep.W, gradient, self.options.singular_tol)
+        except SingularStepError:
+            return None
+        return _Point(ev, value, gradient, projected)
+
+    def line_search(self, here: _Point, B: np.ndarray, alpha: float
+                    ) -> tuple[_Point, float] | None:
+        """The first trial step α, α/2, … along −d, d the projected gradient in the metric B,
+        whose restored point decreases the Lagrangian enough (module docstring); (the point,
+        α), or None when none does (or d cannot be computed)."""
+        try:
+            d = projected_gradient(here.ev.J, B, here.gradient, self.options.singular_tol)
+        except SingularStepError:
+            return None
+        mu = _multipliers(here)
+        merit = here.value - float(mu @ here.ev.e)  # L_k(λ_k) = F(λ_k) − μ_kᵀ e(λ_k)
+        for _ in range(MAX_BACKTRACKS):
+            trial = self.restore(here.lam - alpha * d.g)
+            if trial is not None:
+                value = trial.value - float(mu @ trial.ev.e)
+                if value <= merit - ARMIJO * alpha * d.decrease:
+                    return trial, alpha
+            self.backtracks += 1
+            alpha *= 0.5
+        return None
+
+
+def _multipliers(point: _Point) -> np.ndarray:
+    """μ with Jᵀ μ = ∇F − W g (the multipliers the metric W picks), by least squares."""
+    return np.linalg.lstsq(point.ev.J.T, point.gradient - point.projected.lagrangian,
+                           rcond=None)[0]
+
+
+def _bfgs(B: np.ndarray, old: _Point, new: _Point) -> np.ndarray:
+    """Powell's damped BFGS update of the Lagrangian's Hessian B by the step s = λ_new − λ_old
+    and y = ∇L(λ_new, μ) − ∇L(λ_old, μ), μ the new point's multipliers: B stays positive
+    definite (Nocedal & Wright, Procedure 18.2)."""
+    mu = _multipliers(new)
+    s = new.lam - old.lam
+    y = (new.gradient - new.ev.J.T @ mu) - (old.gradient - old.ev.J.T @ mu)
+    Bs = B @ s
+    sBs = float(s @ Bs)
+    sy = float(s @ y)
+    if not sBs > 0.0:
+        return B
+    theta = 1.0 if sy >= 0.2 * sBs else 0.8 * sBs / (sBs - sy)
+    r = theta * y + (1.0 - theta) * Bs
+    B = B - np.outer(Bs, Bs) / sBs + np.outer(r, r) / float(s @ r)
+    return 0.5 * (B + B.T)
+
+
+def with_descent(problem, weights: LagrangianWeights, plain: PlanResult, options: PlanOptions,
+                 *, progress: ProgressCallback | None, started: float) -> PlanResult:
+    """``plain`` itself without an objective or when it did not converge; else
+    :func:`descend` from it."""
+    if options.objective is None or not plain.converged:
+        return plain
+    return descend(problem, weights, plain, options, progress=progress, started=started)
+
+
+def descend(problem, weights: LagrangianWeights, plain: PlanResult, options: PlanOptions, *,
+            progress: ProgressCallback | None, started: float) -> PlanResult:
+    """Minimise ``options.objective`` on the solution set from the converged ``plain`` plan
+    (module docstring); returns the plan with its objective, projected gradient and
+    :class:`DescentInfo`, the history going on from ``plain``'s."""
+    tableau_name = options.integrator
+    objective = options.objective
+    if objective == "length":
+        smoothing = (options.smoothing if options.smoothing is not None else
+                     _default_smoothing(problem, plain.steps, tableau_name))
+    else:
+        smoothing = 0.0
+    grid = SweepGrid(problem, weights, options, plain.lam, steps=plain.steps,
+                     smoothing=smoothing)
+    grid.sweeps = plain.sweeps
+    history = HistoryRecorder.continuing(plain.history, progress)
+    descent = _Descent(problem, weights, options, grid, history)
+    first_sweep = grid.sweeps
+    try:
+        here = descent.point(plain.lam, "at the plain solution")
+    except PlanStop as stop:
+        raise ValueError(f"the {objective} cannot be computed at the plain solution: "
+                         f"{stop.detail}") from None
+    history.projected[-1] = here.projected.norm  # the plain solution's entry
+    start_value = reported_value(objective, here.lam, here.ev.sweep, descent.gram)
+    start_g = here.projected.norm
+    B = here.ev.sweep.W.copy()  # the metric of the inverse, then its curvature-updated form
+    accuracy, iterations = math.inf, 0
+    while True:
+        g_norm = here.projected.norm
+        if g_norm <= options.objective_tol:
+            if grid.automatic and not grid.at_floor:  # the end must be on an accurate grid
+                accuracy = grid.accuracy(here.ev)
+                try:
+                    refined = grid.refine(here.ev, accuracy, "at the descent's end",
+                                          iteration=iterations)
+                except PlanStop as stop:
+                    status, detail = Status.STALLED, stop.detail
+                    break
+                if refined:
+                    here, accuracy = _again(descent, here), math.inf
+                    continue
+            status = Status.CONVERGED
+            detail = (f"‖g‖ = {g_norm:.3g} <= {options.objective_tol:g} after {iterations} "
+                      "descent steps")
+            break
+        if iterations >= options.max_descent:
+            status, detail = Status.STALLED, (f"‖g‖ = {g_norm:.3g} > {options.objective_tol:g} "
+                                              f"after max_descent = {options.max_descent} "
+                                              "descent steps")
+            break
+        found = descent.line_search(here, B, float(options.eta))
+        if found is None:
+            status, detail = Status.STALLED, (f"no decrease of the {objective} along the "
+                                              f"projected gradient (‖g‖ = {g_norm:.3g}) after "
+                                              f"{MAX_BACKTRACKS} halvings of the step")
+            break
+        new, _ = found
+        step = norm2(new.lam - here.lam)
+        B = _bfgs(B, here, new)
+        here = new
+        iterations += 1
+        history.step(step)
+        history.record(here.ev, len(history.errors), projected_gradient=here.projected.norm)
+        grid.moved(step)
+        if grid.due(iterations, False):
+            try:
+                accuracy = grid.accuracy(here.ev)
+                if grid.refine(here.ev, accuracy, f"at descent step {iterations}",
+                               iteration=iterations):
+                    here = _again(descent, here)
+                    history.projected[-1] = here.projected.norm
+            except PlanStop as stop:
+                status, detail = Status.STALLED, stop.detail
+                break
+    info = DescentInfo(objective=objective, smoothing=float(smoothing), status=status,
+                       detail=detail, iterations=iterations, corrections=descent.corrections,
+                       backtracks=descent.backtracks, sweeps=grid.sweeps - first_sweep,
+                       start_value=start_value,
+                       start_projected_gradient=float(start_g))
+    message_detail = f"{_plain_detail(plain)}; descent: {detail}"
+    return plan_result(grid, history, here.ev, status, message_detail, accuracy, options,
+                       method=plain.method, started=started, flow=plain.flow, descent=info,
+                       projected=here.projected.norm)
+
+
+def _again(descent: _Descent, here: _Point) -> _Point:
+    """The same iterate evaluated again on the refined grid."""
+    try:
+        return descent.point(here.lam, "on the refined grid")
+    except PlanStop:
+        return here
+
+
+def _default_smoothing(problem, steps: int, integrator: str) -> float:
+    """ε from the length of the problem's λ0 (:func:`length_smoothing`), as the optimizer's."""
+    from .tableau import get_tableau
+
+    sw = run_sweep(problem, None, problem.lambda0, steps=steps, tableau=get_tableau(integrator),
+                   sensitivities=False)
+    return length_smoothing(problem, sw.length)
+
+
+def _plain_detail(plain: PlanResult) -> str:
+    message = plain.message
+    return message[message.find("(") + 1:-1] if message.endswith(")") else message
