@@ -23,8 +23,8 @@ from gljmpa.planner.system import ControlAffineSystem
 
 from .names import INTEGRATORS
 
-__all__ = ["RobotModel", "BranchTools", "register", "model_from_dict", "problem_from_dict",
-           "INTEGRATORS"]
+__all__ = ["RobotModel", "BranchTools", "EndState", "register", "model_from_dict",
+           "problem_from_dict", "INTEGRATORS"]
 
 
 @dataclass(frozen=True)
@@ -41,6 +41,23 @@ class BranchTools:
     lower_bound: Callable[[str], float]
     branch_starts: dict[str, np.ndarray]
     lift_starts: dict[str, np.ndarray]
+
+
+@dataclass(frozen=True)
+class EndState:
+    """A state the motion may end in: its inverse-kinematics branch, the extra turns of the
+    joints beyond the lift of the IK solution nearest to x0 (``winding``), and the state."""
+
+    branch: str
+    winding: tuple[int, ...]
+    x_end: np.ndarray
+
+    @property
+    def label(self) -> str:
+        """``elbow-up`` for the nearest lift, ``elbow-up +0,+1`` for a wound one."""
+        if not any(self.winding):
+            return self.branch
+        return f"{self.branch} " + ",".join(f"{k:+d}" for k in self.winding)
 
 
 class RobotModel(abc.ABC):
@@ -132,6 +149,14 @@ class RobotModel(abc.ABC):
 
     def branch_tools(self, problem: PlanningProblem, lifts: int = 1) -> BranchTools | None:
         """Inverse-kinematics branches of ``problem``'s target, or None when unknown."""
+        return None
+
+    #: The names of the robot's inverse-kinematics branches (none when its IK is not known).
+    branches: ClassVar[tuple[str, ...]] = ()
+
+    def end_states(self, problem: PlanningProblem, lifts: int = 1) -> list[EndState] | None:
+        """The states reaching ``problem``'s target in each branch, the joints wound by up to
+        ``lifts`` turns beyond the nearest lift; None when the robot's IK is not known."""
         return None
 
 

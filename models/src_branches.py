@@ -14,7 +14,7 @@ import numpy as np
 
 from gljmpa.planner.warm_start import straight_line_lambda
 
-from .robot import BranchTools
+from .robot import BranchTools, EndState
 from .src_ik import BRANCHES, branch_of, ik_solutions, nearest_lift, straight_line_bound
 from .src_params import SRCParameters
 
@@ -32,14 +32,12 @@ def src_branch_tools(problem, params: SRCParameters, lifts: int = 1) -> BranchTo
     """
     x0, y_d = problem.x0, problem.y_d
     branch_starts, lift_starts = {}, {}
-    for branch, x_end in ik_solutions(y_d, params).items():
-        nearest = nearest_lift(x0, x_end)
-        branch_starts[branch] = straight_line_lambda(problem, nearest)
-        for k1, k2 in itertools.product(range(-lifts, lifts + 1), repeat=2):
-            if (k1, k2) != (0, 0):
-                shift = 2.0 * math.pi * np.array([0.0, k1, k2])
-                lift_starts[f"line {branch} {k1:+d},{k2:+d}"] = straight_line_lambda(
-                    problem, nearest + shift)
+    for end in src_end_states(problem, params, lifts):
+        start = straight_line_lambda(problem, end.x_end)
+        if any(end.winding):
+            lift_starts[f"line {end.label}"] = start
+        else:
+            branch_starts[end.branch] = start
 
     def lower_bound(branch: str) -> float:
         # a "singular" end (sin θ2 = 0) is a limit of both branches: the smaller bound holds
@@ -48,3 +46,16 @@ def src_branch_tools(problem, params: SRCParameters, lifts: int = 1) -> BranchTo
 
     return BranchTools(branch_of=branch_of, lower_bound=lower_bound,
                        branch_starts=branch_starts, lift_starts=lift_starts)
+
+
+def src_end_states(problem, params: SRCParameters, lifts: int = 1) -> list[EndState]:
+    """Per branch, the nearest lift of its IK solution to x0, then the lifts
+    x_end + (0, 2πk1, 2πk2) with |k1|, |k2| ≤ ``lifts``, (k1, k2) ≠ (0, 0)."""
+    ends = []
+    for branch, x_end in ik_solutions(problem.y_d, params).items():
+        nearest = nearest_lift(problem.x0, x_end)
+        for k1, k2 in sorted(itertools.product(range(-lifts, lifts + 1), repeat=2),
+                             key=lambda k: (k != (0, 0), k)):
+            shift = 2.0 * math.pi * np.array([0.0, k1, k2])
+            ends.append(EndState(branch=branch, winding=(k1, k2), x_end=nearest + shift))
+    return ends

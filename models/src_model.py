@@ -17,8 +17,8 @@ import numpy as np
 from gljmpa.planner.system import ControlAffineSystem
 
 from . import src_robot
-from .robot import BranchTools, RobotModel, register
-from .src_branches import src_branch_tools
+from .robot import BranchTools, EndState, RobotModel, register
+from .src_branches import src_branch_tools, src_end_states
 from .src_ik import BRANCHES, branch_of
 from .src_mjcf import ARM_JOINTS, BASE_JOINTS, src_mjcf
 from .src_params import SRCParameters
@@ -100,6 +100,9 @@ class SRCModel(RobotModel):
 
     def branch_tools(self, problem, lifts: int = 1) -> BranchTools:
         return src_branch_tools(problem, self.params, lifts)
+
+    def end_states(self, problem, lifts: int = 1) -> list[EndState]:
+        return src_end_states(problem, self.params, lifts)
 
 
 def src_system(params: SRCParameters | None = None, a3: float = 0.02) -> ControlAffineSystem:

@@ -1,0 +1,64 @@
+"""``--end-branch``: initial guesses aimed at the inverse-kinematics branch the motion ends in.
+
+For a robot whose IK is known (:meth:`RobotModel.end_states`), each end state x_end (a branch,
+and a winding of the joints) gets the straight-line warm start
+(:func:`gljmpa.planner.warm_start.straight_line_lambda`) and a lower bound on the objective of any
+trajectory from x0 that ends there:
+
+    length   ∫‖x'‖ dt  ≥ ‖x_end − x0‖             (triangle inequality for integrals)
+    kinetic  ∫‖x'‖² dt ≥ ‖x_end − x0‖² / T         (Cauchy–Schwarz)
+    energy   none (0): ∫‖u‖² dt is not bounded by the state's displacement alone
+
+The choices: a branch name (its nearest lift), ``nearest`` (the branch whose nearest lift is
+closest to x0), or ``auto`` (every branch and winding up to one turn per joint, planned by
+:func:`gljmpa.planner.multistart.plan_best`, which skips the ends whose bound already exceeds the
+best plan found).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gljmpa.planner.multistart import Start
+from gljmpa.planner.warm_start import straight_line_lambda
+
+#: The choices every robot with known IK has besides its branch names.
+SEARCHES = ("nearest", "auto")
+#: Windings ``auto`` tries: each joint up to this many turns beyond the nearest lift.
+AUTO_LIFTS = 1
+
+
+def _bound(objective: str | None, distance: float, T: float) -> float:
+    if objective in (None, "length"):
+        return distance
+    if objective == "kinetic":
+        return distance * distance / T
+    return 0.0
+
+
+def check_end_branch(model, choice: str) -> None:
+    """ValueError naming the problem when ``model`` has no IK branches or no ``choice``."""
+    branches = tuple(getattr(model, "branches", ()) or ())
+    name = model.system.name if model is not None else "this system"
+    if not branches:
+        raise ValueError(f"--end-branch {choice}: {name} has no known inverse-kinematics "
+                         "branches (they are known for the SRC robot)")
+    if choice not in (*branches, *SEARCHES):
+        raise ValueError(f"--end-branch: {name} has no branch {choice!r}; choose from "
+                         f"{', '.join((*branches, *SEARCHES))}")
+
+
+def end_branch_starts(problem, choice: str, objective: str | None = None) -> list[Start]:
+    """The starts ``choice`` asks for (module docstring), each with its bound for
+    ``objective`` (None: the plain plan, scored by its length)."""
+    model = problem.system.model
+    check_end_branch(model, choice)
+    ends = model.end_states(problem, AUTO_LIFTS if choice == "auto" else 0)
+    if choice not in SEARCHES:
+        ends = [e for e in ends if e.branch == choice]
+    elif choice == "nearest":
+        ends = [min(ends, key=lambda e: float(np.linalg.norm(e.x_end - problem.x0)))]
+    return [Start(label=e.label, lambda0=straight_line_lambda(problem, e.x_end),
+                  bound=_bound(objective, float(np.linalg.norm(e.x_end - problem.x0)),
+                               problem.T))
+            for e in ends]
