@@ -2,12 +2,13 @@
 
 Once the iteration (13), or the flow's limit (12), has reached ‖e‖ ≤ tol, the objective F
 (:mod:`gljmpa.planner.objectives`) is decreased on the solution set {λ : e(λ) = 0} by gradient
-projection with restoration, in the metric W of the chosen inverse::
+projection with restoration, starting in the metric W of the chosen inverse::
 
-    g_k      = (I − J# J) W⁻¹ ∇F(λ_k)                   the projected gradient (nullspace)
-    λ_trial  = λ_k − α_k g_k                            a step in the null space of J
+    d_k      = (I − J#_B J) B_k⁻¹ ∇F(λ_k)               projected gradient in the metric B_k,
+                                                        B_0 = W (nullspace; the metric below)
+    λ_trial  = λ_k − α_k d_k                            a step in the null space of J
     λ_{k+1}  = λ_trial restored: λ ← λ − J# e, the step (13) with γ = 1, until ‖e‖ ≤ tol
-    accepted when  L_k(λ_{k+1}) ≤ L_k(λ_k) − c α_k ‖g_k‖²_W,   else α_k ← α_k / 2
+    accepted when  L_k(λ_{k+1}) ≤ L_k(λ_k) − c α_k ∇F(λ_k)ᵀ d_k,   else α_k ← α_k / 2
 
 L_k(λ) = F(λ) − μ_kᵀ e(λ) is the Lagrangian with the multipliers μ_k = M⁻¹ J W⁻¹ ∇F of λ_k: on
 points with ‖e‖ ≤ tol it differs from F by at most ‖μ_k‖ tol, and it does not see the first-order
@@ -22,10 +23,16 @@ or two sweeps, and its corrections −J# e are W-orthogonal to the null space, s
 the descent to first order. A second-order correction would save a sweep per step but needs the
 curvature of e, which the sweep does not compute.
 
-Step sizes: the first trial step is α = η (``PlanOptions.eta``); then the Barzilai–Borwein step in
-the metric W, α = sᵀ W s / sᵀ y with s = λ_{k+1} − λ_k and y the change of the Lagrangian's
-gradient ∇F − Jᵀ μ (the secant estimate of the inverse curvature along the path), kept within
-[α/10, 10 α] of the last accepted one, or 2α when the curvature is not positive.
+The metric: the first direction is the projected gradient g in the metric W of the chosen
+inverse (the projector I − J# J of that inverse, W⁻¹ applied to the gradient). Plain steepest
+descent in a fixed metric converges linearly, at a rate set by the conditioning of F on the
+solution set; on the paper's problem it had not reached ‖g‖ ≤ 1e-6 after 500 steps. So the
+metric then learns the curvature: B starts at W and takes Powell's damped BFGS update of the
+Lagrangian's Hessian after every accepted step (the secant pair s = λ_{k+1} − λ_k,
+y = ∇L(λ_{k+1}, μ) − ∇L(λ_k, μ)), and the direction is the projected gradient in the metric B,
+(I − J#_B J) B⁻¹ ∇F. The trial step is α = η (``PlanOptions.eta``, default 1: the quasi-Newton
+step), halved until the Armijo test holds. The optimality measure stays the one of W,
+‖(I − J# J) W⁻¹ ∇F‖₂, whatever B has learnt.
 
 The descent stops CONVERGED when ‖g‖₂ ≤ ``objective_tol`` at an iterate with ‖e‖ ≤ tol (a
 first-order optimality test on the solution set), and STALLED when the line search finds no
