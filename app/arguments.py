@@ -6,7 +6,7 @@ import argparse
 import math
 
 from gljmpa.models import paper_values as paper
-from gljmpa.planner.names import INTEGRATORS, MAX_COEFFICIENTS, TABLE_I
+from gljmpa.planner.names import INTEGRATORS, MAX_COEFFICIENTS, OBJECTIVES, TABLE_I
 from gljmpa.planner.options import PlanOptions
 
 
@@ -34,8 +34,17 @@ def finite(value: str) -> float:
     return number
 
 
-def add_problem_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options that define the planning problem and the iteration (shared by subcommands)."""
+def positive(value: str) -> float:
+    """A finite float > 0 (argparse type)."""
+    number = finite(value)
+    if not number > 0:
+        raise argparse.ArgumentTypeError(f"{value!r} must be > 0")
+    return number
+
+
+def add_problem_arguments(parser: argparse.ArgumentParser, *, descent: bool = True) -> None:
+    """Options that define the planning problem and the iteration (shared by subcommands);
+    ``descent`` adds those of the null-space descent and the end branch."""
     g = parser.add_argument_group("problem (defaults: the paper's experiment, Sec. V)")
     g.add_argument("--model", metavar="FILE.xml|NAME", default=None,
                    help="a free-floating robot's MJCF (or a shipped robot's name: src, ssrms), its "
@@ -83,6 +92,31 @@ def add_problem_arguments(parser: argparse.ArgumentParser) -> None:
                    help="cap of the sweep's step count (default %(default)s)")
     a.add_argument("--workers", type=int, default=None,
                    help="inverses planned in parallel threads (default: one per core)")
+    if descent:
+        add_descent_arguments(parser)
+
+
+def add_descent_arguments(parser: argparse.ArgumentParser) -> None:
+    """--objective, --eta, --objective-tol, --max-descent, --end-branch."""
+    d = parser.add_argument_group(
+        "null-space descent (after ‖e‖ <= tol, a local minimum on the solution set)")
+    d.add_argument("--objective", dest="descent_objective", choices=OBJECTIVES, default=None,
+                   help="minimise the length ∫‖x'‖dt, the energy ∫‖u‖²dt or ∫‖x'‖²dt "
+                        "(kinetic) in the null space of J, in the inverse's metric "
+                        "(default: none, the paper's plain plan)")
+    d.add_argument("--eta", type=positive, default=PlanOptions.eta,
+                   help="the descent's gain: its first trial step, then a line search "
+                        "(default: %(default)s)")
+    d.add_argument("--objective-tol", type=positive, default=PlanOptions.objective_tol,
+                   help="stop when the projected gradient ‖(I - J#J) W^-1 grad‖ <= this "
+                        "(default: %(default)s)")
+    d.add_argument("--max-descent", type=int, default=PlanOptions.max_descent,
+                   help="descent steps at most (default: %(default)s)")
+    d.add_argument("--end-branch", default=None, metavar="BRANCH",
+                   help="aim the initial guess at an inverse-kinematics branch: elbow-up, "
+                        "elbow-down (the SRC's), nearest, or auto (every branch and the nearest "
+                        "windings, in parallel, the shortest converged plan kept); default: "
+                        "the problem's λ0")
 
 
 def problem_from_args(args: argparse.Namespace):
@@ -98,7 +132,7 @@ def problem_from_args(args: argparse.Namespace):
                                orthonormal=args.orthonormal,
                                max_coefficients=args.max_coefficients)
         fit_inverses(args, problem.system)
-        return problem
+        return _checked_end_branch(args, problem)
     from gljmpa.models import paper_problem
 
     for option, value in (("--ee-site", args.ee_site), ("--momentum", args.momentum)):
@@ -107,11 +141,21 @@ def problem_from_args(args: argparse.Namespace):
     for option, value in (("--target", args.target), ("--x0", args.x0)):
         if value is not None and len(value) != 3:
             raise ValueError(f"{option} takes 3 numbers for the SRC robot, got {len(value)}")
-    return paper_problem(a3=args.a3, T=paper.T if args.horizon is None else args.horizon,
-                         x0=paper.X0 if args.x0 is None else args.x0,
-                         y_d=paper.Y_D if args.target is None else args.target,
-                         harmonics=args.harmonics, orthonormal=args.orthonormal,
-                         max_coefficients=args.max_coefficients)
+    problem = paper_problem(a3=args.a3, T=paper.T if args.horizon is None else args.horizon,
+                            x0=paper.X0 if args.x0 is None else args.x0,
+                            y_d=paper.Y_D if args.target is None else args.target,
+                            harmonics=args.harmonics, orthonormal=args.orthonormal,
+                            max_coefficients=args.max_coefficients)
+    return _checked_end_branch(args, problem)
+
+
+def _checked_end_branch(args: argparse.Namespace, problem):
+    """``problem``, once ``--end-branch`` (if given) is known to be one of its robot's."""
+    if getattr(args, "end_branch", None) is not None:
+        from gljmpa.models.end_branch import check_end_branch
+
+        check_end_branch(problem.system.model, args.end_branch)
+    return problem
 
 
 def example_value(args: argparse.Namespace, key: str):
@@ -139,9 +183,14 @@ def fit_inverses(args: argparse.Namespace, system) -> None:
 
 def options_from_args(args: argparse.Namespace) -> PlanOptions:
     gamma = args.gamma if args.gamma is not None else example_value(args, "gamma")
+    descent = {}
+    if getattr(args, "descent_objective", None) is not None:
+        descent = dict(objective=args.descent_objective, eta=args.eta,
+                       objective_tol=args.objective_tol, max_descent=args.max_descent)
     return PlanOptions(gamma=paper.GAMMA if gamma is None else gamma, tol=args.tol,
                        max_iter=args.max_iter,
-                       integrator=args.integrator, steps=args.steps, max_steps=args.max_steps)
+                       integrator=args.integrator, steps=args.steps, max_steps=args.max_steps,
+                       **descent)
 
 
 def add_output_arguments(parser: argparse.ArgumentParser, *, json_help: str | None) -> None:

@@ -67,7 +67,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "optimal", help="the shortest (or least-energy) trajectory an optimiser finds in the "
                         "same control space, per IK branch, beside the GLJMPA lengths")
-    add_problem_arguments(p)
+    add_problem_arguments(p, descent=False)
     g = p.add_argument_group("optimisation")
     g.add_argument("--objective", choices=OBJECTIVES, default="length",
                    help="what to minimise subject to k(x(T)) = y_d: the length ∫‖x'‖dt "

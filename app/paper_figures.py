@@ -44,14 +44,23 @@ def states_figure(results: list[PlanResult], problem) -> Figure:
 
 
 def length_figure(results: list[PlanResult], problem) -> Figure:
-    """Fig. 5: trajectory length l_θ = ∫‖x'_θ‖ dt against iteration θ."""
+    """Fig. 5: trajectory length l_θ = ∫‖x'_θ‖ dt against iteration θ; where a null-space
+    descent followed the convergence of ‖e‖, a dot marks its start and the length falls after
+    it."""
     problem = Labels.of(problem)
     fig = Figure(figsize=(8, 4.5), layout="constrained")
     ax = fig.subplots()
+    marked = False
     for res in results:
         theta = np.arange(res.history.length.size)
-        ax.plot(theta, res.history.length,
-                label=f"{label_of(res.inverse)}: {res.length:.4f}")
+        (line,) = ax.plot(theta, res.history.length,
+                          label=f"{label_of(res.inverse)}: {res.length:.4f}")
+        start = res.history.descent_start
+        if start is not None:
+            ax.plot(theta[start], res.history.length[start], "o", color=line.get_color())
+            marked = True
+    if marked:
+        ax.plot([], [], "o", color="0.4", label="‖e‖ <= tol: the null-space descent starts")
     ax.set_xlabel(r"iteration $\theta$")
     ax.set_ylabel(r"$l_\theta = \int_0^T \|\dot x_\theta\|\,dt$")
     ax.set_title(f"Euclidean length of the solutions — {problem.name}")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import functools
 import json
 import sys
@@ -42,7 +43,8 @@ def warm_up(problem) -> None:
 
 
 def run_plans(args: argparse.Namespace, problem, options, *, show_progress: bool):
-    """Plan every requested inverse of ``problem``; returns the results."""
+    """Plan every requested inverse of ``problem`` (from the ``--end-branch`` starts if given);
+    returns the results, each with the IK branch it ends in where the robot has branches."""
     from gljmpa.planner.flow import FlowOptions, plan_flow
     from gljmpa.planner.iteration import plan
     from gljmpa.planner.parallel import plan_many
@@ -56,6 +58,11 @@ def run_plans(args: argparse.Namespace, problem, options, *, show_progress: bool
               "~10 s; later runs load them from the disk cache) ...", file=sys.stderr,
               flush=True)
     warm_up(problem)
+    starts = _end_branch_starts(args, problem, options)
+    if starts is not None and len(starts) > 1:
+        return _searched(args, problem, options, solve, starts, show_progress)
+    if starts is not None:
+        solve = functools.partial(solve, lambda0=starts[0].lambda0)
 
     def solve_with_bar(problem, name, options, progress=None):
         bar = ErrorProgress(name, options.tol, enabled=show_progress,
@@ -68,7 +75,45 @@ def run_plans(args: argparse.Namespace, problem, options, *, show_progress: bool
             bar.close(status)
         return result
 
-    return plan_many(solve_with_bar, problem, args.inverse, options, workers=args.workers)
+    results = plan_many(solve_with_bar, problem, args.inverse, options, workers=args.workers)
+    start = starts[0].label if starts is not None else None
+    return [_with_branch(problem, r, start) for r in results]
+
+
+def _end_branch_starts(args: argparse.Namespace, problem, options):
+    """The ``--end-branch`` starts, or None without the option."""
+    if getattr(args, "end_branch", None) is None:
+        return None
+    from gljmpa.models.end_branch import end_branch_starts
+
+    return end_branch_starts(problem, args.end_branch, options.objective)
+
+
+def _with_branch(problem, result, start: str | None):
+    """``result`` with the branch of its end state (where the robot has branches)."""
+    model = problem.system.model
+    branch_of = getattr(model, "branch_of", None) if model is not None else None
+    if branch_of is None:
+        return result
+    return dataclasses.replace(result, branch=branch_of(result.trajectory.x[-1]), start=start)
+
+
+def _searched(args, problem, options, solve, starts, show_progress: bool):
+    """``--end-branch auto``: per inverse, the starts planned in parallel threads, the best
+    converged plan kept (:func:`gljmpa.planner.multistart.plan_best`)."""
+    from gljmpa.planner.multistart import plan_best
+
+    results = []
+    for name in args.inverse:
+        best, tried = plan_best(solve, problem, name, options, starts, workers=args.workers,
+                                branch_of=problem.system.model.branch_of)
+        results.append(dataclasses.replace(best, tried=tuple(tried)))
+        if show_progress:
+            planned = sum(t.status != "pruned" for t in tried)
+            print(f"{name}: {planned} of {len(tried)} end states planned (the rest pruned by "
+                  f"their straight-line bound); best from {best.start!r}: {best.status.value}",
+                  file=sys.stderr, flush=True)
+    return results
 
 
 def write_plan_outputs(out: Path, problem, options, results, manifest: RunManifest, *,

@@ -30,17 +30,38 @@ def text_table(columns, rows, *, left: int = 1,
 
 
 def results_table(results: list[PlanResult]) -> str:
-    """The results table: inverse, status, iterations, final ‖e‖, trajectory length ∫‖x'‖dt."""
-    rows = [(r.inverse, r.status.value, str(r.iterations), str(r.sweeps), f"{r.error_norm:.3e}",
-             f"{r.length:.6f}", f"{r.wall_time:.2f}") for r in results]
-    return text_table(_PLAN_COLUMNS, rows, left=2)
+    """The results table: inverse, status, iterations, sweeps, final ‖e‖, trajectory length
+    ∫‖x'‖dt; with a null-space descent the objective's value and the norm of its projected
+    gradient ‖g‖; the IK branch the plan ends in (and the start it came from) where known."""
+    objective = next((r.objective for r in results if r.objective is not None), None)
+    branches = any(r.branch is not None for r in results)
+    starts = any(r.start is not None for r in results)
+    columns = list(_PLAN_COLUMNS[:-1])
+    if objective is not None:
+        columns += ["objective", "|g|"]
+    columns += ["branch"] * branches + ["start"] * starts + [_PLAN_COLUMNS[-1]]
+    rows = []
+    for r in results:
+        row = [r.inverse, r.status.value, str(r.iterations), str(r.sweeps),
+               f"{r.error_norm:.3e}", f"{r.length:.6f}"]
+        if objective is not None:
+            row += ["-" if r.objective_value is None else f"{r.objective_value:.6f}",
+                    "-" if r.projected_gradient is None else f"{r.projected_gradient:.1e}"]
+        row += [r.branch or "-"] * branches + [r.start or "-"] * starts
+        rows.append((*row, f"{r.wall_time:.2f}"))
+    text_columns = {0, 1} | {i for i, c in enumerate(columns) if c in ("branch", "start")}
+    return text_table(columns, rows, right=lambda i, cell: i not in text_columns)
 
 
 def method_line(results: list[PlanResult], gamma: float) -> str:
-    """Which GLJMPA answer the results are: the flow's limit or the iteration with its γ."""
-    if results and results[0].method == "flow":
-        return "the flow's limit (12)"
-    return f"iteration (13), γ = {gamma:g}"
+    """Which GLJMPA answer the results are: the flow's limit or the iteration with its γ, and
+    the null-space descent that followed."""
+    method = ("the flow's limit (12)" if results and results[0].method == "flow"
+              else f"iteration (13), γ = {gamma:g}")
+    descent = next((r.descent for r in results if r.descent is not None), None)
+    if descent is not None:
+        method += f", then null-space descent of the {descent.objective}"
+    return method
 
 
 def problem_line(problem) -> str:

@@ -1,0 +1,136 @@
+"""The command line of the null-space descent and the end branch: `gljmpa plan --objective`,
+`--end-branch`, their report, and their errors on bad input."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from cli_checks import one_error_line
+
+from gljmpa.app.cli import main
+from gljmpa.models import paper_problem
+from gljmpa.models.src_ik import branch_of, ik_solutions, nearest_lift
+from gljmpa.planner.io import load_plan
+
+
+def _json_run(tmp_path, capsys, *argv):
+    code = main(["plan", "--out", str(tmp_path), "--json", "--quiet", "--no-figures", *argv])
+    captured = capsys.readouterr()
+    return code, json.loads(captured.out) if captured.out else None, captured.err
+
+
+def test_objective_json_fields_and_history(tmp_path, capsys):
+    code, data, err = _json_run(tmp_path, capsys, "--inverse", "GLJI_AB", "--objective",
+                                "length")
+    assert code == 0, err
+    (entry,) = data["results"]
+    assert entry["status"] == "converged" and entry["error"] <= 1e-6
+    assert entry["objective"] == "length" and entry["projected_gradient"] <= 1e-6
+    # the length stays ∫‖x'‖dt of the final trajectory: recompute it from the saved samples
+    saved = load_plan(tmp_path / "plan_GLJI_AB.npz")
+    speeds = np.linalg.norm(np.gradient(saved["x"], saved["t"], axis=0), axis=1)
+    assert entry["objective_value"] == entry["length"]
+    assert np.trapezoid(speeds, saved["t"]) == pytest.approx(entry["length"], rel=1e-3)
+    assert entry["branch"] == branch_of(saved["x"][-1])
+    # the history: NaN projected gradients before the descent, finite from the plain solution
+    projected = saved["history_projected_gradient"]
+    assert projected.size == entry["iterations"] + 1
+    start = int(np.flatnonzero(np.isfinite(projected))[0])
+    assert np.all(np.isnan(projected[:start])) and np.all(np.isfinite(projected[start:]))
+    assert projected[-1] == pytest.approx(entry["projected_gradient"])
+    assert saved["history_error_norm"][start] <= 1e-6  # it starts once ‖e‖ <= tol
+    assert saved["history_length"][-1] < saved["history_length"][start]
+    descent = entry["descent"]
+    assert descent["status"] == "converged" and descent["iterations"] == projected.size - 1 - start
+    assert descent["start_value"] > entry["objective_value"]
+
+
+def test_plain_plan_reports_no_objective(tmp_path, capsys):
+    code, data, err = _json_run(tmp_path, capsys, "--inverse", "JP")
+    assert code == 0, err
+    (entry,) = data["results"]
+    assert entry["objective"] is None and entry["objective_value"] is None
+    assert entry["projected_gradient"] is None
+    # the paper's problem ends elbow-down (sin θ2 > 0 at x(T))
+    assert entry["branch"] == "elbow-down" and np.sin(entry["x_T"][2]) > 0
+
+
+def test_end_branch_auto_table(tmp_path, capsys):
+    code = main(["plan", "--inverse", "GLJI_AB", "--objective", "length", "--end-branch",
+                 "auto", "--out", str(tmp_path), "--quiet", "--no-figures"])
+    text = capsys.readouterr().out
+    assert code == 0
+    header = next(line for line in text.splitlines() if line.startswith("inverse"))
+    for column in ("objective", "|g|", "branch", "start"):
+        assert column in header
+    row = next(line for line in text.splitlines() if line.startswith("GLJI_AB"))
+    assert "converged" in row and "elbow-up" in row
+    # the straight-line distance to the nearest elbow-up end state bounds the length below
+    problem = paper_problem()
+    x_end = nearest_lift(problem.x0, ik_solutions(problem.y_d)["elbow-up"])
+    length = float(row.split()[5])
+    assert length >= np.linalg.norm(x_end - problem.x0)
+
+
+def test_end_branch_auto_json_lists_every_start(tmp_path, capsys):
+    code, data, err = _json_run(tmp_path, capsys, "--inverse", "JP", "--objective", "length",
+                                "--end-branch", "auto")
+    assert code == 0, err
+    (entry,) = data["results"]
+    starts = entry["starts"]
+    assert len(starts) == 18  # 2 branches × 3 × 3 windings
+    best = entry["objective_value"]
+    for start in starts:
+        if start["status"] == "pruned":
+            assert start["bound"] >= best
+        else:
+            assert start["score"] >= best * (1 - 1e-12)
+    assert entry["start"] in {s["label"] for s in starts if s["status"] == "converged"}
+
+
+def test_end_branch_elbow_up_ends_there(tmp_path, capsys):
+    code, data, err = _json_run(tmp_path, capsys, "--inverse", "GLJI_AB", "--end-branch",
+                                "elbow-up")
+    assert code == 0, err
+    (entry,) = data["results"]
+    assert entry["branch"] == "elbow-up" and np.sin(entry["x_T"][2]) < 0
+    assert entry["start"] == "elbow-up"
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--eta", "-1"], "must be > 0"),
+    (["--eta", "nan"], "not a finite number"),
+    (["--eta", "0"], "must be > 0"),
+    (["--objective-tol", "0"], "must be > 0"),
+    (["--objective", "speed"], "invalid choice"),
+])
+def test_bad_descent_options_stop_argparse(capsys, argv, message):
+    with pytest.raises(SystemExit) as exc:
+        main(["plan", "--objective", "length", *argv])
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--end-branch", "elbow-sideways"], "has no branch 'elbow-sideways'"),
+    (["--model", "ssrms", "--end-branch", "auto"], "no known inverse-kinematics branches"),
+    (["--max-descent", "0"], "max_descent must be an integer >= 1"),
+])
+def test_bad_end_branch_is_one_line_before_work(tmp_path, capsys, argv, message):
+    out = tmp_path / "run"
+    code = main(["plan", "--objective", "length", "--out", str(out), "--quiet", *argv])
+    err = one_error_line(capsys.readouterr().err)
+    assert code == 2 and message in err
+    assert not out.exists(), "nothing may be written for bad input"
+
+
+def test_optimal_keeps_its_own_objective(tmp_path, capsys):
+    """`gljmpa optimal --objective` is the optimizer's; its GLJMPA plans stay plain."""
+    code = main(["optimal", "--inverse", "GLJI_AB", "--objective", "energy",
+                 "--random-starts", "0", "--json", "--quiet", "--out", str(tmp_path)])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    data = json.loads(captured.out)
+    assert data["objective"] == "energy"
