@@ -92,13 +92,16 @@ class Case:
     gamma : float or None      Euler step γ (None for the flow)
     tol : float, max_iter : int, max_steps : int   stopping tolerance, caps (PlanOptions)
     guess : str                ``"paper"``, ``"zero"``, ``"random-k"``, ``"elbow-up"``,
-                               ``"elbow-down"``
+                               ``"elbow-down"``, ``"auto"`` (every branch and winding, the
+                               best converged plan kept)
     guess_seed : int or None   the study seed, for random guesses only
     guess_scale : float or None   standard deviation of a random guess's coefficients
     rejected : str or None     why the case cannot run (e.g. an unreachable target)
     momentum : tuple or None   an MJCF robot's momentum (planar (a3,); spatial L)
     robot : dict or None       an MJCF robot's description (MJCFRobot.to_dict), so that a
                                worker rebuilds it without the study's files
+    objective : str or None    the null-space descent's objective (None: the plain plan; then
+                               not in the key, so plain cases keep the keys they had)
     """
 
     index: int
@@ -125,6 +128,7 @@ class Case:
     momentum: tuple[float, ...] | None = None
     robot: dict | None = None  # in the key by its text's digest (problem_parameters)
     robot_digest: str = ""  # that digest, when the expansion computed it once for all cases
+    objective: str | None = None
 
     def __hash__(self) -> int:  # the weighting dict is unhashable; the key stands for it all
         return hash(self.key)
@@ -137,6 +141,7 @@ class Case:
             "tol": self.tol, "max_iter": self.max_iter, "max_steps": self.max_steps,
             "guess": self.guess,
             "guess_seed": self.guess_seed, "guess_scale": self.guess_scale,
+            **({"objective": self.objective} if self.objective is not None else {}),
         }
 
     def problem_parameters(self) -> dict:
@@ -202,6 +207,9 @@ class Case:
         if self.guess in BRANCHES:
             x_end = ik_solutions(self.target, _params(problem))[self.guess]
             return straight_line_lambda(problem, nearest_lift(problem.x0, x_end))
+        if self.guess == "auto":
+            raise ValueError(f"case {self.key}: guess 'auto' is several starts "
+                             "(gljmpa.models.end_branch.end_branch_starts), not one λ0")
         raise ValueError(f"case {self.key}: unknown guess {self.guess!r}")
 
     def row(self) -> dict:
@@ -222,7 +230,7 @@ class Case:
             "T": self.T, "harmonics": self.harmonics, "weighting_name": self.weighting_name,
             "weighting": _canonical(self.weighting), "method": self.method,
             "gamma": self.gamma, "tol": self.tol, "max_iter": self.max_iter,
-            "max_steps": self.max_steps,
+            "max_steps": self.max_steps, "objective": self.objective or "none",
             "guess": self.guess, "rejected": self.rejected,
         }
 
@@ -270,13 +278,13 @@ def _weightings(spec: StudySpec, n: int, m: int) -> list[tuple[str, dict]]:
     return [(w.name, weighting_spec(w)) for w in weights]
 
 
-def _methods(spec: StudySpec) -> list[tuple[str, float | None]]:
-    out: list[tuple[str, float | None]] = []
+def _methods(spec: StudySpec) -> list[tuple[str, float | None, str | None]]:
+    """(method, γ, objective) in the order kind × γ × objective."""
+    out: list[tuple[str, float | None, str | None]] = []
+    objectives = [None if o == "none" else o for o in spec.method.objective]
     for kind in spec.method.kind:
-        if kind == "euler":
-            out += [("euler", float(gamma)) for gamma in spec.method.gamma]
-        else:
-            out.append((kind, None))
+        gammas = [float(g) for g in spec.method.gamma] if kind == "euler" else [None]
+        out += [(kind, gamma, objective) for gamma in gammas for objective in objectives]
     return out
 
 
@@ -348,7 +356,7 @@ def expand_cases(spec: StudySpec) -> list[Case]:
                                "T": float(T) + 0.0, "harmonics": int(spec.problem.harmonics)}
                     problem_key = None  # Case.problem_parameters' digest, of the first case
                     for weighting_name, weighting in weightings:
-                        for method, gamma in methods:
+                        for method, gamma, objective in methods:
                             for guess in guesses:
                                 random = guess.startswith("random-")
                                 case = Case(
@@ -366,7 +374,7 @@ def expand_cases(spec: StudySpec) -> list[Case]:
                                     guess_seed=seed if random else None,
                                     guess_scale=(float(spec.initial_guess.scale) if random
                                                  else None),
-                                    rejected=rejected,
+                                    rejected=rejected, objective=objective,
                                     max_coefficients=spec.problem.max_coefficients)
                                 if problem_key is None:
                                     problem_key = _digest(case.problem_parameters())

@@ -49,10 +49,15 @@ must not be empty nor repeat a value (repeats would be the same case twice)::
     max_iter = 5000            # Euler iteration cap, integer >= 0
     max_steps = 4096           # cap of the sweep's step count; a case needing more stops as
                                # "inaccurate" (λ running away), integer >= 8
+    objective = ["none"]       # after ‖e‖ <= tol, the null-space descent of "length",
+                               # "energy" or "kinetic" (gljmpa.planner.descent); "none": the
+                               # plain plan. Several values are an axis
 
     [initial_guess]
     kinds = ["paper"]          # "paper", "zero", "random", "elbow-up", "elbow-down" (the
-                               # branches: the SRC's; "paper": an MJCF robot's example guess)
+                               # branches: the SRC's; "paper": an MJCF robot's example guess),
+                               # "auto" (the SRC's: every branch and winding, the best
+                               # converged plan kept; gljmpa.models.end_branch)
     random = 2                 # seeded random λ0 when kinds has "random", integer >= 1
     scale = 0.05               # random λ0 ~ N(0, scale²) per coefficient, > 0
 
@@ -80,7 +85,7 @@ from pathlib import Path
 
 from gljmpa.models.paper_values import A3, HARMONICS, X0
 from gljmpa.models.paper_values import T as PAPER_T
-from gljmpa.planner.names import MAX_COEFFICIENTS, TABLE_I
+from gljmpa.planner.names import MAX_COEFFICIENTS, OBJECTIVES, TABLE_I
 from gljmpa.planner.options import PlanOptions
 
 from .sampler import FAMILIES
@@ -92,7 +97,9 @@ DEFAULT_STUDY = Path(__file__).resolve().parent / "default.toml"
 SRC = "src"
 TARGET_KINDS = ("grid", "random", "list")
 METHODS = ("euler", "flow")
-GUESS_KINDS = ("paper", "zero", "random", "elbow-up", "elbow-down")
+GUESS_KINDS = ("paper", "zero", "random", "elbow-up", "elbow-down", "auto")
+#: [method] objective: "none" or a descent objective of gljmpa.planner.descent.
+STUDY_OBJECTIVES = ("none", *OBJECTIVES)
 
 #: The keys of each table; per target kind, the keys that kind takes.
 TABLE_KEYS = {
@@ -101,7 +108,7 @@ TABLE_KEYS = {
                 "T"),
     "targets": ("kind", "x", "y", "phi", "count", "phi_range", "points"),
     "weightings": ("named", "random", "families"),
-    "method": ("kind", "gamma", "tol", "max_iter", "max_steps"),
+    "method": ("kind", "gamma", "tol", "max_iter", "max_steps", "objective"),
     "initial_guess": ("kinds", "random", "scale"),
     "optimizer": ("enabled", "random_starts", "plan_starts", "lifts"),
 }
@@ -197,6 +204,7 @@ class MethodAxes:
     tol: float = 1e-6  # stopping tolerance on ‖e‖, > 0
     max_iter: int = 5000  # Euler iteration cap, >= 0
     max_steps: int = 4096  # cap of the sweep's step count, >= 8
+    objective: tuple[str, ...] = ("none",)  # "none" and/or descent objectives
 
 
 @dataclass(frozen=True)
@@ -237,7 +245,7 @@ class StudySpec:
         w = self.weightings
         weightings = len(w.named) + w.random + sum(len(f.alpha) for f in w.families)
         methods = sum(len(self.method.gamma) if kind == "euler" else 1
-                      for kind in self.method.kind)
+                      for kind in self.method.kind) * len(self.method.objective)
         guesses = sum(self.initial_guess.random if kind == "random" else 1
                       for kind in self.initial_guess.kinds)
         p = self.problem
@@ -662,8 +670,10 @@ def _method(rd: _Reader) -> MethodAxes:
             PlanOptions(gamma=gamma, tol=tol, max_iter=max_iter)
         except ValueError as exc:
             raise rd.fail(f"[method]: {exc}", "method", "tol") from None
+    objectives = (rd.strings(tab["objective"], "method", "objective", STUDY_OBJECTIVES,
+                             what="objective") if "objective" in tab else default.objective)
     return MethodAxes(kind=kinds, gamma=gammas, tol=tol, max_iter=max_iter,
-                      max_steps=max_steps)
+                      max_steps=max_steps, objective=objectives)
 
 
 def _initial_guess(rd: _Reader, problem: ProblemAxes) -> GuessAxes:
@@ -672,7 +682,7 @@ def _initial_guess(rd: _Reader, problem: ProblemAxes) -> GuessAxes:
     kinds = (rd.strings(tab["kinds"], "initial_guess", "kinds", GUESS_KINDS,
                         what="guess kind") if "kinds" in tab
              else default.kinds)
-    branches = [kind for kind in kinds if kind.startswith("elbow-")]
+    branches = [kind for kind in kinds if kind.startswith("elbow-") or kind == "auto"]
     if branches and problem.robot is not None:
         raise rd.fail(f"guess kind {branches[0]!r} in [initial_guess] aims at an SRC "
                       "inverse-kinematics branch; an MJCF robot's branches are not known",

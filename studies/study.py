@@ -74,6 +74,8 @@ def optimal_tasks(spec: StudySpec, cases: list[Case], plans: Mapping[str, Mappin
             label = f"{case.weighting_name}/{case.guess}/{case.method}"
             if case.gamma is not None:
                 label += f"({case.gamma:g})"
+            if case.objective is not None:
+                label += f"/{case.objective}"
             per_branch.setdefault(row.get("branch", ""), []).append(
                 (_number(row["length"]), case.index, label, tuple(json.loads(row["lambda"]))))
         starts, seen = [], set()
@@ -123,7 +125,8 @@ def final_rows(cases: list[Case], plans: Mapping[str, Mapping],
 TABLE_COLUMNS = (
     "key", "index", "problem_key", "model", "target_phi", "target_x", "target_y", "target",
     "x0", "a3", "momentum", "T", "harmonics", "weighting_name", "weighting", "method", "gamma",
-    "tol", "max_iter", "max_steps", "guess", "rejected", "status", "error", *PLAN_COLUMNS,
+    "tol", "max_iter", "max_steps", "objective", "guess", "rejected", "status", "error",
+    *PLAN_COLUMNS,
     "opt_length", "opt_branch", "opt_same_branch_length", "length_over_opt",
     "length_over_same_branch_opt",
 )

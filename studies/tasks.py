@@ -16,9 +16,11 @@ from dataclasses import dataclass
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from gljmpa.models.end_branch import end_branch_starts
 from gljmpa.models.src_ik import BRANCHES
 from gljmpa.planner.flow import FlowOptions, plan_flow
 from gljmpa.planner.iteration import plan
+from gljmpa.planner.multistart import plan_best
 from gljmpa.planner.optimal import OptimalOptions, optimize
 from gljmpa.planner.options import PlanOptions
 
@@ -26,7 +28,8 @@ from .cases import Case
 
 #: Columns of a plan row (besides the engine's key, status, error).
 PLAN_COLUMNS = ("plan_status", "message", "iterations", "sweeps", "length", "energy",
-                "error_norm", "branch", "steps", "integration_error", "lambda", "x_T")
+                "error_norm", "branch", "steps", "integration_error", "lambda", "x_T",
+                "objective_value", "projected_gradient", "start")
 
 #: Columns of an optimizer row, per problem.
 OPTIMAL_COLUMNS = (
@@ -72,16 +75,21 @@ def run_plan_case(case: Case) -> dict:
         return {"plan_status": "rejected", "message": case.rejected}
     problem = case.problem()
     weights = case.weights()
-    lam0 = case.lambda0(problem)
     try:
         if case.method == "flow":
-            result = plan_flow(problem, weights, PlanOptions(tol=case.tol,
-                                                             max_steps=case.max_steps),
-                               lambda0=lam0, flow=FlowOptions())
+            options = PlanOptions(tol=case.tol, max_steps=case.max_steps,
+                                  objective=case.objective)
+            solve = functools.partial(plan_flow, flow=FlowOptions())
         else:
             options = PlanOptions(gamma=case.gamma, tol=case.tol, max_iter=case.max_iter,
-                                  max_steps=case.max_steps)
-            result = plan(problem, weights, options, lambda0=lam0)
+                                  max_steps=case.max_steps, objective=case.objective)
+            solve = plan
+        if case.guess == "auto":  # every branch and winding, in turn (one thread per case)
+            starts = end_branch_starts(problem, "auto", case.objective)
+            result, _ = plan_best(solve, problem, weights, options, starts, workers=1,
+                                  branch_of=problem.system.model.branch_of)
+        else:
+            result = solve(problem, weights, options, lambda0=case.lambda0(problem))
     except (ValueError, ArithmeticError) as exc:
         return {"plan_status": "error", "message": f"{type(exc).__name__}: {exc}"}
     x_T = result.trajectory.x[-1]
@@ -92,6 +100,8 @@ def run_plan_case(case: Case) -> dict:
         "branch": _branch(problem.system.model, x_T), "steps": result.steps,
         "integration_error": result.integration_error,
         "lambda": _json(result.lam), "x_T": _json(x_T),
+        "objective_value": result.objective_value,
+        "projected_gradient": result.projected_gradient, "start": result.start,
     }
 
 

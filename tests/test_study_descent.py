@@ -1,0 +1,124 @@
+"""Studies with the null-space descent and the ``auto`` end branch: the objective axis, keys
+that plain cases keep, rows and the verdict per setting."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from gljmpa.models.src_ik import ik_solutions, nearest_lift
+from gljmpa.studies.cases import expand_cases
+from gljmpa.studies.spec import StudyFileError, parse_study
+from gljmpa.studies.study import run_study
+from gljmpa.studies.summary import summarize
+
+SMALL = """
+[study]
+name = "descent"
+seed = 5
+
+[targets]
+kind = "list"
+points = [[0.0, 0.6, 0.0]]
+
+[weightings]
+named = ["JP", "GLJI_AB"]
+
+[method]
+gamma = [0.05]
+tol = 1e-6
+{objective}
+
+[initial_guess]
+kinds = ["paper", "auto"]
+"""
+
+
+def _spec(objective_line: str):
+    return parse_study(SMALL.format(objective=objective_line))
+
+
+def test_objective_axis_doubles_the_cases_and_keeps_plain_keys():
+    plain = expand_cases(_spec(""))
+    both = expand_cases(_spec('objective = ["none", "length"]'))
+    assert len(both) == 2 * len(plain)
+    assert {c.objective for c in both} == {None, "length"}
+    # a study folder made before the axis existed is resumed: its cases keep their keys
+    assert {c.key for c in both if c.objective is None} == {c.key for c in plain}
+    assert not {c.key for c in both if c.objective} & {c.key for c in plain}
+    assert all(c.row()["objective"] in ("none", "length") for c in both)
+
+
+@pytest.mark.parametrize("line, message", [
+    ('objective = "speed"', "unknown objective 'speed'"),
+    ('objective = ["length", "length"]', "lists 'length' twice"),
+])
+def test_bad_objective_names_its_line(line, message):
+    text = SMALL.format(objective=line)
+    with pytest.raises(StudyFileError) as exc:
+        parse_study(text)
+    number = text.splitlines().index(line) + 1
+    assert message in str(exc.value) and f"line {number}" in str(exc.value)
+
+
+def test_auto_guess_is_refused_for_a_robot_without_known_branches():
+    text = SMALL.format(objective="").replace("[targets]", '[problem]\nmodel = "ssrms"\n\n'
+                                                           "[targets]")
+    text = text.replace("points = [[0.0, 0.6, 0.0]]", "points = [[0, 0, 0, 1.0, 0.5, 0.3]]")
+    with pytest.raises(StudyFileError, match="branch"):
+        parse_study(text)
+
+
+@pytest.fixture(scope="module")
+def descent_study(tmp_path_factory):
+    out = tmp_path_factory.mktemp("descent_study")
+    return run_study(_spec('objective = ["length"]'), out, in_process=True, progress=None)
+
+
+def test_descent_rows(descent_study):
+    rows = descent_study.rows
+    assert len(rows) == 4 and all(r["plan_status"] == "converged" for r in rows)
+    up = nearest_lift([0.0, 0.0, np.pi / 8], ik_solutions([0.0, 0.6, 0.0])["elbow-up"])
+    bound = float(np.linalg.norm(up - [0.0, 0.0, np.pi / 8]))
+    for row in rows:
+        assert float(row["projected_gradient"]) <= 1e-6
+        assert float(row["objective_value"]) == pytest.approx(float(row["length"]))
+        assert float(row["error_norm"]) <= 1e-6
+        if row["guess"] == "auto":  # the best end state is elbow-up here (2.94 vs 15.18)
+            assert row["branch"] == "elbow-up" and row["start"] == "elbow-up"
+            assert bound <= float(row["length"]) < 1.1 * bound
+        else:
+            assert not row["start"]
+    lam = [json.loads(r["lambda"]) for r in rows if r["guess"] == "paper"]
+    # from the paper's λ0 both inverses reach one local minimum of the length
+    assert np.linalg.norm(np.subtract(*lam)) < 1e-3 * np.linalg.norm(lam[0])
+
+
+def test_summary_per_setting(descent_study):
+    summary = summarize(descent_study.rows)
+    assert set(summary["by_setting"]) == {"length/paper", "length/auto"}
+    for setting in summary["by_setting"].values():
+        verdict = setting["verdict"]
+        assert verdict["comparisons"] == 1
+        assert verdict["named_reach_one_minimum"] == 1.0  # JP and GLJI_AB: the same minimum
+        assert verdict["ab_shortest_among_named"] == 1.0  # a tie at 1e-5 counts for both
+
+
+def test_distinct_minima_by_hand():
+    def row(name, length, objective="length"):
+        return {"problem_key": "p", "method": "euler", "gamma": 0.02, "guess": "paper",
+                "objective": objective, "weighting_name": name, "plan_status": "converged",
+                "length": length, "length_over_opt": None,
+                "length_over_same_branch_opt": None, "branch": "elbow-up",
+                "opt_branch": "elbow-up", "target_phi": 0.0, "target_x": 0.6,
+                "target_y": 0.0}
+
+    rows = [row("GLJI_AB", 15.181377), row("JP", 15.181388), row("GLJI3", 18.35),
+            row("GLJI_AB", 15.181377, "none"), row("JP", 15.181388, "none")]
+    by = summarize(rows)["by_setting"]
+    descent, plain = by["length/paper"]["verdict"], by["none/paper"]["verdict"]
+    assert descent["distinct_minima_named"]["median"] == 2  # 15.18 twice (7e-7 apart), 18.35
+    assert plain["distinct_minima_named"]["median"] == 2  # 7e-7 apart is two plain answers
+    assert descent["ab_shortest_among_named"] == 1.0 and plain["ab_shortest_among_named"] == 1.0
