@@ -15,10 +15,11 @@ J L⁻ᵀ = U Σ Vᵀ give P W⁻¹ = L⁻ᵀ (I − V Vᵀ) L⁻¹.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
-from scipy.linalg import solve_triangular
 
 from .glji import SingularStepError
 
@@ -39,6 +40,50 @@ class ProjectedGradient:
     lagrangian: np.ndarray
 
 
+@numba.njit(cache=True, nogil=True)
+def _projected(J, W, gradient):
+    """(g, decrease, lagrangian, σ_min/σ_max of J L⁻ᵀ, ok): W = L Lᵀ, J L⁻ᵀ = U Σ Vᵀ,
+    g = L⁻ᵀ (I − V Vᵀ) L⁻¹ ∇F; ok is False when W is not positive definite."""
+    s = W.shape[0]
+    r = J.shape[0]
+    L = np.zeros((s, s))
+    g = np.zeros(s)
+    for j in range(s):  # Cholesky W = L Lᵀ
+        d = W[j, j]
+        for q in range(j):
+            d -= L[j, q] * L[j, q]
+        if not d > 0.0:
+            return g, 0.0, g.copy(), 0.0, False
+        L[j, j] = math.sqrt(d)
+        for i in range(j + 1, s):
+            acc = W[i, j]
+            for q in range(j):
+                acc -= L[i, q] * L[j, q]
+            L[i, j] = acc / L[j, j]
+    K = np.empty((r, s))  # K = J L⁻ᵀ: Kᵀ = L⁻¹ Jᵀ, forward substitution per row of J
+    for row in range(r):
+        for i in range(s):
+            acc = J[row, i]
+            for q in range(i):
+                acc -= L[i, q] * K[row, q]
+            K[row, i] = acc / L[i, i]
+    sigma, Vt = np.linalg.svd(K, full_matrices=False)[1:]
+    rcond = sigma[r - 1] / sigma[0] if sigma[0] > 0.0 else 0.0
+    h = np.empty(s)  # L⁻¹ ∇F (forward substitution)
+    for i in range(s):
+        acc = gradient[i]
+        for q in range(i):
+            acc -= L[i, q] * h[q]
+        h[i] = acc / L[i, i]
+    h_null = h - Vt.T @ (Vt @ h)  # (I − V Vᵀ) L⁻¹ ∇F
+    for i in range(s - 1, -1, -1):  # g = L⁻ᵀ h_null (back substitution)
+        acc = h_null[i]
+        for q in range(i + 1, s):
+            acc -= L[q, i] * g[q]
+        g[i] = acc / L[i, i]
+    return g, h_null @ h_null, L @ h_null, rcond, True
+
+
 def projected_gradient(J: np.ndarray, W: np.ndarray, gradient: np.ndarray,
                        singular_tol: float) -> ProjectedGradient:
     """g = (I − J# J) W⁻¹ ∇F for Jacobian J (r × s), weight matrix W (s × s), ∇F (s,).
@@ -49,18 +94,16 @@ def projected_gradient(J: np.ndarray, W: np.ndarray, gradient: np.ndarray,
         W is not positive definite, or σ_min/σ_max of J W^(-1/2) < ``singular_tol`` (the same
         test as the step (13)).
     """
-    try:
-        L = np.linalg.cholesky(W)
-    except np.linalg.LinAlgError:
-        raise SingularStepError("W is not positive definite", 0.0) from None
-    K = solve_triangular(L, J.T, lower=True).T  # K = J L⁻ᵀ
-    _, sigma, Vt = np.linalg.svd(K, full_matrices=False)
-    rcond = sigma[-1] / sigma[0] if sigma[0] > 0 else 0.0
-    if J.shape[0] > J.shape[1] or not rcond >= singular_tol:
+    J = np.ascontiguousarray(J, dtype=float)
+    if J.shape[0] > J.shape[1]:
+        raise SingularStepError(f"M = J W^-1 J^T is singular: J is {J.shape[0]} x "
+                                f"{J.shape[1]}, more outputs than parameters", 0.0)
+    g, decrease, lagrangian, rcond, ok = _projected(J, np.ascontiguousarray(W, dtype=float),
+                                                    np.ascontiguousarray(gradient, dtype=float))
+    if not ok:
+        raise SingularStepError("W is not positive definite", 0.0)
+    if not rcond >= singular_tol:
         raise SingularStepError(f"M = J W^-1 J^T is singular: sigma_min/sigma_max of J W^-1/2 = "
-                                f"{rcond:.3g} < {singular_tol:g}", float(sigma[-1]))
-    h = solve_triangular(L, gradient, lower=True)  # L⁻¹ ∇F
-    h_null = h - Vt.T @ (Vt @ h)  # (I − V Vᵀ) L⁻¹ ∇F
-    g = solve_triangular(L.T, h_null, lower=False)  # L⁻ᵀ (I − V Vᵀ) L⁻¹ ∇F = P W⁻¹ ∇F
-    return ProjectedGradient(g=g, norm=float(np.linalg.norm(g)),
-                             decrease=float(h_null @ h_null), lagrangian=L @ h_null)
+                                f"{rcond:.3g} < {singular_tol:g}", 0.0)
+    return ProjectedGradient(g=g, norm=float(np.linalg.norm(g)), decrease=float(decrease),
+                             lagrangian=lagrangian)
