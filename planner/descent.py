@@ -57,7 +57,9 @@ from .options import PlanOptions
 from .outcome import plan_result
 from .result import DescentInfo, PlanResult, PlanStop, Status
 from .smallmath import norm2
+from .steps import choose_steps
 from .sweep import run_sweep
+from .tableau import get_tableau
 from .weights import LagrangianWeights
 
 #: Armijo's sufficient-decrease constant c.
@@ -81,12 +83,10 @@ class _Point:
 
 
 class _Descent:
-    """The state of one descent: the grid, the log, the counters."""
+    """The state of one descent: its sweeps, its objective and the counters."""
 
-    def __init__(self, problem, weights: LagrangianWeights, options: PlanOptions,
-                 grid: SweepGrid, history: HistoryRecorder):
-        self.problem, self.weights, self.options = problem, weights, options
-        self.grid, self.history = grid, history
+    def __init__(self, problem, options: PlanOptions, grid: SweepGrid):
+        self.options, self.grid = options, grid
         self.objective = options.objective
         self.gram = gram_matrix(problem)
         self.corrections = self.backtracks = 0
@@ -94,8 +94,10 @@ class _Descent:
     def point(self, lam: np.ndarray, where: str) -> _Point:
         """The iterate λ: e, J, W from one sweep, F and ∇F from the same sweep, and g.
         :class:`PlanStop` when the sweep or F is not finite or J is singular there."""
-        ev = self.grid.evaluate(lam, where)
-        value, gradient = objective_and_gradient(self.objective, lam, ev.sweep, self.gram)
+        return self._at(self.grid.evaluate(lam, where), where)
+
+    def _at(self, ev: Evaluation, where: str) -> _Point:
+        value, gradient = objective_and_gradient(self.objective, ev.lam, ev.sweep, self.gram)
         if not (math.isfinite(value) and np.all(np.isfinite(gradient))):
             raise PlanStop(Status.DIVERGED, f"the {self.objective} or its gradient is not "
                            f"finite {where}")
@@ -109,47 +111,37 @@ class _Descent:
     def restore(self, lam: np.ndarray) -> _Point | None:
         """Newton steps λ ← λ − J# e (13, γ = 1) from λ until ‖e‖ ≤ tol; None when that fails
         within MAX_CORRECTIONS steps (or a sweep on the way is not finite or singular)."""
-        for correction in range(MAX_CORRECTIONS + 1):
-            try:
-                ev = self.grid.evaluate(lam, "at a descent trial")
-                if ev.e_norm <= self.options.tol:
-                    return self.point_from(ev)
-                if correction == MAX_CORRECTIONS:
-                    return None
-                step = glji_step(ev.J, ev.sweep.W, ev.e, 1.0, self.options.singular_tol)
-            except (PlanStop, SingularStepError):
-                return None
-            lam = lam + step.delta  # (13) with γ = 1: λ ← λ − J# e
-            self.corrections += 1
-        return None
-
-    def point_from(self, ev: Evaluation) -> _Point | None:
-        value, gradient = objective_and_gradient(self.objective, ev.lam, ev.sweep, self.gram)
-        if not (math.isfinite(value) and np.all(np.isfinite(gradient))):
-            return None
+        where = "at a descent trial"
         try:
-            projected = projected_gradient(ev.J, ev.sweep.W, gradient, self.options.singular_tol)
-        except SingularStepError:
+            for _ in range(MAX_CORRECTIONS):
+                ev = self.grid.evaluate(lam, where)
+                if ev.e_norm <= self.options.tol:
+                    return self._at(ev, where)
+                step = glji_step(ev.J, ev.sweep.W, ev.e, 1.0, self.options.singular_tol)
+                lam = lam + step.delta  # (13) with γ = 1: λ ← λ − J# e
+                self.corrections += 1
+            ev = self.grid.evaluate(lam, where)
+            return self._at(ev, where) if ev.e_norm <= self.options.tol else None
+        except (PlanStop, SingularStepError):
             return None
-        return _Point(ev, value, gradient, projected)
 
-    def line_search(self, here: _Point, B: np.ndarray, alpha: float
-                    ) -> tuple[_Point, float] | None:
-        """The first trial step α, α/2, … along −d, d the projected gradient in the metric B,
-        whose restored point decreases the Lagrangian enough (module docstring); (the point,
-        α), or None when none does (or d cannot be computed)."""
+    def line_search(self, here: _Point, B: np.ndarray) -> _Point | None:
+        """The first trial step α = η, η/2, … along −d, d the projected gradient in the metric
+        B, whose restored point decreases the Lagrangian enough (module docstring); None when
+        none does (or d cannot be computed)."""
         try:
             d = projected_gradient(here.ev.J, B, here.gradient, self.options.singular_tol)
         except SingularStepError:
             return None
         mu = _multipliers(here)
         merit = here.value - float(mu @ here.ev.e)  # L_k(λ_k) = F(λ_k) − μ_kᵀ e(λ_k)
+        alpha = float(self.options.eta)
         for _ in range(MAX_BACKTRACKS):
             trial = self.restore(here.lam - alpha * d.g)
             if trial is not None:
                 value = trial.value - float(mu @ trial.ev.e)
                 if value <= merit - ARMIJO * alpha * d.decrease:
-                    return trial, alpha
+                    return trial
             self.backtracks += 1
             alpha *= 0.5
         return None
@@ -193,18 +185,17 @@ def descend(problem, weights: LagrangianWeights, plain: PlanResult, options: Pla
     """Minimise ``options.objective`` on the solution set from the converged ``plain`` plan
     (module docstring); returns the plan with its objective, projected gradient and
     :class:`DescentInfo`, the history going on from ``plain``'s."""
-    tableau_name = options.integrator
     objective = options.objective
     if objective == "length":
         smoothing = (options.smoothing if options.smoothing is not None else
-                     _default_smoothing(problem, plain.steps, tableau_name))
+                     _default_smoothing(problem, options))
     else:
         smoothing = 0.0
     grid = SweepGrid(problem, weights, options, plain.lam, steps=plain.steps,
                      smoothing=smoothing)
     grid.sweeps = plain.sweeps
     history = HistoryRecorder.continuing(plain.history, progress)
-    descent = _Descent(problem, weights, options, grid, history)
+    descent = _Descent(problem, options, grid)
     first_sweep = grid.sweeps
     try:
         here = descent.point(plain.lam, "at the plain solution")
@@ -229,6 +220,7 @@ def descend(problem, weights: LagrangianWeights, plain: PlanResult, options: Pla
                     break
                 if refined:
                     here, accuracy = _again(descent, here), math.inf
+                    history.projected[-1] = here.projected.norm
                     continue
             status = Status.CONVERGED
             detail = (f"‖g‖ = {g_norm:.3g} <= {options.objective_tol:g} after {iterations} "
@@ -239,13 +231,12 @@ def descend(problem, weights: LagrangianWeights, plain: PlanResult, options: Pla
                                               f"after max_descent = {options.max_descent} "
                                               "descent steps")
             break
-        found = descent.line_search(here, B, float(options.eta))
-        if found is None:
+        new = descent.line_search(here, B)
+        if new is None:
             status, detail = Status.STALLED, (f"no decrease of the {objective} along the "
                                               f"projected gradient (‖g‖ = {g_norm:.3g}) after "
                                               f"{MAX_BACKTRACKS} halvings of the step")
             break
-        new, _ = found
         step = norm2(new.lam - here.lam)
         B = _bfgs(B, here, new)
         here = new
@@ -282,12 +273,16 @@ def _again(descent: _Descent, here: _Point) -> _Point:
         return here
 
 
-def _default_smoothing(problem, steps: int, integrator: str) -> float:
-    """ε from the length of the problem's λ0 (:func:`length_smoothing`), as the optimizer's."""
-    from .tableau import get_tableau
-
-    sw = run_sweep(problem, None, problem.lambda0, steps=steps, tableau=get_tableau(integrator),
-                   sensitivities=False)
+def _default_smoothing(problem, options: PlanOptions) -> float:
+    """ε from the length of the problem's λ0 (:func:`length_smoothing`) as the optimizer
+    computes it (the step count chosen at λ0 for the sweep without weights), so that it does
+    not depend on the inverse."""
+    tableau = get_tableau(options.integrator)
+    steps = options.steps
+    if steps is None:
+        steps = choose_steps(problem, None, problem.lambda0, tableau, options.sweep_tol,
+                             options.max_steps)[0]
+    sw = run_sweep(problem, None, problem.lambda0, steps=steps, tableau=tableau)
     return length_smoothing(problem, sw.length)
 
 

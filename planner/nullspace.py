@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from .glji import SingularStepError
+from .glji import SingularStepError, sigma_min
 
 
 @dataclass(frozen=True)
@@ -97,13 +97,15 @@ def projected_gradient(J: np.ndarray, W: np.ndarray, gradient: np.ndarray,
     J = np.ascontiguousarray(J, dtype=float)
     if J.shape[0] > J.shape[1]:
         raise SingularStepError(f"M = J W^-1 J^T is singular: J is {J.shape[0]} x "
-                                f"{J.shape[1]}, more outputs than parameters", 0.0)
+                                f"{J.shape[1]}, more outputs than parameters", sigma_min(J))
     g, decrease, lagrangian, rcond, ok = _projected(J, np.ascontiguousarray(W, dtype=float),
                                                     np.ascontiguousarray(gradient, dtype=float))
     if not ok:
-        raise SingularStepError("W is not positive definite", 0.0)
+        raise SingularStepError("W is not positive definite", sigma_min(J))
     if not rcond >= singular_tol:
-        raise SingularStepError(f"M = J W^-1 J^T is singular: sigma_min/sigma_max of J W^-1/2 = "
-                                f"{rcond:.3g} < {singular_tol:g}", 0.0)
+        smin = sigma_min(J)
+        raise SingularStepError(f"M = J W^-1 J^T is singular: sigma_min(J) = {smin:.3g}, "
+                                f"sigma_min/sigma_max of J W^-1/2 = {rcond:.3g} < "
+                                f"{singular_tol:g}", smin)
     return ProjectedGradient(g=g, norm=float(np.linalg.norm(g)), decrease=float(decrease),
                              lagrangian=lagrangian)
