@@ -3,7 +3,8 @@
 Rows (``--rows`` selects, in this order): the six-inverse experiment in this process, the six
 MuJoCo replays in this process, whole processes ``gljmpa plan --inverse all``, ``gljmpa
 simulate`` and ``gljmpa render`` (per second of video), then one sweep, the scipy oracle, a
-cold start, and the SRC planned through its MJCF (the generic model) against model (17). The
+cold start, the SRC planned through its MJCF (the generic model) against model (17), and the
+null-space descent and ``--end-branch auto`` against the optimizer. The
 whole-process rows run the commands with their defaults (the paper's problem),
 after the in-process rows have warmed the kernel cache. The measuring code is in
 :mod:`gljmpa.app.bench_rows`, imported only when the command runs.
@@ -27,6 +28,7 @@ ROWS = (
     ("oracle", "one scipy DOP853 oracle sweep (rtol 1e-12)", None, "ms"),
     ("cold-start", "new process: import and plan six, kernels from the disk cache", None, "s"),
     ("generic", "GLJI_AB plan of the SRC through its MJCF (generic path)", None, "s"),
+    ("descent", "slowest plan with the null-space descent of the length", None, "s"),
 )
 ROW_NAMES = tuple(name for name, *_ in ROWS)
 
@@ -124,6 +126,14 @@ def bench(problem, options, rows, *, repeats: int = 5, process_repeats: int = 3,
         else:
             say("bench: the generic row compares with the SRC's model (17): skipped for "
                 "--model")
+    if "descent" in rows:
+        from gljmpa.models.src_model import SRCModel
+
+        if isinstance(problem.system.model, SRCModel):
+            say("bench: the null-space descent and --end-branch auto against the optimizer")
+            out["descent"] = r.time_descent(problem, options, repeats=max(3, repeats // 2))
+        else:
+            say("bench: the descent row needs the SRC's IK branches: skipped for --model")
     for name, _, target, _ in ROWS:
         if name in out:
             out[name]["target"] = target
@@ -181,6 +191,24 @@ def format_bench(result: dict) -> str:
                      f"({g['hand_written']['plan']['median']:.3f} s); one sweep "
                      f"{g['generic']['sweep_seconds'] * 1e3:.3f} ms, "
                      f"{g['sweep_ratio']:.2f}x model (17)'s")
+    if "descent" in result:
+        d = result["descent"]
+        lines.append("descent (length), per inverse: plain → descent length, SLSQP's local "
+                     "minimum from the plain solution, ‖e‖, ‖g‖, time over the plain plan's")
+        for name, row in d["per_inverse"].items():
+            lines.append(f"  {name}: {row['plain_length']:.6f} → {row['length']:.6f} "
+                         f"({row['status']}), SLSQP {row['optimizer_local_length']:.6f} "
+                         f"(rel. {row['relative_difference']:+.1e}), ‖e‖ "
+                         f"{row['error']:.1e}, ‖g‖ {row['projected_gradient']:.1e}, "
+                         f"{row['time_ratio']:.2f}x")
+        lines.append(f"--end-branch auto: the optimizer's best {d['optimizer_best']:.6f} in "
+                     f"{d['optimizer_seconds']['median']:.2f} s (median)")
+        for name, row in d["auto"].items():
+            lines.append(f"  {name}: {row['length']:.6f} = {row['over_optimizer']:.5f} x the "
+                         f"optimizer's best, {row['branch']} from {row['start']!r} "
+                         f"({row['planned']} end states planned), "
+                         f"{row['seconds']['median']:.3f} s = "
+                         f"{row['time_over_optimizer']:.3f} x its time")
     if "cold-start" in result:
         c = result["cold-start"]
         lines.append(f"cold start: {c['python_seconds']:.2f} s after interpreter start-up")

@@ -205,3 +205,72 @@ def time_generic(problem, options: PlanOptions, *, repeats: int = 3) -> dict:
     out["plan_ratio"] = out["generic"]["plan"]["median"] / out["hand_written"]["plan"]["median"]
     out["sweep_ratio"] = out["generic"]["sweep_seconds"] / out["hand_written"]["sweep_seconds"]
     return out
+
+
+def time_descent(problem, options: PlanOptions, *, repeats: int = 3) -> dict:
+    """The null-space descent of the length against the optimizer, per Table I inverse (one
+    thread): the plain plan and the plan with descent, timed; the local minimum SLSQP reaches
+    from the plain solution (the reference); ``--end-branch auto`` timed against the
+    optimizer's search as ``gljmpa optimal`` runs it (the plans' solutions, the branch and
+    winding warm starts, 4 random starts)."""
+    from dataclasses import replace
+
+    from gljmpa.models.end_branch import end_branch_starts
+    from gljmpa.planner.multistart import plan_best
+    from gljmpa.planner.optimal import optimize
+
+    descent_options = replace(options, objective="length")
+    model = problem.system.model
+    per_inverse, plains = {}, {}
+    for inverse in TABLE_I:
+        timed: dict[str, list[float]] = {"plain": [], "descent": []}
+        for _ in range(repeats):
+            for label, opts in (("plain", options), ("descent", descent_options)):
+                start = time.perf_counter()
+                result = plan(problem, inverse, opts)
+                timed[label].append(time.perf_counter() - start)
+                if label == "plain":
+                    plains[inverse] = result
+                else:
+                    descended = result
+        reference = optimize(problem, "length", starts={inverse: plains[inverse].lam})
+        local = next(s for s in reference.starts if s.label == inverse)
+        per_inverse[inverse] = {
+            "plain_length": plains[inverse].length, "length": descended.length,
+            "status": descended.status.value, "error": descended.error_norm,
+            "projected_gradient": descended.projected_gradient,
+            "optimizer_local_length": local.length,
+            "relative_difference": descended.length / local.length - 1.0,
+            "plain_seconds": stats(timed["plain"]), "descent_seconds": stats(timed["descent"]),
+            "time_ratio": (statistics.median(timed["descent"])
+                           / statistics.median(timed["plain"]))}
+    tools = model.branch_tools(problem, 1)
+    starts = {name: r.lam for name, r in plains.items() if r.converged}
+    starts.update(tools.lift_starts)
+    optimizer_runs, best = [], None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        best = optimize(problem, "length", starts=starts, branch_starts=tools.branch_starts,
+                        random_starts=4, branch_of=tools.branch_of,
+                        lower_bound=tools.lower_bound).best
+        optimizer_runs.append(time.perf_counter() - start)
+    auto = {}
+    candidates = end_branch_starts(problem, "auto", "length")
+    for inverse in TABLE_I:
+        runs = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            found, tried = plan_best(plan, problem, inverse, descent_options, candidates,
+                                     branch_of=model.branch_of)
+            runs.append(time.perf_counter() - start)
+        auto[inverse] = {"length": found.length, "status": found.status.value,
+                         "branch": found.branch, "start": found.start,
+                         "planned": sum(t.status != "pruned" for t in tried),
+                         "over_optimizer": found.length / best.length,
+                         "seconds": stats(runs),
+                         "time_over_optimizer": statistics.median(runs)
+                         / statistics.median(optimizer_runs)}
+    worst = max(per_inverse.values(), key=lambda row: row["time_ratio"])
+    return {"seconds": worst["descent_seconds"], "per_inverse": per_inverse,
+            "optimizer_best": best.length, "optimizer_seconds": stats(optimizer_runs),
+            "auto": auto}

@@ -14,7 +14,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "study", help="many problems x weightings x initial guesses on Dask, each compared "
                       "with the shortest trajectory the optimizer finds; resumable")
     p.add_argument("file", nargs="?", default=None,
-                   help="study file (TOML); default: the study shipped with gljmpa")
+                   help="study file (TOML), or a shipped study's name: default, descent (the "
+                        "default study with the null-space descent); default: default")
     p.add_argument("--out", default=None,
                    help="output folder (default: study_<name>/); a rerun resumes it")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
@@ -37,14 +38,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from gljmpa.studies.spec import DEFAULT_STUDY, load_study
+    from gljmpa.studies.spec import load_study, study_path
     from gljmpa.studies.study import run_study
     from gljmpa.studies.summary import format_summary
 
     from .progress import task_progress
     from .study_figures import write_figures
 
-    spec = load_study(DEFAULT_STUDY if args.file is None else args.file)
+    spec = load_study(study_path(args.file))
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     if not args.worker_timeout > 0:

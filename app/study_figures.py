@@ -17,28 +17,52 @@ from gljmpa.studies.table import cell_number as _number
 from .figure_tools import save_figure
 
 
+def _setting(row: Mapping) -> str:
+    """The group a row's ratio is drawn in: its descent objective (or "plain"), and ", auto"
+    for the auto end branch (the other guesses pooled)."""
+    objective = row.get("objective") or "none"
+    label = "plain" if objective == "none" else f"descent: {objective}"
+    return label + (", auto end branch" if row.get("guess") == "auto" else "")
+
+
 def length_ratio_figure(rows: list[Mapping]):
-    """Distribution of length / optimizer's shortest, per Table I inverse (converged plans)."""
-    fig = Figure(figsize=(7, 4), layout="constrained")
+    """Distribution of length / optimizer's shortest, per Table I inverse (converged plans),
+    one box per setting (:func:`_setting`) when the study has several."""
+    fig = Figure(figsize=(8, 4.2), layout="constrained")
     ax = fig.subplots()
-    data, labels = [], []
-    for name in TABLE_I:
-        ratios = [_number(r.get("length_over_opt")) for r in rows
-                  if r.get("weighting_name") == name]
-        ratios = [x for x in ratios if math.isfinite(x)]
-        if ratios:
-            data.append(ratios)
-            labels.append(label_of(name))
-    others = [_number(r.get("length_over_opt")) for r in rows
-              if r.get("weighting_name") not in TABLE_I]
-    others = [x for x in others if math.isfinite(x)]
-    if others:
-        data.append(others)
-        labels.append("sampled")
-    if data:
-        ax.boxplot(data, tick_labels=labels, showfliers=True)
+    settings = list(dict.fromkeys(_setting(r) for r in rows))
+    groups = [(label_of(name), lambda r, name=name: r.get("weighting_name") == name)
+              for name in TABLE_I]
+    groups.append(("sampled", lambda r: r.get("weighting_name") not in TABLE_I))
+    width = 0.8 / max(1, len(settings))
+    drawn, ticks, labels = False, [], []
+    colours = [f"C{i}" for i in range(len(settings))]
+    for g, (label, member) in enumerate(groups):
+        present = False
+        for k, setting in enumerate(settings):
+            ratios = [_number(r.get("length_over_opt")) for r in rows
+                      if member(r) and _setting(r) == setting]
+            ratios = [x for x in ratios if math.isfinite(x)]
+            if not ratios:
+                continue
+            position = g + (k - (len(settings) - 1) / 2) * width
+            box = ax.boxplot([ratios], positions=[position], widths=width * 0.9,
+                             patch_artist=True, showfliers=True)
+            for patch in box["boxes"]:
+                patch.set_facecolor(colours[k])
+                patch.set_alpha(0.5)
+            present = drawn = True
+        if present:
+            ticks.append(g)
+            labels.append(label)
+    if drawn:
+        ax.set_xticks(ticks, labels)
         ax.axhline(1.0, color="k", lw=0.8, ls="--")
         ax.set_ylabel("length / optimizer's shortest")
+        if len(settings) > 1:
+            for k, setting in enumerate(settings):
+                ax.fill_between([], [], color=colours[k], alpha=0.5, label=setting)
+            ax.legend(fontsize=8)
     else:
         ax.text(0.5, 0.5, "no converged plan with an optimizer result", ha="center",
                 transform=ax.transAxes)

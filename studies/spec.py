@@ -92,6 +92,20 @@ from .sampler import FAMILIES
 
 #: The study shipped with gljmpa (``gljmpa study`` with no file).
 DEFAULT_STUDY = Path(__file__).resolve().parent / "default.toml"
+#: The studies shipped with gljmpa, by name (``gljmpa study descent``).
+SHIPPED_STUDIES = {"default": DEFAULT_STUDY,
+                   "descent": Path(__file__).resolve().parent / "descent.toml"}
+
+
+def study_path(name_or_path: str | Path | None) -> Path:
+    """The study file meant: None → the default study; a path that exists; else a shipped
+    study's name (``default``, ``descent``); else the path (reading it names the problem)."""
+    if name_or_path is None:
+        return DEFAULT_STUDY
+    path = Path(name_or_path)
+    if not path.exists() and str(name_or_path) in SHIPPED_STUDIES:
+        return SHIPPED_STUDIES[str(name_or_path)]
+    return path
 
 #: The hand-derived model; any other [problem] model names an MJCF robot.
 SRC = "src"

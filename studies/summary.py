@@ -186,4 +186,18 @@ def format_summary(summary: dict) -> str:
                      f"branch in {pct(v['ab_in_optimal_branch'])}")
     wins = ", ".join(f"{k} {d['shortest_among_named']}" for k, d in summary["named"].items())
     lines.append(f"shortest among Table I, by inverse: {wins}")
+    settings = summary.get("by_setting", {})
+    if len(settings) > 1:
+        lines.append("by objective/guess: GLJI(AB) over the optimizer's shortest (median; in "
+                     "the branch it reached), and how often the Table I inverses reach one "
+                     "minimum")
+        for name, setting in settings.items():
+            sv = setting["verdict"]
+            if not sv["comparisons"]:
+                continue
+            over, same = sv["ab_over_opt"], sv["ab_over_same_branch_opt"]
+            lines.append(f"  {name}: {over['median']:.3f} (in its branch "
+                         f"{same['median']:.3f}), one minimum in "
+                         f"{pct(sv['named_reach_one_minimum'])} of {sv['comparisons']}"
+                         if over and same else f"  {name}: {sv['comparisons']} comparisons")
     return "\n".join(lines)
