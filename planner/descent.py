@@ -202,7 +202,7 @@ def descend(problem, weights: LagrangianWeights, plain: PlanResult, options: Pla
     except PlanStop as stop:
         raise ValueError(f"the {objective} cannot be computed at the plain solution: "
                          f"{stop.detail}") from None
-    history.projected[-1] = here.projected.norm  # the plain solution's entry
+    history.projected = [here.projected.norm]  # the plain solution, the descent's first iterate
     start_value = reported_value(objective, here.lam, here.ev.sweep, descent.gram)
     start_g = here.projected.norm
     B = here.ev.sweep.W.copy()  # the metric of the inverse, then its curvature-updated form

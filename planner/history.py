@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 
 import numpy as np
@@ -44,14 +43,15 @@ class HistoryRecorder:
         return recorder
 
     def record(self, ev: Evaluation, index: int | None = None, *,
-               projected_gradient: float = math.nan) -> None:
-        """Log the iterate ``ev`` (with the norm of its projected gradient, where the descent
-        computed it); report it to ``progress`` under ``index`` if given."""
+               projected_gradient: float | None = None) -> None:
+        """Log the iterate ``ev`` (with the norm of its projected gradient, for the descent's
+        iterates); report it to ``progress`` under ``index`` if given."""
         self.errors.append(ev.e_norm)
         self.lengths.append(ev.sweep.length)
         self.energies.append(ev.sweep.energy)
         self.sigmas.append(sigma_min(ev.J))
-        self.projected.append(float(projected_gradient))
+        if projected_gradient is not None:
+            self.projected.append(float(projected_gradient))
         if index is not None and self.progress is not None:
             self.progress(index, self.errors[-1])
 
@@ -71,6 +71,4 @@ class HistoryRecorder:
         return History(error_norm=np.array(self.errors), length=np.array(self.lengths),
                        energy=np.array(self.energies), sigma_min=np.array(self.sigmas),
                        step_norm=np.array(self.step_norms[:len(self.errors) - 1]),
-                       projected_gradient=np.array(self.projected
-                                                   + [math.nan] * (len(self.errors)
-                                                                   - len(self.projected))))
+                       projected_gradient=np.array(self.projected, dtype=float))

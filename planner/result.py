@@ -50,8 +50,9 @@ class History:
     energy : (K+1,) array       control energy ∫‖u_θ‖² dt
     sigma_min : (K+1,) array    smallest singular value of J_θ
     step_norm : (K,) array      ‖λ_{θ+1} − λ_θ‖₂
-    projected_gradient : (K+1,) array   ‖(I − J#J) W⁻¹ ∇F‖₂ of the objective F at the iterates
-                                the null-space descent visited; NaN before it (and without one)
+    projected_gradient : (D,) array   ‖(I − J#J) W⁻¹ ∇F‖₂ of the objective F at the last D
+                                iterates, those of the null-space descent (the plain solution
+                                first); empty without a descent
     """
 
     error_norm: np.ndarray
@@ -63,9 +64,10 @@ class History:
 
     @property
     def descent_start(self) -> int | None:
-        """The index of the first iterate the descent evaluated (the plain solution), or None."""
-        visited = np.flatnonzero(np.isfinite(self.projected_gradient))
-        return int(visited[0]) if visited.size else None
+        """The index θ of the descent's first iterate (the plain solution), or None."""
+        if not self.projected_gradient.size:
+            return None
+        return self.error_norm.size - self.projected_gradient.size
 
 
 @dataclass(frozen=True)

@@ -34,16 +34,15 @@ def test_objective_json_fields_and_history(tmp_path, capsys):
     assert entry["objective_value"] == entry["length"]
     assert np.trapezoid(speeds, saved["t"]) == pytest.approx(entry["length"], rel=1e-3)
     assert entry["branch"] == branch_of(saved["x"][-1])
-    # the history: NaN projected gradients before the descent, finite from the plain solution
+    # the history: projected gradients of the descent's iterates, the plain solution first
     projected = saved["history_projected_gradient"]
-    assert projected.size == entry["iterations"] + 1
-    start = int(np.flatnonzero(np.isfinite(projected))[0])
-    assert np.all(np.isnan(projected[:start])) and np.all(np.isfinite(projected[start:]))
+    start = saved["history_error_norm"].size - projected.size
+    assert 0 < start < entry["iterations"] and np.all(np.isfinite(projected))
     assert projected[-1] == pytest.approx(entry["projected_gradient"])
     assert saved["history_error_norm"][start] <= 1e-6  # it starts once ‖e‖ <= tol
     assert saved["history_length"][-1] < saved["history_length"][start]
     descent = entry["descent"]
-    assert descent["status"] == "converged" and descent["iterations"] == projected.size - 1 - start
+    assert descent["status"] == "converged" and descent["iterations"] == projected.size - 1
     assert descent["start_value"] > entry["objective_value"]
 
 

@@ -371,12 +371,13 @@ def test_paper_descent_history_and_info(plain_ab, shortest_ab):
     start = history.descent_start
     assert start == plain_ab.iterations
     assert plain_ab.history.descent_start is None
-    assert np.all(np.isnan(plain_ab.history.projected_gradient))
+    assert plain_ab.history.projected_gradient.size == 0
     # the log continues the plain plan's, which it repeats up to the plain solution
     np.testing.assert_array_equal(history.error_norm[:start + 1], plain_ab.history.error_norm)
     np.testing.assert_array_equal(history.length[:start + 1], plain_ab.history.length)
-    assert np.all(np.isnan(history.projected_gradient[:start]))
-    assert np.all(np.isfinite(history.projected_gradient[start:]))
+    # one projected gradient per descent iterate, the plain solution first
+    assert history.projected_gradient.size == len(history.error_norm) - start
+    assert np.all(np.isfinite(history.projected_gradient))
     assert len(history.error_norm) == result.iterations + 1
     assert len(history.step_norm) == result.iterations
     assert result.iterations == start + result.descent.iterations
@@ -387,7 +388,7 @@ def test_paper_descent_history_and_info(plain_ab, shortest_ab):
     info = result.descent
     assert info.status is Status.CONVERGED
     assert info.start_value == pytest.approx(plain_ab.length, rel=1e-9)
-    assert info.start_projected_gradient == history.projected_gradient[start]
+    assert info.start_projected_gradient == history.projected_gradient[0]
     assert info.start_projected_gradient > 1e-3
     assert info.smoothing > 0.0 and info.iterations >= 1
     assert info.sweeps >= info.iterations + info.corrections
