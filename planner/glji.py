@@ -50,6 +50,35 @@ def sigma_min(J: np.ndarray) -> float:
 
 
 @numba.njit(cache=True, nogil=True)
+def whitened(J, W):
+    """(L, K, ok): the Cholesky factor W = L Lᵀ and K = J L⁻ᵀ; ok is False when W is not
+    positive definite (then L and K are meaningless)."""
+    s = W.shape[0]
+    r = J.shape[0]
+    L = np.zeros((s, s))
+    K = np.empty((r, s))
+    for j in range(s):  # Cholesky W = L Lᵀ
+        d = W[j, j]
+        for q in range(j):
+            d -= L[j, q] * L[j, q]
+        if not d > 0.0:
+            return L, K, False
+        L[j, j] = math.sqrt(d)
+        for i in range(j + 1, s):
+            acc = W[i, j]
+            for q in range(j):
+                acc -= L[i, q] * L[j, q]
+            L[i, j] = acc / L[j, j]
+    for row in range(r):  # K = J L⁻ᵀ, i.e. Kᵀ = L⁻¹ Jᵀ (forward substitution per row of J)
+        for i in range(s):
+            acc = J[row, i]
+            for q in range(i):
+                acc -= L[i, q] * K[row, q]
+            K[row, i] = acc / L[i, i]
+    return L, K, True
+
+
+@numba.njit(cache=True, nogil=True)
 def glji_direction(J, W, e):
     """W⁻¹ Jᵀ M⁻¹ e = L⁻ᵀ V Σ⁻¹ Uᵀ e with W = L Lᵀ and J L⁻ᵀ = U Σ Vᵀ (13); r ≤ s.
 
@@ -58,27 +87,10 @@ def glji_direction(J, W, e):
     """
     s = W.shape[0]
     r = J.shape[0]
-    L = np.zeros((s, s))
     direction = np.zeros(s)
-    for j in range(s):  # Cholesky W = L Lᵀ
-        d = W[j, j]
-        for q in range(j):
-            d -= L[j, q] * L[j, q]
-        if not d > 0.0:
-            return direction, 0.0, False
-        L[j, j] = math.sqrt(d)
-        for i in range(j + 1, s):
-            acc = W[i, j]
-            for q in range(j):
-                acc -= L[i, q] * L[j, q]
-            L[i, j] = acc / L[j, j]
-    K = np.empty((r, s))  # K = J L⁻ᵀ, i.e. Kᵀ = L⁻¹ Jᵀ (forward substitution per row of J)
-    for row in range(r):
-        for i in range(s):
-            acc = J[row, i]
-            for q in range(i):
-                acc -= L[i, q] * K[row, q]
-            K[row, i] = acc / L[i, i]
+    L, K, ok = whitened(J, W)
+    if not ok:
+        return direction, 0.0, False
     U, sigma, Vt = np.linalg.svd(K, full_matrices=False)
     rcond = sigma[r - 1] / sigma[0] if sigma[0] > 0.0 else 0.0
     if not rcond > 0.0:

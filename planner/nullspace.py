@@ -15,13 +15,12 @@ J L⁻ᵀ = U Σ Vᵀ give P W⁻¹ = L⁻ᵀ (I − V Vᵀ) L⁻¹.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 
-from .glji import SingularStepError, sigma_min
+from .glji import SingularStepError, sigma_min, whitened
 
 
 @dataclass(frozen=True)
@@ -46,27 +45,10 @@ def _projected(J, W, gradient):
     g = L⁻ᵀ (I − V Vᵀ) L⁻¹ ∇F; ok is False when W is not positive definite."""
     s = W.shape[0]
     r = J.shape[0]
-    L = np.zeros((s, s))
     g = np.zeros(s)
-    for j in range(s):  # Cholesky W = L Lᵀ
-        d = W[j, j]
-        for q in range(j):
-            d -= L[j, q] * L[j, q]
-        if not d > 0.0:
-            return g, 0.0, g.copy(), 0.0, False
-        L[j, j] = math.sqrt(d)
-        for i in range(j + 1, s):
-            acc = W[i, j]
-            for q in range(j):
-                acc -= L[i, q] * L[j, q]
-            L[i, j] = acc / L[j, j]
-    K = np.empty((r, s))  # K = J L⁻ᵀ: Kᵀ = L⁻¹ Jᵀ, forward substitution per row of J
-    for row in range(r):
-        for i in range(s):
-            acc = J[row, i]
-            for q in range(i):
-                acc -= L[i, q] * K[row, q]
-            K[row, i] = acc / L[i, i]
+    L, K, ok = whitened(J, W)
+    if not ok:
+        return g, 0.0, g.copy(), 0.0, False
     sigma, Vt = np.linalg.svd(K, full_matrices=False)[1:]
     rcond = sigma[r - 1] / sigma[0] if sigma[0] > 0.0 else 0.0
     h = np.empty(s)  # L⁻¹ ∇F (forward substitution)

@@ -23,10 +23,10 @@ import itertools
 import json
 import math
 
-import numba
 import numpy as np
 import pytest
 import scipy.linalg
+from linear_system import linear_problem
 from scipy.integrate import solve_ivp
 
 import gljmpa.planner as planner
@@ -38,58 +38,6 @@ from gljmpa.models.src_ik import branch_of, ik_solutions, nearest_lift
 from gljmpa.planner import PlanOptions, Status, plan, plan_flow
 from gljmpa.planner.multistart import plan_best
 from gljmpa.planner.optimal import optimize
-
-# -- a linear system in R², A, B, C read from the parameter vector ------------------------------
-#    One set of compiled functions (one sweep kernel per weight kind) serves every case.
-
-
-@numba.njit
-def _blocks(p):
-    A = p[0:4].copy().reshape((2, 2))
-    B = p[4:8].copy().reshape((2, 2))
-    C = p[8:12].copy().reshape((2, 2))
-    return A, B, C
-
-
-@numba.njit
-def lin_drift(x, p):
-    A, _, _ = _blocks(p)
-    return A @ x
-
-
-@numba.njit
-def lin_input(x, p):
-    _, B, _ = _blocks(p)
-    return B
-
-
-@numba.njit
-def lin_output(x, p):
-    _, _, C = _blocks(p)
-    return C @ x
-
-
-@numba.njit
-def lin_state_jacobian(x, u, p):
-    A, _, _ = _blocks(p)
-    return A
-
-
-@numba.njit
-def lin_output_jacobian(x, p):
-    _, _, C = _blocks(p)
-    return C
-
-
-def linear_problem(A, B, C, x0, y_d, T, lambda0, name="linear"):
-    system = planner.ControlAffineSystem(
-        n=2, m=2, r=2, drift=lin_drift, input_matrix=lin_input, output=lin_output,
-        state_jacobian=lin_state_jacobian, output_jacobian=lin_output_jacobian,
-        params=np.concatenate([np.ravel(A), np.ravel(B), np.ravel(C)]), name=name)
-    return planner.PlanningProblem(system=system, x0=x0, y_d=y_d,
-                                   basis=planner.FourierBasis(T=T, harmonics=2),
-                                   lambda0=lambda0, name=name)
-
 
 T_LIN = 2.0
 ZERO = np.zeros((2, 2))
@@ -177,7 +125,7 @@ METHODS = {"euler": euler, "flow": plan_flow}
 def test_reference_self_check():
     # the quadrature of the end-point map against its closed forms: for A = 0, Z = B ∫P dt,
     # and ∫P_b dt = (T, 0, 0, 0, 0) over whole periods; the Gram matrix by the same quadrature
-    problem = linear_problem(ZERO, B_LIN, C_LIN, X0_LIN, Y_LIN, T_LIN, LAMBDA0)
+    problem = linear_problem(ZERO, B_LIN, C_LIN, X0_LIN, Y_LIN, T_LIN, lambda0=LAMBDA0)
     Z, eAT = end_point_map(problem, ZERO, B_LIN)
     np.testing.assert_allclose(Z, B_LIN @ np.kron(EYE, [[T_LIN, 0, 0, 0, 0]]), rtol=0,
                                atol=1e-14)
@@ -199,7 +147,7 @@ def test_reference_self_check():
 @pytest.mark.parametrize("method", list(METHODS))
 def test_least_energy_on_a_linear_system(drift, inverse, method):
     A = ZERO if drift == "x' = B u" else A_LIN
-    problem = linear_problem(A, B_LIN, C_LIN, X0_LIN, Y_LIN, T_LIN, LAMBDA0)
+    problem = linear_problem(A, B_LIN, C_LIN, X0_LIN, Y_LIN, T_LIN, lambda0=LAMBDA0)
     lam_star, energy_star, J, d = least_energy(problem, A, B_LIN, C_LIN)
     options = PlanOptions(objective="energy")
     result = METHODS[method](problem, _inverse(inverse), options)
@@ -240,7 +188,7 @@ LAMBDA0_INT = np.array([0.3, 0.4, 0.0, 0.0, 0.0, -0.2, 0.0, 0.0, 0.0, 0.5]) + \
 
 @pytest.fixture(scope="module")
 def integrator():
-    return linear_problem(ZERO, EYE, EYE, X0_INT, Y_INT, T_LIN, LAMBDA0_INT,
+    return linear_problem(ZERO, EYE, EYE, X0_INT, Y_INT, T_LIN, lambda0=LAMBDA0_INT,
                           name="integrator x' = u")
 
 

@@ -12,10 +12,10 @@ ODE φ' = Λ φ, so [vec Z; φ] solves an LTI system and Z(t) is a matrix expone
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 import pytest
 import scipy.linalg
+from linear_system import linear_system
 from scipy.integrate import quad_vec
 
 import gljmpa.planner as planner
@@ -31,50 +31,9 @@ X0 = np.array([0.5, -0.2, 0.1])
 Y_D = np.array([1.0, -0.5])
 
 
-@numba.njit
-def _blocks(p):
-    A = p[0:9].copy().reshape((3, 3))
-    B = p[9:15].copy().reshape((3, 2))
-    C = p[15:21].copy().reshape((2, 3))
-    return A, B, C
-
-
-@numba.njit
-def lti_drift(x, p):
-    A, _, _ = _blocks(p)
-    return A @ x
-
-
-@numba.njit
-def lti_input(x, p):
-    _, B, _ = _blocks(p)
-    return B
-
-
-@numba.njit
-def lti_output(x, p):
-    _, _, C = _blocks(p)
-    return C @ x
-
-
-@numba.njit
-def lti_state_jacobian(x, u, p):
-    A, _, _ = _blocks(p)
-    return A
-
-
-@numba.njit
-def lti_output_jacobian(x, p):
-    _, _, C = _blocks(p)
-    return C
-
-
 @pytest.fixture(scope="module")
 def lti_system():
-    return planner.ControlAffineSystem(
-        n=N, m=M, r=R_OUT, drift=lti_drift, input_matrix=lti_input, output=lti_output,
-        state_jacobian=lti_state_jacobian, output_jacobian=lti_output_jacobian,
-        params=np.concatenate([A_MAT.ravel(), B_MAT.ravel(), C_MAT.ravel()]), name="LTI")
+    return linear_system(A_MAT, B_MAT, C_MAT, name="LTI")
 
 
 def _problem(system, orthonormal=False, lambda0=None):

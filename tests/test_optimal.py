@@ -23,10 +23,10 @@ import argparse
 import json
 import math
 
-import numba
 import numpy as np
 import pytest
 import scipy.linalg
+from linear_system import linear_problem
 from scipy.integrate import solve_ivp
 
 import gljmpa.planner as planner
@@ -44,60 +44,6 @@ from gljmpa.planner.optimal import (
 from gljmpa.planner.oracle import oracle_sweep
 from gljmpa.planner.sweep import run_sweep
 from gljmpa.planner.weights import TABLE_I
-
-# -- a linear system in R², A, B, C read from the parameter vector ------------------------------
-#    One set of compiled functions serves the LTI case, the integrator and the blow-up case.
-
-N2 = 2
-
-
-@numba.njit
-def _blocks(p):
-    A = p[0:4].copy().reshape((2, 2))
-    B = p[4:8].copy().reshape((2, 2))
-    C = p[8:12].copy().reshape((2, 2))
-    return A, B, C
-
-
-@numba.njit
-def lin_drift(x, p):
-    A, _, _ = _blocks(p)
-    return A @ x
-
-
-@numba.njit
-def lin_input(x, p):
-    _, B, _ = _blocks(p)
-    return B
-
-
-@numba.njit
-def lin_output(x, p):
-    _, _, C = _blocks(p)
-    return C @ x
-
-
-@numba.njit
-def lin_state_jacobian(x, u, p):
-    A, _, _ = _blocks(p)
-    return A
-
-
-@numba.njit
-def lin_output_jacobian(x, p):
-    _, _, C = _blocks(p)
-    return C
-
-
-def linear_problem(A, B, C, x0, y_d, T, *, name="linear", lambda0=None):
-    system = planner.ControlAffineSystem(
-        n=N2, m=N2, r=N2, drift=lin_drift, input_matrix=lin_input, output=lin_output,
-        state_jacobian=lin_state_jacobian, output_jacobian=lin_output_jacobian,
-        params=np.concatenate([np.ravel(A), np.ravel(B), np.ravel(C)]), name=name)
-    return planner.PlanningProblem(system=system, x0=x0, y_d=y_d,
-                                   basis=planner.FourierBasis(T=T, harmonics=2),
-                                   lambda0=lambda0, name=name)
-
 
 A_LTI = np.array([[-0.3, 1.0], [-1.0, -0.2]])
 B_LTI = np.array([[0.0, 0.4], [1.0, 0.3]])
