@@ -125,11 +125,15 @@ def test_bad_end_branch_is_one_line_before_work(tmp_path, capsys, argv, message)
     assert not out.exists(), "nothing may be written for bad input"
 
 
-def test_optimal_keeps_its_own_objective(tmp_path, capsys):
-    """`gljmpa optimal --objective` is the optimizer's; its GLJMPA plans stay plain."""
-    code = main(["optimal", "--inverse", "GLJI_AB", "--objective", "energy",
-                 "--random-starts", "0", "--json", "--quiet", "--out", str(tmp_path)])
-    captured = capsys.readouterr()
-    assert code == 0, captured.err
-    data = json.loads(captured.out)
-    assert data["objective"] == "energy"
+def test_optimal_keeps_its_own_objective():
+    """`gljmpa optimal --objective` is the optimizer's; the GLJMPA plans it compares with stay
+    plain (the parser has no descent options for it)."""
+    from gljmpa.app.arguments import options_from_args
+    from gljmpa.app.cli import build_parser
+
+    args = build_parser().parse_args(["optimal", "--objective", "energy"])
+    assert args.objective == "energy" and not hasattr(args, "descent_objective")
+    args.inverse = ["JP"]
+    assert options_from_args(args).objective is None
+    planned = build_parser().parse_args(["plan", "--objective", "energy"])
+    assert options_from_args(planned).objective == "energy"
