@@ -142,7 +142,13 @@ class LagrangianWeights:
         return np.ascontiguousarray(np.block([[self.Q, self.S], [self.S.T, self.R]]))
 
     def check_dimensions(self, n: int, m: int) -> None:
-        """Raise ``ValueError`` if constant weights do not fit a system with these n, m."""
+        """Raise ``ValueError`` if constant weights do not fit a system with these n, m, or if
+        the AB family meets more inputs than states (R = BᵀB of the n × m input matrix B has
+        rank ≤ n < m, so it is never positive definite)."""
+        if self.kind == WeightKind.AB and m > n:
+            raise ValueError(f"inadmissible weights {self.name!r}: R = B^T B is singular for "
+                             f"a system with m = {m} inputs and n = {n} states (rank B <= n); "
+                             "the AB family needs m <= n")
         if self.kind != WeightKind.CONSTANT:
             return
         want = {"Q": (n, n), "S": (n, m), "R": (m, m)}
@@ -240,8 +246,10 @@ def ab_weights(alpha: float = 1.0, *, name: str | None = None) -> LagrangianWeig
 def named_weights(name: str, n: int = 3, m: int = 2) -> LagrangianWeights:
     """One of the inverses of Table I by name, for a system with n states and m inputs.
 
-    ``JP``, ``LJI``, ``GLJI_AB`` fit any (n, m); ``GLJI1`` needs n ≥ m (S = [I_m; 0]);
-    ``GLJI2`` and ``GLJI3`` are defined by the paper for n = 3, m = 2 only.
+    ``JP`` and ``LJI`` fit any (n, m); ``GLJI_AB`` needs n ≥ m to be admissible (R = BᵀB > 0,
+    refused when it is planned with, :meth:`LagrangianWeights.check_dimensions`); ``GLJI1``
+    needs n ≥ m (S = [I_m; 0]); ``GLJI2`` and ``GLJI3`` are defined by the paper for
+    n = 3, m = 2 only.
     """
     key = name.upper()
     if key not in TABLE_I:
@@ -273,8 +281,8 @@ def defined_inverses(n: int, m: int) -> list[str]:
     """The inverses of Table I defined for a system with n states and m inputs, in Table I's
     order (:func:`named_weights` says which need what)."""
     return [name for name in TABLE_I
-            if not (name == "GLJI1" and n < m) and not (name in ("GLJI2", "GLJI3")
-                                                         and (n, m) != (3, 2))]
+            if not (name in ("GLJI1", "GLJI_AB") and n < m)
+            and not (name in ("GLJI2", "GLJI3") and (n, m) != (3, 2))]
 
 
 def resolve_weights(inverse: str | LagrangianWeights, n: int, m: int) -> LagrangianWeights:

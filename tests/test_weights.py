@@ -219,3 +219,14 @@ def test_dimension_mismatch_names_the_shapes(singular_system):
         planner.plan(problem, wrong_m)
     with pytest.raises(ValueError, match=r"GLJI2 is defined in Table I for n = 3, m = 2 only"):
         planner.plan(problem, "GLJI2")
+
+
+def test_ab_family_refused_with_more_inputs_than_states():
+    """R = BᵀB of an n × m input matrix has rank <= n: with m > n it is singular, the weights
+    inadmissible (Table I's condition R > 0), whatever the state."""
+    with pytest.raises(ValueError, match=r"R = B\^T B is singular .* m = 3 inputs and n = 2"):
+        planner.named_weights("GLJI_AB").check_dimensions(2, 3)
+    planner.ab_weights(0.5).check_dimensions(3, 3)  # square B may have full rank: accepted
+    from gljmpa.planner.weights import defined_inverses
+
+    assert "GLJI_AB" not in defined_inverses(2, 3) and "GLJI_AB" in defined_inverses(3, 2)
