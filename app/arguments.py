@@ -126,6 +126,13 @@ def problem_from_args(args: argparse.Namespace):
     if getattr(args, "model", None) is not None:
         from gljmpa.models.mjcf_example import mjcf_problem
 
+        if getattr(args, "end_branch", None) is not None:  # before the model is built
+            from gljmpa.models.end_branch import check_branch_choice
+            from gljmpa.models.mjcf_robot import MJCFRobot
+
+            check_branch_choice(MJCFRobot.branches, args.end_branch,
+                                f"the MJCF robot {args.model!r}")
+
         problem = mjcf_problem(args.model, x0=args.x0, target=args.target,
                                momentum=args.momentum, horizon=args.horizon,
                                ee_site=args.ee_site, harmonics=args.harmonics,

@@ -38,8 +38,12 @@ def _bound(objective: str | None, distance: float, T: float) -> float:
 
 def check_end_branch(model, choice: str) -> None:
     """ValueError naming the problem when ``model`` has no IK branches or no ``choice``."""
-    branches = tuple(getattr(model, "branches", ()) or ())
     name = model.system.name if model is not None else "this system"
+    check_branch_choice(tuple(getattr(model, "branches", ()) or ()), choice, name)
+
+
+def check_branch_choice(branches: tuple[str, ...], choice: str, name: str) -> None:
+    """ValueError when a robot called ``name`` with IK ``branches`` has no ``choice``."""
     if not branches:
         raise ValueError(f"--end-branch {choice}: {name} has no known inverse-kinematics "
                          "branches (they are known for the SRC robot)")
