@@ -50,6 +50,32 @@ def sigma_min(J: np.ndarray) -> float:
 
 
 @numba.njit(cache=True, nogil=True)
+def forward_solve(L, b):
+    """L⁻¹ b for lower-triangular L (forward substitution, summed in order)."""
+    s = b.size
+    x = np.empty(s)
+    for i in range(s):
+        acc = b[i]
+        for q in range(i):
+            acc -= L[i, q] * x[q]
+        x[i] = acc / L[i, i]
+    return x
+
+
+@numba.njit(cache=True, nogil=True)
+def backward_solve_transposed(L, y):
+    """L⁻ᵀ y for lower-triangular L (back substitution, summed in order)."""
+    s = y.size
+    x = np.zeros(s)
+    for i in range(s - 1, -1, -1):
+        acc = y[i]
+        for q in range(i + 1, s):
+            acc -= L[q, i] * x[q]
+        x[i] = acc / L[i, i]
+    return x
+
+
+@numba.njit(cache=True, nogil=True)
 def whitened(J, W):
     """(L, K, ok): the Cholesky factor W = L Lᵀ and K = J L⁻ᵀ; ok is False when W is not
     positive definite (then L and K are meaningless)."""
@@ -70,11 +96,7 @@ def whitened(J, W):
                 acc -= L[i, q] * L[j, q]
             L[i, j] = acc / L[j, j]
     for row in range(r):  # K = J L⁻ᵀ, i.e. Kᵀ = L⁻¹ Jᵀ (forward substitution per row of J)
-        for i in range(s):
-            acc = J[row, i]
-            for q in range(i):
-                acc -= L[i, q] * K[row, q]
-            K[row, i] = acc / L[i, i]
+        K[row, :] = forward_solve(L, J[row])
     return L, K, True
 
 
@@ -96,12 +118,7 @@ def glji_direction(J, W, e):
     if not rcond > 0.0:
         return direction, rcond, True
     y = Vt.T @ ((U.T @ e) / sigma)  # V Σ⁻¹ Uᵀ e, (s,)
-    for i in range(s - 1, -1, -1):  # L⁻ᵀ y (back substitution)
-        acc = y[i]
-        for q in range(i + 1, s):
-            acc -= L[q, i] * direction[q]
-        direction[i] = acc / L[i, i]
-    return direction, rcond, True
+    return backward_solve_transposed(L, y), rcond, True  # L⁻ᵀ y
 
 
 def glji_step(J: np.ndarray, W: np.ndarray, e: np.ndarray, gamma: float,

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from .glji import SingularStepError, sigma_min, whitened
+from .glji import SingularStepError, backward_solve_transposed, forward_solve, sigma_min, whitened
 
 
 @dataclass(frozen=True)
@@ -43,26 +43,16 @@ class ProjectedGradient:
 def _projected(J, W, gradient):
     """(g, decrease, lagrangian, σ_min/σ_max of J L⁻ᵀ, ok): W = L Lᵀ, J L⁻ᵀ = U Σ Vᵀ,
     g = L⁻ᵀ (I − V Vᵀ) L⁻¹ ∇F; ok is False when W is not positive definite."""
-    s = W.shape[0]
     r = J.shape[0]
-    g = np.zeros(s)
     L, K, ok = whitened(J, W)
     if not ok:
-        return g, 0.0, g.copy(), 0.0, False
+        empty = np.zeros(W.shape[0])
+        return empty, 0.0, empty.copy(), 0.0, False
     sigma, Vt = np.linalg.svd(K, full_matrices=False)[1:]
     rcond = sigma[r - 1] / sigma[0] if sigma[0] > 0.0 else 0.0
-    h = np.empty(s)  # L⁻¹ ∇F (forward substitution)
-    for i in range(s):
-        acc = gradient[i]
-        for q in range(i):
-            acc -= L[i, q] * h[q]
-        h[i] = acc / L[i, i]
+    h = forward_solve(L, gradient)  # L⁻¹ ∇F
     h_null = h - Vt.T @ (Vt @ h)  # (I − V Vᵀ) L⁻¹ ∇F
-    for i in range(s - 1, -1, -1):  # g = L⁻ᵀ h_null (back substitution)
-        acc = h_null[i]
-        for q in range(i + 1, s):
-            acc -= L[q, i] * g[q]
-        g[i] = acc / L[i, i]
+    g = backward_solve_transposed(L, h_null)  # L⁻ᵀ (I − V Vᵀ) L⁻¹ ∇F
     return g, h_null @ h_null, L @ h_null, rcond, True
 
 
