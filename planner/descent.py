@@ -55,7 +55,7 @@ from .nullspace import ProjectedGradient, projected_gradient
 from .objectives import gram_matrix, length_smoothing, objective_and_gradient, reported_value
 from .options import PlanOptions
 from .outcome import plan_result
-from .result import DescentInfo, PlanResult, PlanStop, Status
+from .result import STATUS_MESSAGE, DescentInfo, PlanResult, PlanStop, Status
 from .smallmath import norm2
 from .steps import choose_steps
 from .sweep import run_sweep
@@ -124,6 +124,21 @@ class _Descent:
             return self._at(ev, where) if ev.e_norm <= self.options.tol else None
         except (PlanStop, SingularStepError):
             return None
+
+    def recheck(self, here: _Point, history: HistoryRecorder, iteration: int, where: str
+                ) -> tuple[_Point, float, bool]:
+        """The sweep error at ``here`` (one sweep with 2N steps), N refined if it is too large:
+        (the iterate, evaluated again on the finer grid if N changed, the error estimate, inf
+        when N changed, whether it did). :class:`PlanStop` when N may not grow."""
+        accuracy = self.grid.accuracy(here.ev)
+        if not self.grid.refine(here.ev, accuracy, where, iteration=iteration):
+            return here, accuracy, False
+        try:
+            here = self.point(here.lam, "on the refined grid")
+        except PlanStop:
+            return here, math.inf, True
+        history.projected[-1] = here.projected.norm
+        return here, math.inf, True
 
     def line_search(self, here: _Point, B: np.ndarray) -> _Point | None:
         """The first trial step α = η, η/2, … along −d, d the projected gradient in the metric
@@ -211,16 +226,13 @@ def descend(problem, weights: LagrangianWeights, plain: PlanResult, options: Pla
         g_norm = here.projected.norm
         if g_norm <= options.objective_tol:
             if grid.automatic and not grid.at_floor:  # the end must be on an accurate grid
-                accuracy = grid.accuracy(here.ev)
                 try:
-                    refined = grid.refine(here.ev, accuracy, "at the descent's end",
-                                          iteration=iterations)
+                    here, accuracy, refined = descent.recheck(here, history, iterations,
+                                                              "at the descent's end")
                 except PlanStop as stop:
                     status, detail = Status.STALLED, stop.detail
                     break
                 if refined:
-                    here, accuracy = _again(descent, here), math.inf
-                    history.projected[-1] = here.projected.norm
                     continue
             status = Status.CONVERGED
             detail = (f"‖g‖ = {g_norm:.3g} <= {options.objective_tol:g} after {iterations} "
@@ -246,11 +258,8 @@ def descend(problem, weights: LagrangianWeights, plain: PlanResult, options: Pla
         grid.moved(step)
         if grid.due(iterations, False):
             try:
-                accuracy = grid.accuracy(here.ev)
-                if grid.refine(here.ev, accuracy, f"at descent step {iterations}",
-                               iteration=iterations):
-                    here = _again(descent, here)
-                    history.projected[-1] = here.projected.norm
+                here, accuracy, _ = descent.recheck(here, history, iterations,
+                                                    f"at descent step {iterations}")
             except PlanStop as stop:
                 status, detail = Status.STALLED, stop.detail
                 break
@@ -263,14 +272,6 @@ def descend(problem, weights: LagrangianWeights, plain: PlanResult, options: Pla
     return plan_result(grid, history, here.ev, status, message_detail, accuracy, options,
                        method=plain.method, started=started, flow=plain.flow, descent=info,
                        projected=here.projected.norm)
-
-
-def _again(descent: _Descent, here: _Point) -> _Point:
-    """The same iterate evaluated again on the refined grid."""
-    try:
-        return descent.point(here.lam, "on the refined grid")
-    except PlanStop:
-        return here
 
 
 def _default_smoothing(problem, options: PlanOptions) -> float:
@@ -287,5 +288,7 @@ def _default_smoothing(problem, options: PlanOptions) -> float:
 
 
 def _plain_detail(plain: PlanResult) -> str:
-    message = plain.message
-    return message[message.find("(") + 1:-1] if message.endswith(")") else message
+    """The detail of the converged plain plan's message (:func:`plan_result` writes
+    ``"<status message> (<detail>)"``)."""
+    return (plain.message.removeprefix(f"{STATUS_MESSAGE[plain.status]} (")
+            .removesuffix(")"))
