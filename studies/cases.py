@@ -37,14 +37,14 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from gljmpa.models.end_branch import end_branch_starts
 from gljmpa.models.mjcf_example import example_lambda0
 from gljmpa.models.paper import paper_lambda0, paper_problem
 from gljmpa.models.robot import model_from_dict
-from gljmpa.models.src_ik import BRANCHES, ik_solutions, nearest_lift
+from gljmpa.models.src_ik import BRANCHES, ik_solutions
 from gljmpa.models.src_params import SRCParameters
 from gljmpa.planner.basis import FourierBasis
 from gljmpa.planner.problem import MAX_COEFFICIENTS, PlanningProblem
-from gljmpa.planner.warm_start import straight_line_lambda
 from gljmpa.planner.weights import LagrangianWeights, named_weights
 
 from .sampler import family_weights, sample_weights, weighting_from_spec, weighting_spec
@@ -204,9 +204,8 @@ class Case:
             k = int(self.guess.removeprefix("random-"))
             rng = np.random.default_rng([self.guess_seed, GUESS_STREAM, k])
             return self.guess_scale * rng.standard_normal(s)
-        if self.guess in BRANCHES:
-            x_end = ik_solutions(self.target, _params(problem))[self.guess]
-            return straight_line_lambda(problem, nearest_lift(problem.x0, x_end))
+        if self.guess in BRANCHES:  # the straight line to the branch's nearest end state
+            return end_branch_starts(problem, self.guess)[0].lambda0
         if self.guess == "auto":
             raise ValueError(f"case {self.key}: guess 'auto' is several starts "
                              "(gljmpa.models.end_branch.end_branch_starts), not one λ0")
@@ -233,11 +232,6 @@ class Case:
             "max_steps": self.max_steps, "objective": self.objective or "none",
             "guess": self.guess, "rejected": self.rejected,
         }
-
-
-def _params(problem: PlanningProblem) -> SRCParameters:
-    """The SRC parameters a problem was built with (its robot model's)."""
-    return problem.system.model.params
 
 
 # -- the axes ---------------------------------------------------------------------------------
