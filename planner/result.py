@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 from dataclasses import dataclass
 
@@ -226,12 +227,7 @@ class PlanResult:
                 "polish_iterations": self.flow.polish_iterations} if self.flow else {}),
             **({"start": self.start} if self.start is not None else {}),
             **({"starts": [t.to_dict() for t in self.tried]} if self.tried else {}),
-            **({"descent": {"status": self.descent.status.value, "detail": self.descent.detail,
-                            "iterations": self.descent.iterations,
-                            "corrections": self.descent.corrections,
-                            "backtracks": self.descent.backtracks,
-                            "sweeps": self.descent.sweeps, "smoothing": self.descent.smoothing,
-                            "start_value": self.descent.start_value,
-                            "start_projected_gradient": self.descent.start_projected_gradient}}
+            **({"descent": {**{k: v for k, v in dataclasses.asdict(self.descent).items()
+                               if k != "objective"}, "status": self.descent.status.value}}
                if self.descent else {}),
         }

@@ -58,7 +58,7 @@ def _distinct(lengths: Iterable[float], rtol: float) -> int:
     group being one (one local minimum reached twice)."""
     count, representative = 0, -math.inf
     for length in sorted(lengths):
-        if length > representative * (1 + rtol) or count == 0:
+        if length > representative * (1 + rtol):  # the first one exceeds −inf
             count, representative = count + 1, length
     return count
 
