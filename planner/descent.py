@@ -52,13 +52,17 @@ from .glji import SingularStepError, glji_step
 from .grid import SweepGrid
 from .history import HistoryRecorder, ProgressCallback
 from .nullspace import ProjectedGradient, projected_gradient
-from .objectives import gram_matrix, length_smoothing, objective_and_gradient, reported_value
+from .objectives import (
+    gram_matrix,
+    lambda0_sweep,
+    length_smoothing,
+    objective_and_gradient,
+    reported_value,
+)
 from .options import PlanOptions
 from .outcome import plan_result
 from .result import STATUS_MESSAGE, DescentInfo, PlanResult, PlanStop, Status
 from .smallmath import norm2
-from .steps import choose_steps
-from .sweep import run_sweep
 from .tableau import get_tableau
 from .weights import LagrangianWeights
 
@@ -275,15 +279,10 @@ def descend(problem, weights: LagrangianWeights, plain: PlanResult, options: Pla
 
 
 def _default_smoothing(problem, options: PlanOptions) -> float:
-    """ε from the length of the problem's λ0 (:func:`length_smoothing`) as the optimizer
-    computes it (the step count chosen at λ0 for the sweep without weights), so that it does
-    not depend on the inverse."""
-    tableau = get_tableau(options.integrator)
-    steps = options.steps
-    if steps is None:
-        steps = choose_steps(problem, None, problem.lambda0, tableau, options.sweep_tol,
-                             options.max_steps)[0]
-    sw = run_sweep(problem, None, problem.lambda0, steps=steps, tableau=tableau)
+    """ε from the length of the problem's λ0 as the optimizer takes it (:func:`lambda0_sweep`),
+    so that it does not depend on the inverse."""
+    _, sw, _ = lambda0_sweep(problem, get_tableau(options.integrator), steps=options.steps,
+                             sweep_tol=options.sweep_tol, max_steps=options.max_steps)
     return length_smoothing(problem, sw.length)
 
 

@@ -17,7 +17,8 @@ from __future__ import annotations
 import numpy as np
 
 from .names import OBJECTIVES
-from .sweep import SweepResult
+from .steps import N_MAX, choose_steps
+from .sweep import SweepResult, run_sweep
 
 #: Relative smoothing of the length: ε = SMOOTHING_FACTOR · (mean speed at λ0).
 SMOOTHING_FACTOR = 1e-4
@@ -41,6 +42,20 @@ def length_smoothing(problem, length_at_lambda0: float) -> float:
     trajectory of λ0 does not move."""
     mean_speed = length_at_lambda0 / problem.T
     return SMOOTHING_FACTOR * (mean_speed if mean_speed > 0 else 1.0)
+
+
+def lambda0_sweep(problem, tableau, *, steps: int | None, sweep_tol: float,
+                  max_steps: int = N_MAX) -> tuple[int, SweepResult, int]:
+    """(N, the sweep, sweeps used): the sweep without weights at the problem's λ0, whose length
+    sets ε (:func:`length_smoothing`), with N chosen for ``sweep_tol`` unless ``steps`` is
+    given. The optimizer and the descent both take ε from it, so that they minimise the same
+    smoothed length."""
+    sweeps = 0
+    if steps is None:
+        steps, _, sweeps = choose_steps(problem, None, problem.lambda0, tableau, sweep_tol,
+                                        max_steps)
+    return steps, run_sweep(problem, None, problem.lambda0, steps=steps, tableau=tableau), \
+        sweeps + 1
 
 
 def objective_and_gradient(objective: str, lam: np.ndarray, sw: SweepResult,

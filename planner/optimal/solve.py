@@ -10,7 +10,7 @@ from collections.abc import Callable, Mapping, Sequence
 import numpy as np
 from scipy.optimize import BFGS, NonlinearConstraint, minimize
 
-from ..objectives import length_smoothing
+from ..objectives import lambda0_sweep, length_smoothing
 from ..problem import PlanningProblem
 from ..steps import (
     LENGTH_SLACK,
@@ -20,7 +20,7 @@ from ..steps import (
     refine_steps,
     richardson_error,
 )
-from ..sweep import SweepResult, run_sweep
+from ..sweep import SweepResult
 from ..tableau import get_tableau
 from .branches import branch_optima, with_also
 from .objective import NonFiniteSweepError, ObjectiveFunctions, gram_matrix
@@ -142,18 +142,14 @@ def _sweep_at_lambda0(problem: PlanningProblem, options: OptimalOptions, tableau
     a problem whose sweep fails there is an error (ValueError naming it)."""
     name = problem.name
     try:
-        if options.steps is None:
-            steps0, _, sweeps = choose_steps(problem, None, problem.lambda0, tableau,
-                                             options.sweep_tol)
-        else:
-            steps0, sweeps = options.steps, 0
-        sw0 = run_sweep(problem, None, problem.lambda0, steps=steps0, tableau=tableau)
+        steps0, sw0, sweeps = lambda0_sweep(problem, tableau, steps=options.steps,
+                                            sweep_tol=options.sweep_tol)
     except ValueError as exc:
         raise ValueError(f"problem {name!r}: {exc}") from None
     if not (math.isfinite(sw0.length) and np.all(np.isfinite(sw0.x_T))):
         raise ValueError(f"problem {name!r}: the sweep at lambda0 is not finite; check x0, "
                          "lambda0 and the system's functions")
-    return steps0, sw0, sweeps + 1
+    return steps0, sw0, sweeps
 
 
 def _solve_start(problem, objective, label, lam, options, tableau, smoothing, scale,
