@@ -6,6 +6,7 @@ import argparse
 import math
 
 from gljmpa.models import paper_values as paper
+from gljmpa.models.end_branch import WINDINGS, check_windings
 from gljmpa.planner.names import INTEGRATORS, MAX_COEFFICIENTS, OBJECTIVES, TABLE_I
 from gljmpa.planner.options import PlanOptions
 
@@ -32,6 +33,15 @@ def finite(value: str) -> float:
     if not math.isfinite(number):
         raise argparse.ArgumentTypeError(f"{value!r} is not a finite number")
     return number
+
+
+def _windings(value: str) -> int:
+    """``--windings``: whole turns, 0 to MAX_WINDINGS (argparse type)."""
+    try:
+        return check_windings(int(value))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc) if value.strip().lstrip("+-").isdigit()
+                                         else f"{value!r} is not a whole number") from None
 
 
 def positive(value: str) -> float:
@@ -113,16 +123,21 @@ def add_descent_arguments(parser: argparse.ArgumentParser) -> None:
     d.add_argument("--max-descent", type=int, default=PlanOptions.max_descent,
                    help="descent steps at most (default: %(default)s)")
     d.add_argument("--end-branch", default=None, metavar="BRANCH",
-                   help="aim the initial guess at an inverse-kinematics branch: elbow-up, "
-                        "elbow-down (the SRC's), nearest, or auto (every branch and the nearest "
-                        "windings, in parallel, the shortest converged plan kept); default: "
-                        "the problem's λ0")
+                   help="aim the initial guesses at an inverse-kinematics branch, elbow-up or "
+                        "elbow-down (the SRC's), each of its windings planned in parallel and "
+                        "the shortest converged plan kept; auto: every branch so; nearest: the "
+                        "one end state closest to x0; default: the problem's λ0")
+    d.add_argument("--windings", type=_windings, default=None, metavar="K",
+                   help="with --end-branch BRANCH or auto: the windings tried, each joint up "
+                        "to K turns beyond the nearest lift (0: the nearest lift alone; "
+                        f"default: {WINDINGS})")
 
 
 def problem_from_args(args: argparse.Namespace):
     """The problem the options describe: the paper's (the SRC's model (17)) or, with
     ``--model``, the example of the robot of that MJCF with the options given instead. The
     command's inverses are fitted to its system (:func:`fit_inverses`)."""
+    _check_windings_use(args)
     if getattr(args, "model", None) is not None:
         from gljmpa.models.mjcf_example import mjcf_problem
 
@@ -154,6 +169,18 @@ def problem_from_args(args: argparse.Namespace):
                             harmonics=args.harmonics, orthonormal=args.orthonormal,
                             max_coefficients=args.max_coefficients)
     return _checked_end_branch(args, problem)
+
+
+def _check_windings_use(args: argparse.Namespace) -> None:
+    """``--windings`` only where it chooses starts: with a branch name or ``auto``."""
+    if getattr(args, "windings", None) is None:
+        return
+    if getattr(args, "end_branch", None) is None:
+        raise ValueError("--windings applies with --end-branch (the windings of the end "
+                         "states it tries)")
+    if args.end_branch == "nearest":
+        raise ValueError("--windings does not apply to --end-branch nearest (one end state); "
+                         "give a branch name or auto")
 
 
 def _checked_end_branch(args: argparse.Namespace, problem):

@@ -144,6 +144,14 @@ def _figure(seconds: float, unit: str) -> str:
     return f"{seconds * 1e3:.4f}" if unit == "ms" else f"{seconds:.3f}"
 
 
+def _search_lines(rows: dict, what: str) -> list[str]:
+    """One line per inverse of an ``--end-branch`` search with the descent."""
+    return [f"  {name}: {row['length']:.6f} = {row['over_optimizer']:.5f} x the optimizer's "
+            f"{what}, {row['branch']} from {row['start']!r} ({row['planned']} end states "
+            f"planned), {row['seconds']['median']:.3f} s = {row['time_over_optimizer']:.3f} x "
+            "its time" for name, row in rows.items()]
+
+
 def format_bench(result: dict) -> str:
     """The table: what, median, min, max, runs, target; then each row's details."""
     lines = [f"gljmpa bench on {result['cores']} core(s); seconds unless marked",
@@ -203,12 +211,11 @@ def format_bench(result: dict) -> str:
                          f"{row['time_ratio']:.2f}x")
         lines.append(f"--end-branch auto: the optimizer's best {d['optimizer_best']:.6f} in "
                      f"{d['optimizer_seconds']['median']:.2f} s (median)")
-        for name, row in d["auto"].items():
-            lines.append(f"  {name}: {row['length']:.6f} = {row['over_optimizer']:.5f} x the "
-                         f"optimizer's best, {row['branch']} from {row['start']!r} "
-                         f"({row['planned']} end states planned), "
-                         f"{row['seconds']['median']:.3f} s = "
-                         f"{row['time_over_optimizer']:.3f} x its time")
+        lines += _search_lines(d["auto"], "best")
+        for branch, found in d.get("branches", {}).items():
+            lines.append(f"--end-branch {branch}: the optimizer's best in it "
+                         f"{found['optimizer_length']:.6f}")
+            lines += _search_lines(found["per_inverse"], "best in the branch")
     if "cold-start" in result:
         c = result["cold-start"]
         lines.append(f"cold start: {c['python_seconds']:.2f} s after interpreter start-up")

@@ -210,9 +210,10 @@ def time_generic(problem, options: PlanOptions, *, repeats: int = 3) -> dict:
 def time_descent(problem, options: PlanOptions, *, repeats: int = 3) -> dict:
     """The null-space descent of the length against the optimizer, per Table I inverse (one
     thread): the plain plan and the plan with descent, timed; the local minimum SLSQP reaches
-    from the plain solution (the reference); ``--end-branch auto`` timed against the
-    optimizer's search as ``gljmpa optimal`` runs it (the plans' solutions, the branch and
-    winding warm starts, 4 random starts)."""
+    from the plain solution (the reference); ``--end-branch auto`` and ``--end-branch BRANCH``
+    (that branch's windings) timed against the optimizer's search as ``gljmpa optimal`` runs it
+    (the plans' solutions, the branch and winding warm starts, 4 random starts), and compared
+    with its best overall and in each branch."""
     from dataclasses import replace
 
     from gljmpa.models.end_branch import end_branch_starts
@@ -247,30 +248,38 @@ def time_descent(problem, options: PlanOptions, *, repeats: int = 3) -> dict:
     tools = model.branch_tools(problem, 1)
     starts = {name: r.lam for name, r in plains.items() if r.converged}
     starts.update(tools.lift_starts)
-    optimizer_runs, best = [], None
+    optimizer_runs, searched = [], None
     for _ in range(repeats):
         start = time.perf_counter()
-        best = optimize(problem, "length", starts=starts, branch_starts=tools.branch_starts,
-                        random_starts=4, branch_of=tools.branch_of,
-                        lower_bound=tools.lower_bound).best
+        searched = optimize(problem, "length", starts=starts, branch_starts=tools.branch_starts,
+                            random_starts=4, branch_of=tools.branch_of,
+                            lower_bound=tools.lower_bound)
         optimizer_runs.append(time.perf_counter() - start)
-    auto = {}
-    candidates = end_branch_starts(problem, "auto", "length")
-    for inverse in TABLE_I:
-        runs = []
-        for _ in range(repeats):
-            start = time.perf_counter()
-            found, tried = plan_best(plan, problem, inverse, descent_options, candidates,
-                                     branch_of=model.branch_of)
-            runs.append(time.perf_counter() - start)
-        auto[inverse] = {"length": found.length, "status": found.status.value,
-                         "branch": found.branch, "start": found.start,
-                         "planned": sum(t.status != "pruned" for t in tried),
-                         "over_optimizer": found.length / best.length,
-                         "seconds": stats(runs),
-                         "time_over_optimizer": statistics.median(runs)
-                         / statistics.median(optimizer_runs)}
+    best = searched.best
+    optimizer_seconds = statistics.median(optimizer_runs)
+
+    def search(choice: str, reference: float) -> dict:
+        """``--end-branch choice`` with the descent, per inverse, against ``reference``."""
+        candidates = end_branch_starts(problem, choice, "length")
+        rows = {}
+        for inverse in TABLE_I:
+            runs = []
+            for _ in range(repeats):
+                start = time.perf_counter()
+                found, tried = plan_best(plan, problem, inverse, descent_options, candidates,
+                                         branch_of=model.branch_of)
+                runs.append(time.perf_counter() - start)
+            rows[inverse] = {"length": found.length, "status": found.status.value,
+                             "branch": found.branch, "start": found.start,
+                             "planned": sum(t.status != "pruned" for t in tried),
+                             "over_optimizer": found.length / reference,
+                             "seconds": stats(runs),
+                             "time_over_optimizer": statistics.median(runs) / optimizer_seconds}
+        return rows
+
+    branches = {b.branch: {"optimizer_length": b.length, "per_inverse": search(b.branch, b.length)}
+                for b in searched.branches}
     worst = max(per_inverse.values(), key=lambda row: row["time_ratio"])
     return {"seconds": worst["descent_seconds"], "per_inverse": per_inverse,
             "optimizer_best": best.length, "optimizer_seconds": stats(optimizer_runs),
-            "auto": auto}
+            "auto": search("auto", best.length), "branches": branches}

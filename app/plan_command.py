@@ -84,9 +84,10 @@ def _end_branch_starts(args: argparse.Namespace, problem, options):
     """The ``--end-branch`` starts, or None without the option."""
     if getattr(args, "end_branch", None) is None:
         return None
-    from gljmpa.models.end_branch import end_branch_starts
+    from gljmpa.models.end_branch import WINDINGS, end_branch_starts
 
-    return end_branch_starts(problem, args.end_branch, options.objective)
+    windings = WINDINGS if args.windings is None else args.windings
+    return end_branch_starts(problem, args.end_branch, options.objective, windings)
 
 
 def _with_branch(problem, result, start: str | None):
@@ -99,7 +100,7 @@ def _with_branch(problem, result, start: str | None):
 
 
 def _searched(args, problem, options, solve, starts, show_progress: bool):
-    """``--end-branch auto``: per inverse, the starts planned in parallel threads, the best
+    """``--end-branch`` with several starts: per inverse, planned in parallel threads, the best
     converged plan kept (:func:`gljmpa.planner.multistart.plan_best`)."""
     from gljmpa.planner.multistart import plan_best
 

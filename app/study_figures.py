@@ -11,6 +11,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from gljmpa.planner.names import TABLE_I, label_of
+from gljmpa.studies.cases import end_branch_search
 from gljmpa.studies.summary import summarize
 from gljmpa.studies.table import cell_number as _number
 
@@ -18,19 +19,23 @@ from .figure_tools import save_figure
 
 
 def _setting(row: Mapping) -> str:
-    """The group a row's ratio is drawn in: its descent objective (or "plain"), and ", auto"
-    for the auto end branch (the other guesses pooled)."""
+    """The group a row's ratio is drawn in: its descent objective (or "plain"), and the
+    end-branch search of a searching guess (the guesses of one λ0 pooled)."""
     objective = row.get("objective") or "none"
     label = "plain" if objective == "none" else f"descent: {objective}"
-    return label + (", auto end branch" if row.get("guess") == "auto" else "")
+    search = end_branch_search(str(row.get("guess") or ""))
+    if search is None:
+        return label
+    return label + (", auto end branch" if search == "auto" else f", {search} windings")
 
 
 def length_ratio_figure(rows: list[Mapping]):
     """Distribution of length / optimizer's shortest, per Table I inverse (converged plans),
     one box per setting (:func:`_setting`) when the study has several."""
-    fig = Figure(figsize=(8, 4.2), layout="constrained")
-    ax = fig.subplots()
     settings = list(dict.fromkeys(_setting(r) for r in rows))
+    legend_rows = math.ceil(len(settings) / 2) if len(settings) > 1 else 0
+    fig = Figure(figsize=(8, 4.2 + 0.2 * legend_rows), layout="constrained")
+    ax = fig.subplots()
     groups = [(label_of(name), lambda r, name=name: r.get("weighting_name") == name)
               for name in TABLE_I]
     groups.append(("sampled", lambda r: r.get("weighting_name") not in TABLE_I))
@@ -62,7 +67,8 @@ def length_ratio_figure(rows: list[Mapping]):
         if len(settings) > 1:
             for k, setting in enumerate(settings):
                 ax.fill_between([], [], color=colours[k], alpha=0.5, label=setting)
-            ax.legend(fontsize=8)
+            # beside the boxes, not over them: below the axes, two columns
+            fig.legend(loc="outside lower center", ncols=2, fontsize=8)
     else:
         ax.text(0.5, 0.5, "no converged plan with an optimizer result", ha="center",
                 transform=ax.transAxes)

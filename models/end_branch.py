@@ -9,10 +9,18 @@ trajectory from x0 that ends there:
     kinetic  ∫‖x'‖² dt ≥ ‖x_end − x0‖² / T         (Cauchy–Schwarz)
     energy   none (0): ∫‖u‖² dt is not bounded by the state's displacement alone
 
-The choices: a branch name (its nearest lift), ``nearest`` (the branch whose nearest lift is
-closest to x0), or ``auto`` (every branch and winding up to one turn per joint, planned by
-:func:`gljmpa.planner.multistart.plan_best`, which skips the ends whose bound already exceeds the
-best plan found).
+The choices:
+
+- a branch name: that branch's end states, its nearest lift and the windings up to ``windings``
+  turns per joint (one by default; 0: the nearest lift alone);
+- ``auto``: the same for every branch;
+- ``nearest``: the one end state closest to x0 (the nearest lift of the nearest branch).
+
+Several starts are planned by :func:`gljmpa.planner.multistart.plan_best`, which skips the ends
+whose bound already exceeds the best plan found and keeps the best converged plan. The winding
+matters as much as the branch: the end configuration is the same, the trajectory is not. On the
+SRC, from the nearest lift alone, the descent of the length ends 1.2–1.4× (median) above the
+shortest plan of that branch; over the windings it reaches it (docs/conventions.md §13).
 """
 
 from __future__ import annotations
@@ -24,8 +32,11 @@ from gljmpa.planner.warm_start import straight_line_lambda
 
 #: The choices every robot with known IK has besides its branch names.
 SEARCHES = ("nearest", "auto")
-#: Windings ``auto`` tries: each joint up to this many turns beyond the nearest lift.
-AUTO_LIFTS = 1
+#: The windings a branch name and ``auto`` try by default: each joint up to this many turns
+#: beyond the nearest lift (3 × 3 end states per branch of a two-joint arm).
+WINDINGS = 1
+#: More is refused: (2 k + 1)^n end states per branch grow fast, and a turn costs length.
+MAX_WINDINGS = 3
 
 
 def _bound(objective: str | None, distance: float, T: float) -> float:
@@ -52,12 +63,23 @@ def check_branch_choice(branches: tuple[str, ...], choice: str, name: str) -> No
                          f"{', '.join((*branches, *SEARCHES))}")
 
 
-def end_branch_starts(problem, choice: str, objective: str | None = None) -> list[Start]:
-    """The starts ``choice`` asks for (module docstring), each with its bound for
-    ``objective`` (None: the plain plan, scored by its length)."""
+def check_windings(windings: int) -> int:
+    """``windings`` as an int in [0, MAX_WINDINGS], or a ValueError naming the problem."""
+    if isinstance(windings, bool) or not isinstance(windings, (int, np.integer)) \
+            or not 0 <= windings <= MAX_WINDINGS:
+        raise ValueError(f"windings must be a whole number of turns from 0 to {MAX_WINDINGS}, "
+                         f"got {windings!r}")
+    return int(windings)
+
+
+def end_branch_starts(problem, choice: str, objective: str | None = None,
+                      windings: int = WINDINGS) -> list[Start]:
+    """The starts ``choice`` asks for (module docstring), nearest lift first, each with its
+    bound for ``objective`` (None: the plain plan, scored by its length)."""
     model = problem.system.model
     check_end_branch(model, choice)
-    ends = model.end_states(problem, AUTO_LIFTS if choice == "auto" else 0)
+    windings = check_windings(windings)
+    ends = model.end_states(problem, 0 if choice == "nearest" else windings)
     if choice not in SEARCHES:
         ends = [e for e in ends if e.branch == choice]
     elif choice == "nearest":

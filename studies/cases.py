@@ -57,6 +57,15 @@ TARGET_STREAM, WEIGHTING_STREAM, GUESS_STREAM = 0, 1, 2
 KEY_DIGITS = 16
 
 
+def end_branch_search(guess: str) -> str | None:
+    """The ``--end-branch`` choice a search guess plans, None for a guess of one λ0:
+    ``"auto"`` → ``"auto"`` (every branch), ``"auto-<branch>"`` → that branch (its windings)."""
+    if guess == "auto":
+        return "auto"
+    branch = guess.removeprefix("auto-")
+    return branch if branch != guess and branch in BRANCHES else None
+
+
 def _canonical(value) -> str:
     return json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
@@ -92,8 +101,10 @@ class Case:
     gamma : float or None      Euler step γ (None for the flow)
     tol : float, max_iter : int, max_steps : int   stopping tolerance, caps (PlanOptions)
     guess : str                ``"paper"``, ``"zero"``, ``"random-k"``, ``"elbow-up"``,
-                               ``"elbow-down"``, ``"auto"`` (every branch and winding, the
-                               best converged plan kept)
+                               ``"elbow-down"``, or a search (:func:`end_branch_search`):
+                               ``"auto"`` (every branch and winding, the best converged plan
+                               kept), ``"auto-elbow-up"``, ``"auto-elbow-down"`` (that
+                               branch's windings)
     guess_seed : int or None   the study seed, for random guesses only
     guess_scale : float or None   standard deviation of a random guess's coefficients
     rejected : str or None     why the case cannot run (e.g. an unreachable target)
@@ -205,9 +216,9 @@ class Case:
             rng = np.random.default_rng([self.guess_seed, GUESS_STREAM, k])
             return self.guess_scale * rng.standard_normal(s)
         if self.guess in BRANCHES:  # the straight line to the branch's nearest end state
-            return end_branch_starts(problem, self.guess)[0].lambda0
-        if self.guess == "auto":
-            raise ValueError(f"case {self.key}: guess 'auto' is several starts "
+            return end_branch_starts(problem, self.guess, windings=0)[0].lambda0
+        if end_branch_search(self.guess) is not None:
+            raise ValueError(f"case {self.key}: guess {self.guess!r} is several starts "
                              "(gljmpa.models.end_branch.end_branch_starts), not one λ0")
         raise ValueError(f"case {self.key}: unknown guess {self.guess!r}")
 

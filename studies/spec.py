@@ -55,9 +55,11 @@ must not be empty nor repeat a value (repeats would be the same case twice)::
 
     [initial_guess]
     kinds = ["paper"]          # "paper", "zero", "random", "elbow-up", "elbow-down" (the
-                               # branches: the SRC's; "paper": an MJCF robot's example guess),
-                               # "auto" (the SRC's: every branch and winding, the best
-                               # converged plan kept; gljmpa.models.end_branch)
+                               # straight line to the branch's nearest end state; the SRC's;
+                               # "paper": an MJCF robot's example guess), searches of several
+                               # starts, the best converged plan kept (gljmpa.models.end_branch,
+                               # the SRC's): "auto" (every branch and winding),
+                               # "auto-elbow-up", "auto-elbow-down" (that branch's windings)
     random = 2                 # seeded random λ0 when kinds has "random", integer >= 1
     scale = 0.05               # random λ0 ~ N(0, scale²) per coefficient, > 0
 
@@ -111,7 +113,8 @@ def study_path(name_or_path: str | Path | None) -> Path:
 SRC = "src"
 TARGET_KINDS = ("grid", "random", "list")
 METHODS = ("euler", "flow")
-GUESS_KINDS = ("paper", "zero", "random", "elbow-up", "elbow-down", "auto")
+GUESS_KINDS = ("paper", "zero", "random", "elbow-up", "elbow-down", "auto", "auto-elbow-up",
+               "auto-elbow-down")
 #: [method] objective: "none" or a descent objective of gljmpa.planner.descent.
 STUDY_OBJECTIVES = ("none", *OBJECTIVES)
 
@@ -696,7 +699,7 @@ def _initial_guess(rd: _Reader, problem: ProblemAxes) -> GuessAxes:
     kinds = (rd.strings(tab["kinds"], "initial_guess", "kinds", GUESS_KINDS,
                         what="guess kind") if "kinds" in tab
              else default.kinds)
-    branches = [kind for kind in kinds if kind.startswith("elbow-") or kind == "auto"]
+    branches = [kind for kind in kinds if kind.startswith(("elbow-", "auto"))]
     if branches and problem.robot is not None:
         raise rd.fail(f"guess kind {branches[0]!r} in [initial_guess] aims at an SRC "
                       "inverse-kinematics branch; an MJCF robot's branches are not known",

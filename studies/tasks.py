@@ -24,7 +24,7 @@ from gljmpa.planner.multistart import plan_best
 from gljmpa.planner.optimal import OptimalOptions, optimize
 from gljmpa.planner.options import PlanOptions
 
-from .cases import Case
+from .cases import Case, end_branch_search
 
 #: Columns of a plan row (besides the engine's key, status, error).
 PLAN_COLUMNS = ("plan_status", "message", "iterations", "sweeps", "length", "energy",
@@ -84,8 +84,9 @@ def run_plan_case(case: Case) -> dict:
             options = PlanOptions(gamma=case.gamma, tol=case.tol, max_iter=case.max_iter,
                                   max_steps=case.max_steps, objective=case.objective)
             solve = plan
-        if case.guess == "auto":  # every branch and winding, in turn (one thread per case)
-            starts = end_branch_starts(problem, "auto", case.objective)
+        search = end_branch_search(case.guess)
+        if search is not None:  # several end states, in turn (one thread per case)
+            starts = end_branch_starts(problem, search, case.objective)
             result, _ = plan_best(solve, problem, weights, options, starts, workers=1,
                                   branch_of=problem.system.model.branch_of)
         else:

@@ -73,13 +73,20 @@ def test_end_branch_auto_table(tmp_path, capsys):
     assert length >= np.linalg.norm(x_end - problem.x0)
 
 
-def test_end_branch_auto_json_lists_every_start(tmp_path, capsys):
+@pytest.mark.parametrize("choice, count", [
+    ("auto", 18),  # 2 branches × 3 × 3 windings
+    ("elbow-up", 9),  # that branch's 3 × 3 windings
+])
+def test_end_branch_search_json_lists_every_start(tmp_path, capsys, choice, count):
     code, data, err = _json_run(tmp_path, capsys, "--inverse", "JP", "--objective", "length",
-                                "--end-branch", "auto")
+                                "--end-branch", choice)
     assert code == 0, err
     (entry,) = data["results"]
     starts = entry["starts"]
-    assert len(starts) == 18  # 2 branches × 3 × 3 windings
+    assert len(starts) == count
+    if choice != "auto":
+        assert all(s["label"].startswith(choice) for s in starts)
+        assert entry["branch"] == choice
     best = entry["objective_value"]
     for start in starts:
         if start["status"] == "pruned":
@@ -91,11 +98,11 @@ def test_end_branch_auto_json_lists_every_start(tmp_path, capsys):
 
 def test_end_branch_elbow_up_ends_there(tmp_path, capsys):
     code, data, err = _json_run(tmp_path, capsys, "--inverse", "GLJI_AB", "--end-branch",
-                                "elbow-up")
+                                "elbow-up", "--windings", "0")
     assert code == 0, err
     (entry,) = data["results"]
     assert entry["branch"] == "elbow-up" and np.sin(entry["x_T"][2]) < 0
-    assert entry["start"] == "elbow-up"
+    assert entry["start"] == "elbow-up" and "starts" not in entry  # one start, no search
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -104,6 +111,9 @@ def test_end_branch_elbow_up_ends_there(tmp_path, capsys):
     (["--eta", "0"], "must be > 0"),
     (["--objective-tol", "0"], "must be > 0"),
     (["--objective", "speed"], "invalid choice"),
+    (["--end-branch", "auto", "--windings", "4"], "from 0 to 3, got 4"),
+    (["--end-branch", "auto", "--windings=-1"], "from 0 to 3, got -1"),
+    (["--end-branch", "auto", "--windings", "one"], "'one' is not a whole number"),
 ])
 def test_bad_descent_options_stop_argparse(capsys, argv, message):
     with pytest.raises(SystemExit) as exc:
@@ -116,6 +126,8 @@ def test_bad_descent_options_stop_argparse(capsys, argv, message):
     (["--end-branch", "elbow-sideways"], "has no branch 'elbow-sideways'"),
     (["--model", "ssrms", "--end-branch", "auto"], "no known inverse-kinematics branches"),
     (["--max-descent", "0"], "max_descent must be an integer >= 1"),
+    (["--windings", "1"], "--windings applies with --end-branch"),
+    (["--end-branch", "nearest", "--windings", "1"], "does not apply to --end-branch nearest"),
 ])
 def test_bad_end_branch_is_one_line_before_work(tmp_path, capsys, argv, message):
     out = tmp_path / "run"

@@ -22,6 +22,7 @@ import dataclasses
 import itertools
 import json
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -510,8 +511,47 @@ def test_branch_and_bound_returns_the_best_converged_plan(paper):
     assert result.sweeps >= result.descent.sweeps
 
 
+def test_branch_starts_are_its_windings_nearest_lift_first(paper):
+    x_ik = ik_solutions(paper.y_d)["elbow-up"]
+    lifted = nearest_lift(paper.x0, x_ik)
+    for windings in (1, 2):
+        starts = end_branch_starts(paper, "elbow-up", "length", windings)
+        assert len(starts) == (2 * windings + 1) ** 2  # each of θ1, θ2 wound by -k..k turns
+        assert starts[0].label == "elbow-up"
+        expected = {_label("elbow-up", k1, k2): float(np.linalg.norm(
+                        lifted + 2 * math.pi * np.array([0.0, k1, k2]) - paper.x0))
+                    for k1, k2 in itertools.product(range(-windings, windings + 1), repeat=2)}
+        assert {s.label: s.bound for s in starts} == pytest.approx(expected, rel=1e-12)
+    (alone,) = end_branch_starts(paper, "elbow-up", "length", 0)
+    assert alone.label == "elbow-up"
+    # windings is a whole number of turns, 0 to MAX_WINDINGS
+    for bad in (-1, 4, 1.5, True, "1"):
+        with pytest.raises(ValueError, match="windings must be a whole number of turns"):
+            end_branch_starts(paper, "elbow-up", "length", bad)
+
+
+def test_branch_search_reaches_the_optimizers_shortest_in_the_branch(paper):
+    """Over the windings of elbow-down, the descent's best plan is the optimizer's best from the
+    same straight-line starts (SLSQP, an independent solver), and shorter than the best from the
+    nearest lift alone: on the paper's problem a turn of the elbow shortens the motion."""
+    starts = end_branch_starts(paper, "elbow-down", "length")
+    found, tried = plan_best(plan, paper, "GLJI_AB", PlanOptions(objective="length"), starts,
+                             workers=2, branch_of=branch_of)
+    assert found.status is Status.CONVERGED and found.branch == "elbow-down"
+    assert found.error_norm <= 1e-6 and found.projected_gradient <= 1e-6
+    with warnings.catch_warnings():  # far windings refine the optimizer's sweep to round-off
+        warnings.simplefilter("ignore", RuntimeWarning)
+        reference = optimize(paper, "length", starts={s.label: s.lambda0 for s in starts},
+                             random_starts=0)
+    best = min((o for o in reference.starts if o.converged), key=lambda o: o.length)
+    assert branch_of(best.x_T) == "elbow-down"
+    assert found.length == pytest.approx(best.length, rel=1e-4)
+    (nearest,) = [t for t in tried if t.label == "elbow-down"]
+    assert found.start != "elbow-down" and found.length < 0.9 * nearest.score
+
+
 def test_elbow_down_start_ends_elbow_down(paper):
-    starts = end_branch_starts(paper, "elbow-down")
+    starts = end_branch_starts(paper, "elbow-down", windings=0)
     assert [s.label for s in starts] == ["elbow-down"]
     (start,) = starts
     x_end = nearest_lift(paper.x0, ik_solutions(paper.y_d)["elbow-down"])

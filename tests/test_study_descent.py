@@ -122,3 +122,44 @@ def test_distinct_minima_by_hand():
     assert descent["distinct_minima_named"]["median"] == 2  # 15.18 twice (7e-7 apart), 18.35
     assert plain["distinct_minima_named"]["median"] == 2  # 7e-7 apart is two plain answers
     assert descent["ab_shortest_among_named"] == 1.0 and plain["ab_shortest_among_named"] == 1.0
+
+
+def test_branch_search_guess_is_one_branchs_windings(tmp_path):
+    """``auto-elbow-down``: the windings of elbow-down, the shortest converged plan kept; on the
+    paper's target it is shorter than the plan from the nearest lift (guess ``elbow-down``)."""
+    text = SMALL.format(objective='objective = ["length"]')
+    text = text.replace('named = ["JP", "GLJI_AB"]', 'named = ["JP"]')
+    text = text.replace('kinds = ["paper", "auto"]', 'kinds = ["elbow-down", "auto-elbow-down"]')
+    study = run_study(parse_study(text), tmp_path / "study", in_process=True, progress=None)
+    rows = {r["guess"]: r for r in study.rows}
+    assert set(rows) == {"elbow-down", "auto-elbow-down"}
+    down = nearest_lift([0.0, 0.0, np.pi / 8], ik_solutions([0.0, 0.6, 0.0])["elbow-down"])
+    for row in rows.values():
+        assert row["plan_status"] == "converged" and row["branch"] == "elbow-down"
+        assert float(row["projected_gradient"]) <= 1e-6
+        assert float(row["length"]) >= np.linalg.norm(down - [0.0, 0.0, np.pi / 8])
+    searched = rows["auto-elbow-down"]
+    assert searched["start"].startswith("elbow-down") and searched["start"] != "elbow-down"
+    assert float(searched["length"]) < 0.9 * float(rows["elbow-down"]["length"])
+    (case,) = [c for c in expand_cases(parse_study(text)) if c.guess == "auto-elbow-down"]
+    with pytest.raises(ValueError, match="several starts"):
+        case.lambda0(case.problem())
+
+
+@pytest.mark.parametrize("kind, message", [
+    ("auto-elbow-sideways", "unknown guess kind 'auto-elbow-sideways'"),
+    ("auto-", "unknown guess kind 'auto-'"),
+])
+def test_unknown_branch_search_names_its_line(kind, message):
+    text = SMALL.format(objective="").replace('kinds = ["paper", "auto"]', f'kinds = ["{kind}"]')
+    with pytest.raises(StudyFileError, match=message):
+        parse_study(text)
+
+
+def test_branch_search_guess_is_refused_for_a_robot_without_known_branches():
+    text = SMALL.format(objective="").replace("[targets]", '[problem]\nmodel = "ssrms"\n\n'
+                                                           "[targets]")
+    text = text.replace("points = [[0.0, 0.6, 0.0]]", "points = [[0, 0, 0, 1.0, 0.5, 0.3]]")
+    text = text.replace('kinds = ["paper", "auto"]', 'kinds = ["auto-elbow-up"]')
+    with pytest.raises(StudyFileError, match="'auto-elbow-up'.*branch"):
+        parse_study(text)
