@@ -6,7 +6,7 @@ import argparse
 import math
 
 from gljmpa.models import paper_values as paper
-from gljmpa.models.end_branch import WINDINGS, check_windings
+from gljmpa.models.names import WINDINGS, check_windings
 from gljmpa.planner.names import INTEGRATORS, MAX_COEFFICIENTS, OBJECTIVES, TABLE_I
 from gljmpa.planner.options import PlanOptions
 

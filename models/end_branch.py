@@ -30,13 +30,10 @@ import numpy as np
 from gljmpa.planner.multistart import Start
 from gljmpa.planner.warm_start import straight_line_lambda
 
+from .names import WINDINGS, check_windings
+
 #: The choices every robot with known IK has besides its branch names.
 SEARCHES = ("nearest", "auto")
-#: The windings a branch name and ``auto`` try by default: each joint up to this many turns
-#: beyond the nearest lift (3 × 3 end states per branch of a two-joint arm).
-WINDINGS = 1
-#: More is refused: (2 k + 1)^n end states per branch grow fast, and a turn costs length.
-MAX_WINDINGS = 3
 
 
 def _bound(objective: str | None, distance: float, T: float) -> float:
@@ -61,15 +58,6 @@ def check_branch_choice(branches: tuple[str, ...], choice: str, name: str) -> No
     if choice not in (*branches, *SEARCHES):
         raise ValueError(f"--end-branch: {name} has no branch {choice!r}; choose from "
                          f"{', '.join((*branches, *SEARCHES))}")
-
-
-def check_windings(windings: int) -> int:
-    """``windings`` as an int in [0, MAX_WINDINGS], or a ValueError naming the problem."""
-    if isinstance(windings, bool) or not isinstance(windings, (int, np.integer)) \
-            or not 0 <= windings <= MAX_WINDINGS:
-        raise ValueError(f"windings must be a whole number of turns from 0 to {MAX_WINDINGS}, "
-                         f"got {windings!r}")
-    return int(windings)
 
 
 def end_branch_starts(problem, choice: str, objective: str | None = None,
