@@ -111,9 +111,10 @@ def _searched(args, problem, options, solve, starts, show_progress: bool):
         results.append(dataclasses.replace(best, tried=tuple(tried)))
         if show_progress:
             planned = sum(t.status != "pruned" for t in tried)
-            print(f"{name}: {planned} of {len(tried)} end states planned (the rest pruned by "
-                  f"their straight-line bound); best from {best.start!r}: {best.status.value}",
-                  file=sys.stderr, flush=True)
+            pruned = (" (the rest pruned by their straight-line bound)"
+                      if planned < len(tried) else "")
+            print(f"{name}: {planned} of {len(tried)} end states planned{pruned}; best from "
+                  f"{best.start!r}: {best.status.value}", file=sys.stderr, flush=True)
     return results
 
 
