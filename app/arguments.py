@@ -38,10 +38,13 @@ def finite(value: str) -> float:
 def _windings(value: str) -> int:
     """``--windings``: whole turns, 0 to MAX_WINDINGS (argparse type)."""
     try:
-        return check_windings(int(value))
+        number = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{value!r} is not a whole number") from None
+    try:
+        return check_windings(number)
     except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc) if value.strip().lstrip("+-").isdigit()
-                                         else f"{value!r} is not a whole number") from None
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def positive(value: str) -> float:
