@@ -9,12 +9,26 @@
 
   Kinematics (not in that table; our reading, stated so that it can be checked and changed):
   - the joint sequence is the SSRMS's roll, yaw, pitch, pitch, pitch, yaw, roll;
-  - every link is a uniform rod whose centroid is its midpoint, so its length is twice the
-    table's centroid offset (0.5, 0.5, 5, 5, 0.5, 0.5, 1.1 m) and the next joint sits at its
-    far end; the end effector is the far end of link 7;
-  - the base is the cube whose inertia the table gives (106 kg m² = m s²/6: s = 2.449 m), and
-    the arm is mounted at the centre of its +y face.
+  - each link's length is twice the table's centroid offset (0.5, 0.5, 5, 5, 0.5, 0.5, 1.1 m)
+    and the next joint sits at its far end; the end effector is the far end of link 7, 1.1 m
+    from joint 7;
+  - the base is the cube whose inertia the table gives (I = m s²/6: s = 2.449 m), and the arm
+    is mounted at the centre of its +y face.
   With every joint at 0 the booms lie along +x and the wrist points along +z.
+
+  Where the table does not fit that reading (said here rather than hidden):
+  - Links 1-6 are uniform rods: their transverse inertia is m L²/12 of the length above
+    (42.5 kg, 0.5 m: 0.8854; 70 kg, 5 m: 145.8333), their axial one that of a 0.05 m radius.
+    Link 7's 1.2750 kg m² is m L²/12 of a 0.6 m rod, not of a 1.1 m one (4.2854). We keep the
+    table's mass properties exactly (they are the dynamics the source cites) and the 1.1 m
+    length of the rule above (the end effector where the other links' rule puts it), so link 7
+    is not a uniform rod: its mass lies closer to its centroid than a rod's would.
+    The drawn capsule (1.1 m) is geometry only: inertiafromgeom is off.
+  - The base row reads "106" kg and "Diag[106, 106, 106]" kg m². In the journal's typesetting
+    this may be 10^6 with the superscript lost (an ISS-sized base); a 2.449 m cube of 106 kg is
+    7 kg/m³. We use 106 as printed: a base lighter than the arm (352.5 kg), so the arm's motion
+    turns and moves it a lot, the case a free-floating planner is for. With 10^6 the base
+    would hardly move (about 1e-4 as much) and the arm would act nearly as a fixed-base one.
   -->
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
   <option timestep="0.001" integrator="RK4" gravity="0 0 0">
