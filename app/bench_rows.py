@@ -216,7 +216,7 @@ def time_descent(problem, options: PlanOptions, *, repeats: int = 3) -> dict:
     with its best overall and in each branch."""
     from dataclasses import replace
 
-    from gljmpa.models.end_branch import end_branch_starts
+    from gljmpa.models.end_branch import end_branch_starts, search_target
     from gljmpa.planner.multistart import plan_best
     from gljmpa.planner.optimal import optimize
 
@@ -267,7 +267,8 @@ def time_descent(problem, options: PlanOptions, *, repeats: int = 3) -> dict:
             for _ in range(repeats):
                 start = time.perf_counter()
                 found, tried = plan_best(plan, problem, inverse, descent_options, candidates,
-                                         branch_of=model.branch_of)
+                                         branch_of=model.branch_of,
+                                         target=search_target(choice))
                 runs.append(time.perf_counter() - start)
             rows[inverse] = {"length": found.length, "status": found.status.value,
                              "branch": found.branch, "start": found.start,

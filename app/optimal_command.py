@@ -5,8 +5,11 @@ Table I, then minimises the trajectory length (or the control energy, or ∫‖x
 k(x(T)) = y_d from the problem's λ0, every GLJMPA solution, a straight-line warm start per
 inverse-kinematics branch and seeded random starts (:func:`gljmpa.planner.optimal.optimize`). Prints
 per branch the best length, the straight-line lower bound, the starts that ended there and the
-distinct local minima, beside the GLJMPA lengths; ``--json`` prints the same as JSON and
-``--out DIR`` writes it to ``DIR/optimal.json``.
+distinct local minima, beside the GLJMPA lengths; then per start the branch it aimed at and the
+branch it ended in (a branch's best counts only the starts that ended in it; a start aimed at a
+branch that ends in another is named, and a branch no start ended in is said so). ``--json``
+prints the same as JSON (every start with its ``aim`` and ``branch``) and ``--out DIR`` writes
+it to ``DIR/optimal.json``.
 """
 
 from __future__ import annotations
@@ -133,9 +136,17 @@ def optimal_table(problem: PlanningProblem, result: OptimalResult, plans, branch
         found = {o.objective: o for o in b.also}
         row += [f"{found[obj].value:.6f}" if obj in found else "-" for obj in also]
         rows.append(row + [b.best_start, _state(b.x_T)])
-    lines += ["", _aligned_table(columns, rows)]
+    lines += ["", _aligned_table(columns, rows) if rows else "no start converged"]
     if result.unreached:
-        lines.append(f"no converged start ended in: {', '.join(result.unreached)}")
+        lines.append(f"no converged start ended in: {', '.join(result.unreached)} (aimed at "
+                     "by some start; no best is reported for it)")
+    strays = result.strays
+    if strays:
+        lines.append(f"{len(strays)} converged start(s) ended outside the branch they aimed "
+                     "at, counted where they ended: "
+                     + ", ".join(f"{o.label!r} ({o.aim} -> {o.branch})" for o in strays))
+    lines += ["", "per start (the branch it aimed at, the branch it ended in):",
+              _start_table(result)]
     if plans:
         lines += ["", f"GLJMPA, {method_line(plans, plans[0].gamma)}, for comparison:",
                   _aligned_table(["inverse", "status", "length", "branch", "x(T)"],
@@ -143,6 +154,15 @@ def optimal_table(problem: PlanningProblem, result: OptimalResult, plans, branch
                            _plan_branch(r, branch_of), _state(r.trajectory.x[-1])]
                           for r in plans])]
     return "\n".join(lines)
+
+
+def _start_table(result: OptimalResult) -> str:
+    """Every start of the objective: aimed at, status, ended in, its value."""
+    rows = [[o.label, o.aim or "-", o.status.value, o.branch or "-",
+             "-" if o.value is None else f"{o.value:.6f}",
+             "(strayed)" if o.strayed else ""] for o in result.starts]
+    return _aligned_table(["start", "aimed at", "status", "ended in", result.objective, "note"],
+                          rows)
 
 
 def _aligned_table(columns: list[str], rows: list[list[str]]) -> str:
@@ -189,7 +209,8 @@ def run(args: argparse.Namespace) -> int:
         result = optimize(problem, args.objective, options, starts=starts,
                           branch_starts=tools.branch_starts if tools else None,
                           random_starts=args.random_starts, seed=args.seed,
-                          branch_of=branch_of, lower_bound=tools.lower_bound if tools else None,
+                          branch_of=branch_of, aims=tools.aims if tools else None,
+                          lower_bound=tools.lower_bound if tools else None,
                           also=args.also, progress=lambda done, total, _: bar(done / total))
         status = f"{len(result.starts) - result.failed}/{len(result.starts)} converged"
     finally:

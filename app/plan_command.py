@@ -77,7 +77,17 @@ def run_plans(args: argparse.Namespace, problem, options, *, show_progress: bool
 
     results = plan_many(solve_with_bar, problem, args.inverse, options, workers=args.workers)
     start = starts[0].label if starts is not None else None
-    return [_with_branch(problem, r, start) for r in results]
+    target = _target(args)
+    return [_with_branch(problem, r, start, target) for r in results]
+
+
+def _target(args: argparse.Namespace) -> str | None:
+    """The branch ``--end-branch`` asks the plan to end in (None: any, or no option)."""
+    if getattr(args, "end_branch", None) is None:
+        return None
+    from gljmpa.models.end_branch import search_target
+
+    return search_target(args.end_branch)
 
 
 def _end_branch_starts(args: argparse.Namespace, problem, options):
@@ -90,32 +100,73 @@ def _end_branch_starts(args: argparse.Namespace, problem, options):
     return end_branch_starts(problem, args.end_branch, options.objective, windings)
 
 
-def _with_branch(problem, result, start: str | None):
-    """``result`` with the branch of its end state (where the robot has branches)."""
+def _with_branch(problem, result, start: str | None, target: str | None = None):
+    """``result`` with the branch of its end state (where the robot has branches); status
+    ``other_branch`` when it converged outside the ``target`` branch."""
+    from gljmpa.planner.multistart import in_target
+
     model = problem.system.model
     branch_of = getattr(model, "branch_of", None) if model is not None else None
     if branch_of is None:
         return result
-    return dataclasses.replace(result, branch=branch_of(result.trajectory.x[-1]), start=start)
+    branch = branch_of(result.trajectory.x[-1])
+    return in_target(dataclasses.replace(result, branch=branch, start=start), branch, target)
 
 
 def _searched(args, problem, options, solve, starts, show_progress: bool):
     """``--end-branch`` with several starts: per inverse, planned in parallel threads, the best
-    converged plan kept (:func:`gljmpa.planner.multistart.plan_best`)."""
+    counted plan kept (:func:`gljmpa.planner.multistart.plan_best`; for a branch name only
+    plans that end in it count)."""
     from gljmpa.planner.multistart import plan_best
 
+    target = _target(args)
     results = []
     for name in args.inverse:
         best, tried = plan_best(solve, problem, name, options, starts, workers=args.workers,
-                                branch_of=problem.system.model.branch_of)
+                                branch_of=problem.system.model.branch_of, target=target)
         results.append(dataclasses.replace(best, tried=tuple(tried)))
         if show_progress:
-            planned = sum(t.status != "pruned" for t in tried)
-            pruned = (" (the rest pruned by their straight-line bound)"
-                      if planned < len(tried) else "")
-            print(f"{name}: {planned} of {len(tried)} end states planned{pruned}; best from "
-                  f"{best.start!r}: {best.status.value}", file=sys.stderr, flush=True)
+            print(search_lines(name, best, tried, target), file=sys.stderr, flush=True)
     return results
+
+
+def search_lines(name: str, best, tried, target: str | None) -> str:
+    """Per start of one inverse's search, where it aimed and where its plan ended; then which
+    plan was kept (the progress of ``--end-branch``)."""
+    lines = []
+    for t in tried:
+        if t.status == "pruned":
+            lines.append(f"{name}: start {t.label!r}: pruned (its bound {t.bound:.6g} is not "
+                         "below the best)")
+            continue
+        where = f"ended in {t.branch}" if t.branch is not None else "ended in -"
+        stray = (f", not counted for {target}" if target is not None and t.status == "converged"
+                 and t.branch != target else "")
+        lines.append(f"{name}: start {t.label!r} (aimed at {t.aim or '-'}): {t.status}, "
+                     f"{where}, score {t.score:.6g}{stray}")
+    planned = sum(t.status != "pruned" for t in tried)
+    pruned = (" (the rest pruned by their straight-line bound)" if planned < len(tried) else "")
+    where = f" in {target}" if target is not None else ""
+    lines.append(f"{name}: {planned} of {len(tried)} end states planned{pruned}; best{where} "
+                 f"from {best.start!r}, ends in {best.branch}: {best.status.value}")
+    return "\n".join(lines)
+
+
+def search_table(results) -> str:
+    """Per inverse searched over several starts, every start: where it aimed, its status, the
+    branch its plan ended in, its score, and whether it counted for the best ('' when no
+    result was searched)."""
+    from .report import text_table
+
+    rows = [[r.inverse, t.label, t.aim or "-", t.status, t.branch or "-",
+             "-" if t.score is None else f"{t.score:.6f}", "yes" if t.counted else "no",
+             "kept" if t.label == r.start else ""]
+            for r in results for t in (r.tried or ())]
+    if not rows:
+        return ""
+    columns = ["inverse", "start", "aimed at", "status", "ended in", "score", "counted", "note"]
+    return "starts of the end-branch search:\n" + text_table(
+        columns, rows, right=lambda i, cell: i == 5)
 
 
 def write_plan_outputs(out: Path, problem, options, results, manifest: RunManifest, *,
@@ -148,6 +199,9 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write("\n")
     else:
         print(plan_report(problem, options, results))
+        searched = search_table(results)
+        if searched:
+            print(searched)
         print(f"wrote {out}/summary.json, plan_*.npz" +
               ("" if args.no_figures else ", fig3..fig6 *.png") + ", manifest.json")
     return 0 if all(r.converged for r in results) else 1

@@ -17,7 +17,10 @@ The choices:
 - ``nearest``: the one end state closest to x0 (the nearest lift of the nearest branch).
 
 Several starts are planned by :func:`gljmpa.planner.multistart.plan_best`, which skips the ends
-whose bound already exceeds the best plan found and keeps the best converged plan. The winding
+whose bound already exceeds the best plan found and keeps the best converged plan; for a branch
+name only plans that end in that branch count (:func:`search_target`): a start aimed at it
+whose plan ends in the other branch is reported so, and when none ends there the result says
+so (status ``other_branch``) rather than returning the other branch's plan. The winding
 matters as much as the branch: the end configuration is the same, the trajectory is not. On the
 SRC, from the nearest lift alone, the descent of the length ends 1.2–1.4× (median) above the
 shortest plan of that branch; over the windings it reaches it (docs/conventions.md §13).
@@ -60,10 +63,17 @@ def check_branch_choice(branches: tuple[str, ...], choice: str, name: str) -> No
                          f"{', '.join((*branches, *SEARCHES))}")
 
 
+def search_target(choice: str) -> str | None:
+    """The branch the plans of ``choice`` must end in: the branch named, None for the
+    searches (``nearest``, ``auto``: any branch)."""
+    return None if choice in SEARCHES else choice
+
+
 def end_branch_starts(problem, choice: str, objective: str | None = None,
                       windings: int = WINDINGS) -> list[Start]:
     """The starts ``choice`` asks for (module docstring), nearest lift first, each with its
-    bound for ``objective`` (None: the plain plan, scored by its length)."""
+    bound for ``objective`` (None: the plain plan, scored by its length) and the branch it
+    aims at."""
     model = problem.system.model
     check_end_branch(model, choice)
     windings = check_windings(windings)
@@ -74,5 +84,5 @@ def end_branch_starts(problem, choice: str, objective: str | None = None,
         ends = [min(ends, key=lambda e: float(np.linalg.norm(e.x_end - problem.x0)))]
     return [Start(label=e.label, lambda0=straight_line_lambda(problem, e.x_end),
                   bound=_bound(objective, float(np.linalg.norm(e.x_end - problem.x0)),
-                               problem.T))
+                               problem.T), aim=e.branch)
             for e in ends]

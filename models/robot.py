@@ -10,6 +10,7 @@ branches. Code above this layer asks the model, never a string tag. Saved plans 
 from __future__ import annotations
 
 import abc
+import dataclasses
 import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -35,12 +36,14 @@ class BranchTools:
     lower_bound : callable (branch) -> float   a lower bound on the length in that branch
     branch_starts : dict branch → λ       a warm start aimed at each branch
     lift_starts : dict label → λ          warm starts to the other windings of the joints
+    aims : dict label → branch            the branch each of the lift starts aims at
     """
 
     branch_of: Callable[[np.ndarray], str]
     lower_bound: Callable[[str], float]
     branch_starts: dict[str, np.ndarray]
     lift_starts: dict[str, np.ndarray]
+    aims: dict[str, str] = dataclasses.field(default_factory=dict)
 
 
 @dataclass(frozen=True)

@@ -31,11 +31,12 @@ def src_branch_tools(problem, params: SRCParameters, lifts: int = 1) -> BranchTo
     with θ2 one turn beyond the nearest lift).
     """
     x0, y_d = problem.x0, problem.y_d
-    branch_starts, lift_starts = {}, {}
+    branch_starts, lift_starts, aims = {}, {}, {}
     for end in src_end_states(problem, params, lifts):
         start = straight_line_lambda(problem, end.x_end)
         if any(end.winding):
             lift_starts[f"line {end.label}"] = start
+            aims[f"line {end.label}"] = end.branch
         else:
             branch_starts[end.branch] = start
 
@@ -45,7 +46,7 @@ def src_branch_tools(problem, params: SRCParameters, lifts: int = 1) -> BranchTo
         return min(straight_line_bound(x0, y_d, b, params) for b in names)
 
     return BranchTools(branch_of=branch_of, lower_bound=lower_bound,
-                       branch_starts=branch_starts, lift_starts=lift_starts)
+                       branch_starts=branch_starts, lift_starts=lift_starts, aims=aims)
 
 
 def src_end_states(problem, params: SRCParameters, lifts: int = 1) -> list[EndState]:

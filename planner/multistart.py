@@ -6,6 +6,14 @@ the length). The starts are planned in threads, a batch of ``workers`` at a time
 increasing bound; a start whose bound is not below the best score found so far is skipped
 (branch and bound: a plan ending where it aims cannot beat the best). The score is the
 objective's value when the plan has one, else the trajectory length.
+
+Where a plan ends is decided by the plan, not by the start: a start aimed at one branch may
+converge to an end state of another (which one can turn on the last bits of the arithmetic
+for a start far from its end state). Every start's record says both, the branch it aimed at and
+the branch its plan ended in. With a ``target`` branch, only plans that *end* in it count: the
+best is the best of those, the bound prunes against it alone, and when no plan ends there the
+result says so (:attr:`~gljmpa.planner.result.Status.OTHER_BRANCH`) instead of passing off
+another branch's plan.
 """
 
 from __future__ import annotations
@@ -20,28 +28,34 @@ from dataclasses import dataclass
 import numpy as np
 
 from .parallel import default_workers
-from .result import PlanResult
+from .result import STATUS_MESSAGE, PlanResult, Status
 
 
 @dataclass(frozen=True)
 class Start:
-    """An initial guess λ0 with its label and a lower bound on the score of plans that end
-    where it aims (0: none known)."""
+    """An initial guess λ0 with its label, a lower bound on the score of plans that end
+    where it aims (0: none known) and the branch it aims at (None: not known)."""
 
     label: str
     lambda0: np.ndarray
     bound: float = 0.0
+    aim: str | None = None
 
 
 @dataclass(frozen=True)
 class Tried:
-    """What became of one start: its plan's status and score, or ``pruned`` by the bound."""
+    """What became of one start: its plan's status and score, or ``pruned`` by the bound;
+    ``aim`` the branch the start aimed at, ``branch`` the one its plan ended in (None when
+    pruned or unknown), ``counted`` whether the plan was a candidate for the best (converged,
+    and ended in the target branch when there is one)."""
 
     label: str
     bound: float
     status: str
     score: float | None
     branch: str | None
+    aim: str | None = None
+    counted: bool = False
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -53,21 +67,39 @@ def score(result: PlanResult) -> float:
                  else result.length)
 
 
+def in_target(result: PlanResult, branch: str | None, target: str | None,
+              detail: str = "") -> PlanResult:
+    """``result``, or when it converged to an end outside the ``target`` branch the same plan
+    with status OTHER_BRANCH and a message naming both branches (and ``detail``); without a
+    target, as it is."""
+    if target is None or not result.converged or branch == target:
+        return result
+    said = f"asked for {target}, x(T) is in {branch}" + (f"; {detail}" if detail else "")
+    return dataclasses.replace(result, status=Status.OTHER_BRANCH,
+                               message=f"{STATUS_MESSAGE[Status.OTHER_BRANCH]} ({said}; "
+                                       f"{result.message})")
+
+
 def plan_best(solve: Callable[..., PlanResult], problem, inverse, options,
               starts: Sequence[Start], *, workers: int | None = None,
-              branch_of: Callable[[np.ndarray], str] | None = None
-              ) -> tuple[PlanResult, list[Tried]]:
+              branch_of: Callable[[np.ndarray], str] | None = None,
+              target: str | None = None) -> tuple[PlanResult, list[Tried]]:
     """``solve(problem, inverse, options, lambda0=start.lambda0)`` for the starts (module
-    docstring); returns the best converged plan, or when none converged the plan of the start
-    with the smallest bound (``start`` and ``branch`` set, ``wall_time`` the whole search), and
-    what became of every start. Its ``sweeps`` and ``wall_time`` are those of the whole
-    search."""
+    docstring); returns the best counted plan (converged, and ending in ``target`` when given),
+    and what became of every start. Without a counted plan it returns the best converged plan
+    with status OTHER_BRANCH (it ends outside ``target``; the message says how many starts
+    ended where), or when none converged the plan of the start with the smallest bound.
+    The returned plan has ``start`` and ``branch`` set; its ``sweeps`` and ``wall_time`` are
+    those of the whole search."""
     if not starts:
         raise ValueError("plan_best needs at least one start")
+    if target is not None and branch_of is None:
+        raise ValueError("plan_best: a target branch needs branch_of")
     started = time.perf_counter()
     order = sorted(starts, key=lambda s: s.bound)
     workers = default_workers(len(order)) if workers is None else max(1, int(workers))
-    best: PlanResult | None = None
+    best: PlanResult | None = None  # the best counted plan
+    elsewhere: PlanResult | None = None  # the best converged plan outside the target
     first: PlanResult | None = None
     sweeps = 0
     tried: list[Tried] = []
@@ -84,18 +116,31 @@ def plan_best(solve: Callable[..., PlanResult], problem, inverse, options,
                 start = order[position]
                 position += 1
                 if start.bound >= limit:
-                    tried.append(Tried(start.label, start.bound, "pruned", None, None))
+                    tried.append(Tried(start.label, start.bound, "pruned", None, None,
+                                       start.aim))
                 else:
                     batch.append(start)
             for start, result in zip(batch, pool.map(one, batch), strict=True):
                 branch = branch_of(result.trajectory.x[-1]) if branch_of is not None else None
+                counted = result.converged and (target is None or branch == target)
                 tried.append(Tried(start.label, start.bound, result.status.value,
-                                   score(result), branch))
+                                   score(result), branch, start.aim, counted))
                 sweeps += result.sweeps
                 labelled = dataclasses.replace(result, start=start.label, branch=branch)
                 first = first or labelled
-                if result.converged and (best is None or score(result) < score(best)):
+                if counted and (best is None or score(result) < score(best)):
                     best = labelled
-    chosen = best or first
+                elif (result.converged and not counted
+                      and (elsewhere is None or score(result) < score(elsewhere))):
+                    elsewhere = labelled
+    chosen = best
+    if chosen is None and elsewhere is not None:
+        ended = ", ".join(sorted({t.branch for t in tried if t.status == "converged"}))
+        failed = sum(t.status not in ("converged", "pruned") for t in tried)
+        chosen = in_target(elsewhere, elsewhere.branch, target,
+                           f"no start's plan ended there: the converged ones ended in {ended}"
+                           f", {failed} failed; kept the best of them, from "
+                           f"{elsewhere.start!r}")
+    chosen = chosen or first
     return dataclasses.replace(chosen, sweeps=sweeps,
                                wall_time=time.perf_counter() - started), tried

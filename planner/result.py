@@ -17,6 +17,7 @@ class Status(enum.Enum):
     INACCURATE = "inaccurate"
     PATH_BUDGET = "path_budget"
     STALLED = "stalled"
+    OTHER_BRANCH = "other_branch"
 
 
 STATUS_MESSAGE = {
@@ -29,6 +30,9 @@ STATUS_MESSAGE = {
                         "before s = 1",
     Status.STALLED: "feasible, not optimal: the null-space descent stopped before its "
                     "projected gradient fell to objective_tol; the best feasible plan is kept",
+    Status.OTHER_BRANCH: "not in the requested branch: no start's plan converged to an end "
+                         "state in the inverse-kinematics branch asked for; the plan kept "
+                         "ends in another",
 }
 
 

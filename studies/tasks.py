@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from gljmpa.models.end_branch import end_branch_starts
+from gljmpa.models.end_branch import end_branch_starts, search_target
 from gljmpa.models.src_ik import BRANCHES
 from gljmpa.planner.flow import FlowOptions, plan_flow
 from gljmpa.planner.iteration import plan
@@ -88,7 +88,8 @@ def run_plan_case(case: Case) -> dict:
         if search is not None:  # several end states, in turn (one thread per case)
             starts = end_branch_starts(problem, search, case.objective)
             result, _ = plan_best(solve, problem, weights, options, starts, workers=1,
-                                  branch_of=problem.system.model.branch_of)
+                                  branch_of=problem.system.model.branch_of,
+                                  target=search_target(search))
         else:
             result = solve(problem, weights, options, lambda0=case.lambda0(problem))
     except (ValueError, ArithmeticError) as exc:

@@ -53,7 +53,10 @@ when the estimate exceeds 10 × ``sweep_tol``, N is refined and the optimisation
 there. Reported values come from the 2N-step sweep.
 
 **Branches.** Which inverse-kinematics branch x(T) lies in decides much of the length. The
-converged minima are grouped by ``branch_of(x(T))`` (one branch ``"all"`` without it). Within
+converged minima are grouped by ``branch_of(x(T))`` (one branch ``"all"`` without it): the
+branch a start *ended* in, not the one it aimed at (``branch_starts``, ``aims``), which every
+start records beside it; a start aimed at B that ends elsewhere is never B's best, and a branch
+aimed at that no converged start ended in is ``unreached``. Within
 a branch, two minima are the same local minimum when their values agree to ``same_value_rtol``
 (1e-6) relative and their λ to ``same_lambda_rtol`` (1e-4) relative, ‖λ_a − λ_b‖₂ ≤
 1e-4 · max(‖λ_a‖₂, ‖λ_b‖₂); minima are compared with the representatives of the clusters found

@@ -1,5 +1,9 @@
 """Converged starts grouped by the inverse-kinematics branch their trajectory ends in.
 
+A branch's best and its minima come from the starts that *end* in it, wherever they aimed: a
+start aimed at one branch that converges in another counts for the other (and is counted as
+``strayed`` in the branch it aimed at).
+
 Within a branch, two minima are the same local minimum when their values agree to
 ``same_value_rtol`` relative and their λ to ``same_lambda_rtol`` relative; minima are compared
 with the representatives of the clusters found so far, in order of increasing value.
@@ -41,6 +45,8 @@ def branch_optima(outcomes: list[StartOutcome], objective: str, options: Optimal
     for o in outcomes:
         if o.converged:
             groups.setdefault(o.branch, []).append(o)
+    aimed = {b: sum(o.aim == b for o in outcomes) for b in groups}
+    strayed = {b: sum(o.aim == b and o.strayed for o in outcomes) for b in groups}
     result = []
     for branch, members in groups.items():
         members = sorted(members, key=lambda o: o.value)  # stable: ties keep the start order
@@ -61,7 +67,8 @@ def branch_optima(outcomes: list[StartOutcome], objective: str, options: Optimal
             lam=best.lam.copy(), lower_bound=bound, starts=len(members),
             distinct_minima=len(representatives), status=status, message=message,
             constraint_violation=best.constraint_violation, energy=best.energy,
-            kinetic=best.kinetic, x_T=best.x_T.copy(), best_start=best.label))
+            kinetic=best.kinetic, x_T=best.x_T.copy(), best_start=best.label,
+            aimed=aimed[branch], strayed=strayed[branch]))
     return sorted(result, key=lambda b: b.value)
 
 

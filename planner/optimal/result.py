@@ -56,11 +56,14 @@ class StartOutcome:
     kinetic : float or None   ∫‖x'‖² dt
     constraint_violation : float or None   ‖k(x(T)) − y_d‖₂
     x_T : (n,) array or None  x(T)
-    branch : str or None      branch_of(x(T)) when converged
+    branch : str or None      branch_of(x(T)) when converged: the branch the start ended in
     iterations : int          optimiser iterations (all step-count rounds)
     sweeps : int              sweeps used by this start
     steps : int               sweep steps N at the end
     integration_error : float or None   step-doubling estimate at ``lam`` (N against 2N)
+    aim : str or None         the branch the start aimed at (a branch start's, or given in
+                              ``aims``); None when it aimed at none. Where it ended is
+                              ``branch``, which need not be ``aim``.
 
     Values are None where a start failed before they could be computed (never NaN).
     """
@@ -81,15 +84,22 @@ class StartOutcome:
     sweeps: int
     steps: int
     integration_error: float | None
+    aim: str | None = None
 
     @property
     def converged(self) -> bool:
         return self.status is StartStatus.CONVERGED
 
+    @property
+    def strayed(self) -> bool:
+        """Converged in another branch than the one it aimed at."""
+        return self.converged and self.aim is not None and self.branch != self.aim
+
     def to_dict(self) -> dict:
         return {
             "label": self.label, "objective": self.objective, "status": self.status.value,
-            "message": self.message, "branch": self.branch, "value": self.value,
+            "message": self.message, "aim": self.aim, "branch": self.branch,
+            "value": self.value,
             "length": self.length, "energy": self.energy, "kinetic": self.kinetic,
             "constraint_violation": self.constraint_violation, "lambda": self.lam.tolist(),
             "x_T": None if self.x_T is None else self.x_T.tolist(),
@@ -132,7 +142,8 @@ class BranchOptimum:
     length : float            true length ∫‖x'‖ dt of the best minimum
     lam : (s,) array          its λ
     lower_bound : float       lower bound on the length in this branch (0 without one)
-    starts : int              converged starts that ended in this branch
+    starts : int              converged starts that ended in this branch (the only ones the
+                              best and the minima are taken from, wherever they aimed)
     distinct_minima : int     distinct local minima among them (see the module docstring)
     status : BranchStatus
     message : str
@@ -142,6 +153,8 @@ class BranchOptimum:
     x_T : (n,) array          x(T) of the best
     best_start : str          label of the start that found the best
     also : tuple of ObjectiveOptimum   other objectives' best minima here (``also=``)
+    aimed : int               starts aimed at this branch
+    strayed : int             of those, the converged ones that ended in another branch
     """
 
     branch: str
@@ -160,6 +173,8 @@ class BranchOptimum:
     x_T: np.ndarray
     best_start: str
     also: tuple[ObjectiveOptimum, ...] = ()
+    aimed: int = 0
+    strayed: int = 0
 
     def to_dict(self) -> dict:
         return {
@@ -168,7 +183,8 @@ class BranchOptimum:
             "distinct_minima": self.distinct_minima, "objective": self.objective,
             "value": self.value, "energy": self.energy, "kinetic": self.kinetic,
             "constraint_violation": self.constraint_violation, "x_T": self.x_T.tolist(),
-            "best_start": self.best_start, "status": self.status.value,
+            "best_start": self.best_start, "aimed": self.aimed, "strayed": self.strayed,
+            "status": self.status.value,
             "message": self.message, "also": {o.objective: o.to_dict() for o in self.also},
         }
 
@@ -184,7 +200,8 @@ class OptimalResult:
     optimizer : str               the scipy optimiser
     smoothing : float             ε used for the length
     branches : tuple of BranchOptimum   reached branches, best first
-    unreached : tuple of str      branches of ``branch_starts`` no converged start ended in
+    unreached : tuple of str      branches some start aimed at (``branch_starts``, ``aims``)
+                                  that no converged start ended in
     starts : tuple of StartOutcome      every start of ``objective``, in the order tried
     also_starts : tuple of StartOutcome every start of the ``also`` objectives
     sweeps : int                  sweeps integrated in all
@@ -206,6 +223,12 @@ class OptimalResult:
     def best(self) -> BranchOptimum | None:
         """The branch optimum with the smallest objective value (None if no start converged)."""
         return self.branches[0] if self.branches else None
+
+    @property
+    def strays(self) -> tuple[StartOutcome, ...]:
+        """Converged starts of ``objective`` that ended in another branch than they aimed at
+        (counted in the branch they ended in, never in the one they aimed at)."""
+        return tuple(o for o in self.starts if o.strayed)
 
     @property
     def failed(self) -> int:

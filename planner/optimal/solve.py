@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import warnings
@@ -43,6 +44,7 @@ def optimize(problem: PlanningProblem, objective: str = "length",
              branch_starts: Mapping[str, np.ndarray] | None = None,
              random_starts: int = 0, seed: int = 0,
              branch_of: Callable[[np.ndarray], str] | None = None,
+             aims: Mapping[str, str] | None = None,
              lower_bound: Callable[[str], float] | None = None,
              also: Sequence[str] = (),
              progress: ProgressCallback | None = None) -> OptimalResult:
@@ -66,6 +68,10 @@ def optimize(problem: PlanningProblem, objective: str = "length",
         Seed of ``np.random.default_rng``.
     branch_of : callable ``(x_T (n,)) -> str``, optional
         Names the branch a trajectory ends in; None: one branch "all".
+    aims : mapping label → branch, optional
+        The branch each of ``starts`` aims at (a start of ``branch_starts`` aims at its key);
+        every outcome records its ``aim`` beside the ``branch`` it ended in, and only the
+        branch it ended in counts it.
     lower_bound : callable ``(branch) -> float``, optional
         A lower bound on the length in a branch; None: 0.
     also : sequence of objective names
@@ -103,6 +109,11 @@ def optimize(problem: PlanningProblem, objective: str = "length",
                  else length_smoothing(problem, sw0.length))
     given += seeded_starts(problem, gram_matrix(problem), [lam for _, lam in given],
                            random_starts, seed, options.random_scale)
+    aim_of = {f"branch {b}": str(b) for b in (branch_starts or {})}
+    aim_of.update({str(label): str(b) for label, b in (aims or {}).items()})
+    unknown = sorted(set(aim_of) - {label for label, _ in given})
+    if unknown:
+        raise ValueError(f"{name}: aims names no start {unknown[0]!r}")
     total = len(given) * len(objectives)
     done = 0
     outcomes: dict[str, list[StartOutcome]] = {}
@@ -115,6 +126,7 @@ def optimize(problem: PlanningProblem, objective: str = "length",
         for label, lam in given:
             outcome = _solve_start(problem, obj, label, lam, options, tableau, smoothing,
                                    scale, branch_of)
+            outcome = dataclasses.replace(outcome, aim=aim_of.get(label))
             sweeps += outcome.sweeps
             outcomes[obj].append(outcome)
             done += 1
@@ -125,10 +137,11 @@ def optimize(problem: PlanningProblem, objective: str = "length",
     if also:
         branches = [with_also(b, [(obj, outcomes[obj]) for obj in also]) for b in branches]
     reached = {b.branch for b in branches}
+    wanted = list(dict.fromkeys(aim_of[label] for label, _ in given if label in aim_of))
     return OptimalResult(
         problem=name, objective=objective, optimizer=options.optimizer,
         smoothing=float(smoothing), branches=tuple(branches),
-        unreached=tuple(b for b in (branch_starts or {}) if b not in reached),
+        unreached=tuple(b for b in wanted if b not in reached),
         starts=tuple(outcomes[objective]),
         also_starts=tuple(o for obj in also for o in outcomes[obj]), sweeps=sweeps,
         wall_time=time.perf_counter() - started)
