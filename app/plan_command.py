@@ -78,7 +78,7 @@ def run_plans(args: argparse.Namespace, problem, options, *, show_progress: bool
     results = plan_many(solve_with_bar, problem, args.inverse, options, workers=args.workers)
     start = starts[0].label if starts is not None else None
     target = _target(args)
-    return [_with_branch(problem, r, start, target) for r in results]
+    return [with_branch(problem, r, start, target) for r in results]
 
 
 def _target(args: argparse.Namespace) -> str | None:
@@ -100,7 +100,7 @@ def _end_branch_starts(args: argparse.Namespace, problem, options):
     return end_branch_starts(problem, args.end_branch, options.objective, windings)
 
 
-def _with_branch(problem, result, start: str | None, target: str | None = None):
+def with_branch(problem, result, start: str | None, target: str | None = None):
     """``result`` with the branch of its end state (where the robot has branches); status
     ``other_branch`` when it converged outside the ``target`` branch."""
     from gljmpa.planner.multistart import in_target

@@ -22,6 +22,7 @@ import dataclasses
 import itertools
 import json
 import math
+import types
 import warnings
 
 import numpy as np
@@ -31,14 +32,16 @@ from linear_system import linear_problem
 from scipy.integrate import solve_ivp
 
 import gljmpa.planner as planner
+from gljmpa.app.plan_command import search_lines, search_table, with_branch
 from gljmpa.models import paper_problem as make_paper_problem
 from gljmpa.models.end_branch import check_end_branch, end_branch_starts
 from gljmpa.models.mjcf_example import model_path
 from gljmpa.models.mjcf_robot import MJCFRobot
 from gljmpa.models.src_ik import branch_of, ik_solutions, nearest_lift
 from gljmpa.planner import PlanOptions, Status, plan, plan_flow
-from gljmpa.planner.multistart import plan_best
-from gljmpa.planner.optimal import optimize
+from gljmpa.planner.multistart import Start, plan_best
+from gljmpa.planner.optimal import ObjectiveFunctions, optimize
+from gljmpa.planner.tableau import DOP853
 
 T_LIN = 2.0
 ZERO = np.zeros((2, 2))
@@ -438,6 +441,103 @@ def test_good_descent_options():
     assert default.max_descent == 500 and default.smoothing is None
 
 
+# -- what a branch search counts: a synthetic branch rule on a linear system ---------------------
+#    x' = u (n = m = 2), y = x1 (r = 1). x2(T) = T λ[5] (the constant coefficient of u2) is
+#    free, and JP's correction λ ← λ − γ J#e changes λ[0] alone (J = (T, 0, …, 0) over whole
+#    periods), so the plain plan from λ0 ends with x2(T) = T λ0[5] exactly: the sign of λ0[5],
+#    not the branch the start is said to aim at, decides the "branch" (the sign of x2(T)) its
+#    plan ends in. With u constant the length is T √(u1² + u2²), u1 = (y_d − x0_1)/T, to
+#    within ‖e‖ <= tol (u1 is off by at most ‖e‖/T, which moves the length by at most ‖e‖).
+
+Y_SIDE = np.array([0.6])
+
+
+def _side(x):
+    return "up" if x[1] > 0 else "down"
+
+
+@pytest.fixture(scope="module")
+def sides():
+    return linear_problem(ZERO, EYE, [[1.0, 0.0]], np.zeros(2), Y_SIDE, T_LIN,
+                          name="x' = u, y = x1")
+
+
+def _side_start(label, aim, u2, bound):
+    lam = np.zeros(10)
+    lam[5] = u2
+    return Start(label=label, lambda0=lam, bound=bound, aim=aim)
+
+
+def _side_length(u2):
+    return T_LIN * math.hypot(Y_SIDE[0] / T_LIN, u2)
+
+
+def _python_loop(problem, inverse, options, lambda0):
+    return plan(problem, inverse, dataclasses.replace(options, loop="python"), lambda0=lambda0)
+
+
+def test_search_counts_only_the_plans_that_end_in_the_target(sides):
+    # a start aimed at "up" whose plan ends "down" is the shortest, and its length is below
+    # the bound of the start that does end "up": counted, or pruning against it, it would win
+    starts = [_side_start("up", "up", 0.2, 0.65), _side_start("up, ends down", "up", -0.05, 0.0),
+              _side_start("up, far", "up", 0.5, 0.7)]
+    assert _side_length(-0.05) < 0.65 < _side_length(0.2) and 0.7 < _side_length(0.2)
+    options = PlanOptions()
+    result, tried = plan_best(_python_loop, sides, "JP", options, starts, workers=1,
+                              branch_of=_side, target="up")
+    assert result.status is Status.CONVERGED, result.message
+    assert result.start == "up" and result.branch == _side(result.trajectory.x[-1]) == "up"
+    assert result.length == pytest.approx(_side_length(0.2), abs=options.tol)
+    by_label = {t.label: t for t in tried}
+    stray = by_label["up, ends down"]
+    assert (stray.status, stray.aim, stray.branch, stray.counted) == ("converged", "up", "down",
+                                                                      False)
+    assert stray.score == pytest.approx(_side_length(-0.05), abs=options.tol)
+    assert stray.score < result.length  # shorter, and not the answer: it ends elsewhere
+    for label in ("up", "up, far"):  # planned: the stray's score prunes nothing
+        assert by_label[label].counted and by_label[label].branch == "up"
+    assert by_label["up, far"].score == pytest.approx(_side_length(0.5), abs=options.tol)
+    entry = dataclasses.replace(result, tried=tuple(tried)).to_dict()
+    assert {(d["label"], d["aim"], d["branch"], d["counted"]) for d in entry["starts"]} == {
+        ("up", "up", "up", True), ("up, ends down", "up", "down", False),
+        ("up, far", "up", "up", True)}
+    json.dumps(entry, allow_nan=False)
+    # without a target (--end-branch auto) every converged plan counts: the stray wins
+    anywhere, _ = plan_best(_python_loop, sides, "JP", options, starts, workers=1,
+                            branch_of=_side)
+    assert anywhere.start == "up, ends down" and anywhere.branch == "down" and anywhere.converged
+    # what the plan command prints of the search says where each start ended
+    text = search_lines("JP", result, tried, "up")
+    assert "start 'up, ends down' (aimed at up): converged, ended in down" in text
+    assert "not counted for up" in text and "best in up from 'up', ends in up" in text
+    table = search_table([dataclasses.replace(result, tried=tuple(tried))])
+    (row,) = [line for line in table.splitlines() if "up, ends down" in line]
+    assert row.split()[4:6] == ["up", "converged"] and row.split()[6] == "down"
+
+
+def test_search_without_a_plan_in_the_target_says_so(sides):
+    starts = [_side_start("up, ends down", "up", -0.05, 0.0),
+              _side_start("up, ends down too", "up", -0.3, 0.0)]
+    result, tried = plan_best(_python_loop, sides, "JP", PlanOptions(), starts, workers=1,
+                              branch_of=_side, target="up")
+    assert result.status is Status.OTHER_BRANCH and not result.converged
+    assert result.branch == "down" and result.start == "up, ends down"
+    assert "asked for up, x(T) is in down" in result.message
+    assert "no start's plan ended there" in result.message
+    assert result.to_dict()["status"] == "other_branch"
+    assert all(t.status == "converged" and not t.counted for t in tried)
+    # one start (--windings 0): the same status when its plan ends elsewhere
+    robot = types.SimpleNamespace(system=types.SimpleNamespace(
+        model=types.SimpleNamespace(branch_of=_side)))
+    plain = _python_loop(sides, "JP", PlanOptions(), starts[0].lambda0)
+    single = with_branch(robot, plain, "up, ends down", "up")
+    assert single.status is Status.OTHER_BRANCH and single.branch == "down"
+    assert with_branch(robot, plain, "up, ends down", "down").status is Status.CONVERGED
+    assert with_branch(robot, plain, "up, ends down", None).status is Status.CONVERGED
+    with pytest.raises(ValueError, match="target branch needs branch_of"):
+        plan_best(_python_loop, sides, "JP", PlanOptions(), starts, target="up")
+
+
 # -- end branches and branch and bound ----------------------------------------------------------
 
 def _label(branch, k1, k2):
@@ -489,24 +589,29 @@ def test_branch_and_bound_returns_the_best_converged_plan(paper):
     assert planned and pruned  # the bound saved some of the 18 plans
     for t in tried:
         assert t.bound == bounds[t.label]
+    # the straight line to the nearest lift of a branch bounds every plan that ends in it
+    # (any end state in a branch is one of its lifts); a plan may end at another lift than
+    # its start aimed at, so its own start's bound need not hold. x(T) is within ‖e‖ <= tol
+    # of y_d, i.e. within ~tol/σ_min(C) of an end state: 1e-5 (σ_min(C) = 0.44 at both IK
+    # solutions of y_d) is far below the gap to any length here
+    nearest = {b: min(s.bound for s in starts if s.aim == b) for b in ("elbow-up", "elbow-down")}
     for t in planned:
         assert t.score is not None and t.branch in ("elbow-up", "elbow-down")
-        assert result.objective_value <= t.score
-        if t.status == "converged":  # no plan is shorter than the straight line to its end
-            assert t.score >= t.bound
+        assert t.aim == t.label.split(" ")[0] and t.counted == (t.status == "converged")
+        if t.counted:  # auto: every converged plan counts, whichever branch it ends in
+            assert result.objective_value <= t.score
+            assert t.score >= nearest[t.branch] - 1e-5
     for t in pruned:
-        assert t.score is None and t.bound >= result.objective_value
+        assert t.score is None and t.bound >= result.objective_value and not t.counted
     # the plan comes from a start that was planned, and ends in the branch it reports
     assert result.start in {t.label for t in planned}
     (chosen,) = [t for t in tried if t.label == result.start]
     assert chosen.score == result.objective_value and chosen.branch == result.branch
     x_end = result.trajectory.x[-1]
     assert result.branch == _sin_theta2_branch(x_end) == branch_of(x_end)
-    assert result.objective_value >= bounds[result.start]
     assert result.to_dict()["branch"] == result.branch
     # no plan beats the straight line to the nearest end state of its branch
-    assert result.objective_value >= min(b for label, b in bounds.items()
-                                         if label.split(" ")[0] == result.branch)
+    assert result.objective_value >= nearest[result.branch] - 1e-5
     # the sweeps are those of the whole search
     assert result.sweeps >= result.descent.sweeps
 
@@ -530,24 +635,74 @@ def test_branch_starts_are_its_windings_nearest_lift_first(paper):
             end_branch_starts(paper, "elbow-up", "length", bad)
 
 
-def test_branch_search_reaches_the_optimizers_shortest_in_the_branch(paper):
-    """Over the windings of elbow-down, the descent's best plan is the optimizer's best from the
-    same straight-line starts (SLSQP, an independent solver), and shorter than the best from the
-    nearest lift alone: on the paper's problem a turn of the elbow shortens the motion."""
+def test_branch_search_keeps_the_shortest_plan_that_ends_in_the_branch(paper):
+    """Over the windings of elbow-down, only the plans that end in elbow-down count, wherever
+    the others went; the best of them is a local minimum of the length by SLSQP (an independent
+    solver) started at it, and shorter than the plan from the nearest lift: on the paper's
+    problem a turn of the elbow shortens the motion.
+
+    Which branch a start far from its end state reaches can turn on the last bits of the
+    arithmetic (the optimizer from 'elbow-down -1,+0' ends elbow-down on one CPU, elbow-up on
+    another), so no such outcome is asserted. What is asserted holds whatever they reach: the
+    kept plan ends in elbow-down and is no longer than any other that does; the nearest lift
+    (the smallest bound, always planned) and the '+0,+1' winding end in elbow-down, outcomes
+    that stay the same when λ0 is perturbed by 1e-9 and by 1e-7 relative (checked when this
+    test was written), 10⁷ times more than the round-off that differs between CPUs."""
     starts = end_branch_starts(paper, "elbow-down", "length")
     found, tried = plan_best(plan, paper, "GLJI_AB", PlanOptions(objective="length"), starts,
-                             workers=2, branch_of=branch_of)
-    assert found.status is Status.CONVERGED and found.branch == "elbow-down"
+                             workers=2, branch_of=branch_of, target="elbow-down")
+    assert found.status is Status.CONVERGED, found.message
+    assert found.branch == branch_of(found.trajectory.x[-1]) == "elbow-down"
     assert found.error_norm <= 1e-6 and found.projected_gradient <= 1e-6
+    assert sorted(t.label for t in tried) == sorted(s.label for s in starts)
+    for t in tried:  # every start aimed at elbow-down; it counts only if its plan ended there
+        assert t.aim == "elbow-down"
+        assert t.counted == (t.status == "converged" and t.branch == "elbow-down"), t
+        if t.counted:
+            assert found.objective_value <= t.score
+    (chosen,) = [t for t in tried if t.label == found.start]
+    assert chosen.counted and chosen.score == found.objective_value
+    by_label = {t.label: t for t in tried}
+    nearest, wound = by_label["elbow-down"], by_label["elbow-down +0,+1"]
+    assert nearest.counted and wound.counted
+    assert found.objective_value <= wound.score < 0.9 * nearest.score
+
+    # SLSQP started at the kept plan stays at its minimum. Their lengths agree to first order
+    # in Δλ = λ_SLSQP − λ_plan: Δℓ_ε = gᵀΔλ = rᵀΔλ + μᵀJΔλ with g = ∇ℓ_ε = Jᵀμ + r (μ by
+    # least squares, J = ∂e/∂λ, both from the optimizer's sweep, which test_optimal checks
+    # against central differences) and JΔλ = Δe, so |Δℓ_ε| ≤ ‖r‖‖Δλ‖ + ‖μ‖(‖e_plan‖ + ‖e_SLSQP‖);
+    # the true lengths differ from ℓ_ε by 0 to εT at either point (‖x'‖ ≤ √(‖x'‖²+ε²) ≤
+    # ‖x'‖ + ε), which adds εT. (‖Δλ‖ ~ 1e-7: its square is below the length's round-off.)
+    reference = optimize(paper, "length", starts={"plan": found.lam}, random_starts=0,
+                         branch_of=branch_of)
+    (polished,) = [o for o in reference.starts if o.label == "plan"]
+    assert polished.converged and polished.branch == "elbow-down", polished.message
+    fns = ObjectiveFunctions(paper, "length", steps=polished.steps, tableau=DOP853,
+                             smoothing=reference.smoothing)
+    at_plan = fns.evaluate(found.lam)
+    mu = np.linalg.lstsq(at_plan.jacobian.T, at_plan.gradient, rcond=None)[0]
+    r = at_plan.gradient - at_plan.jacobian.T @ mu
+    tolerance = (np.linalg.norm(r) * np.linalg.norm(polished.lam - found.lam)
+                 + np.linalg.norm(mu) * (found.error_norm + polished.constraint_violation)
+                 + reference.smoothing * paper.T)
+    assert abs(polished.length - found.length) <= tolerance
+
+    # the optimizer from the same nine starts counts each where it ended, never where it aimed
     with warnings.catch_warnings():  # far windings refine the optimizer's sweep to round-off
         warnings.simplefilter("ignore", RuntimeWarning)
-        reference = optimize(paper, "length", starts={s.label: s.lambda0 for s in starts},
-                             random_starts=0)
-    best = min((o for o in reference.starts if o.converged), key=lambda o: o.length)
-    assert branch_of(best.x_T) == "elbow-down"
-    assert found.length == pytest.approx(best.length, rel=1e-4)
-    (nearest,) = [t for t in tried if t.label == "elbow-down"]
-    assert found.start != "elbow-down" and found.length < 0.9 * nearest.score
+        searched = optimize(paper, "length", starts={s.label: s.lambda0 for s in starts},
+                            aims={s.label: s.aim for s in starts}, random_starts=0,
+                            branch_of=branch_of)
+    aimed = [o for o in searched.starts if o.aim == "elbow-down"]
+    assert len(aimed) == 9
+    ended_down = [o for o in searched.starts if o.converged and o.branch == "elbow-down"]
+    assert ended_down  # the nearest lift's, at least (its outcome is stable, as above)
+    down = searched.branch("elbow-down")
+    assert branch_of(down.x_T) == "elbow-down" and down.starts == len(ended_down)
+    assert all(down.value <= o.value for o in ended_down)
+    assert down.aimed == 9
+    assert down.strayed == sum(o.converged and o.branch != "elbow-down" for o in aimed)
+    assert {o.label for o in searched.strays} == {o.label for o in aimed if o.strayed}
 
 
 def test_elbow_down_start_ends_elbow_down(paper):
