@@ -236,13 +236,21 @@ def paper_optimum(paper_problem, paper_plans):
 
 
 def test_optimum_is_no_longer_than_any_gljmpa_plan(paper_problem, paper_plans, paper_optimum):
+    # SLSQP from a plan (feasible to tol) descends its merit function, J + ρ‖e‖₁, so it ends
+    # no longer than the plan up to ε T (the smoothing: 0 <= ℓ_ε − ℓ <= ε T) and ρ‖e‖₁ at the
+    # plan (‖e‖ <= 1e-6, and ρ ~ ‖μ‖ ~ 20 here: 1e-4 covers both with room). Which branch it
+    # ends in is not asserted (a start far from a minimum can reach another on another CPU):
+    # whichever it is, that branch's best counts it, so is no longer.
     assert all(r.converged for r in paper_plans.values())
     best = paper_optimum.best
+    slack = paper_optimum.smoothing * paper_problem.T + 1e-4
+    outcomes = {o.label: o for o in paper_optimum.starts}
     for name, r in paper_plans.items():
-        assert best.length <= r.length, name
-        # and within the branch the plan ends in
-        same = paper_optimum.branch(branch_of(r.trajectory.x[-1]))
-        assert same.length <= r.length, name
+        from_plan = outcomes[name]
+        assert from_plan.converged, from_plan.message
+        assert from_plan.aim is None and from_plan.branch == branch_of(from_plan.x_T)
+        assert best.length <= from_plan.length <= r.length + slack, name
+        assert paper_optimum.branch(from_plan.branch).length <= from_plan.length, name
     # README: GLJI(AB)'s plan is 18.4294 long
     assert paper_plans["GLJI_AB"].length == pytest.approx(18.429449, abs=1e-5)
 
@@ -306,23 +314,94 @@ def test_cli_json_and_file(tmp_path, capsys):
     data = json.loads(capsys.readouterr().out)
     assert json.loads((tmp_path / "optimal.json").read_text()) == data
     assert not list(tmp_path.glob("*.tmp"))
-    assert {b["branch"] for b in data["branches"]} == {"elbow-up", "elbow-down"}
+    # starts: λ0 (aimed nowhere) and one straight-line warm start per branch, each with the
+    # branch it aimed at and the branch it ended in (which need not be the same)
+    starts = {o["label"]: o for o in data["starts"]}
+    assert {label: o["aim"] for label, o in starts.items()} == {
+        "lambda0": None, "branch elbow-up": "elbow-up", "branch elbow-down": "elbow-down"}
+    converged = [o for o in data["starts"] if o["status"] == "converged"]
+    for o in converged:
+        assert o["branch"] == branch_of(np.array(o["x_T"]))
+    # a branch's entry counts the starts that ended in it, whatever they aimed at
+    assert {b["branch"] for b in data["branches"]} == {o["branch"] for o in converged}
     for b in data["branches"]:
         assert set(b) >= {"branch", "length", "lambda", "lower_bound", "starts",
-                          "distinct_minima"}
+                          "distinct_minima", "aimed", "strayed"}
         assert len(b["lambda"]) == 10 and b["length"] >= b["lower_bound"] > 0
-    # starts: λ0 and one straight-line warm start per branch
-    assert sum(b["starts"] for b in data["branches"]) == 3
+        ended = [o for o in converged if o["branch"] == b["branch"]]
+        assert b["starts"] == len(ended) and b["length"] == min(o["length"] for o in ended)
+        assert b["aimed"] == 1
+        assert b["strayed"] == sum(o["aim"] == b["branch"] != o["branch"] for o in converged)
+    assert data["unreached"] == [b for b in ("elbow-up", "elbow-down")
+                                 if b not in {o["branch"] for o in converged}]
 
 
-def test_cli_table_lists_the_gljmpa_lengths(capsys):
+def test_cli_table_lists_the_gljmpa_lengths_and_every_start(capsys):
     args = _cli(["--inverse", "GLJI_AB", "--random-starts", "0", "--lifts", "0", "--quiet"])
     assert args.func(args) == 0
-    text = capsys.readouterr().out
-    header = next(line for line in text.splitlines() if line.startswith("branch"))
+    lines = capsys.readouterr().out.splitlines()
+    header = next(line for line in lines if line.startswith("branch"))
     for column in ("best length", "lower bound", "starts", "distinct minima"):
         assert column in header
-    assert any(line.startswith("GLJI_AB") and "18.429449" in line for line in text.splitlines())
+    # the plain plan's length, to its printed digits (README: 18.4294)
+    compared = lines.index(next(line for line in lines if line.startswith("GLJMPA, ")))
+    (row,) = [line for line in lines[compared:] if line.startswith("GLJI_AB")]
+    assert float(row.split()[2]) == pytest.approx(18.429449, abs=1e-5)
+    # per start: where it aimed and where it ended
+    header = lines.index(next(line for line in lines if line.startswith("start ")))
+    assert lines[header].split() == ["start", "aimed", "at", "status", "ended", "in", "length",
+                                     "note"]
+    end = lines.index("", header)
+    rows = {line.split("  ")[0].strip(): line.split() for line in lines[header + 2:end]}
+    assert set(rows) == {"lambda0", "branch elbow-up", "branch elbow-down", "GLJI_AB"}
+    assert rows["branch elbow-up"][2] == "elbow-up" and rows["lambda0"][1] == "-"
+    for label, cells in rows.items():
+        if "converged" in cells:
+            ended = cells[cells.index("converged") + 1]
+            aim = None if label in ("lambda0", "GLJI_AB") else label.split()[1]
+            assert ended in ("elbow-up", "elbow-down")
+            assert (cells[-1] == "(strayed)") == (aim is not None and ended != aim)
+
+
+def test_a_start_is_counted_where_it_ends_not_where_it_aimed():
+    """x' = u, y = x1 (x2 free), least energy: the minimum has u2 = 0, so every start ends
+    with x2(T) = x0_2 = 0.3 > 0, "up" by the rule below, whatever it aimed at (the problem is
+    strictly convex: one minimum, λ* = (y_d − x0_1)/T in the constant of u1, E = T u1²)."""
+    problem = linear_problem(np.zeros((2, 2)), np.eye(2), [[1.0, 0.0]], [0.0, 0.3], [0.6],
+                             2.0, name="x' = u, y = x1")
+
+    def side(x):
+        return "up" if x[1] > 0 else "down"
+
+    def lam(u2):
+        out = np.zeros(problem.s)
+        out[5] = u2
+        return out
+
+    result = optimize(problem, "energy", starts={"lift down": lam(-1.0), "plain": lam(0.2)},
+                      aims={"lift down": "down"},
+                      branch_starts={"up": lam(0.1), "down": lam(-0.5)}, branch_of=side)
+    assert result.failed == 0
+    (up,) = result.branches
+    assert up.branch == "up" and up.starts == 5  # λ0, plain, lift down, branch up, branch down
+    assert up.value == pytest.approx(2.0 * 0.3**2, rel=1e-9)
+    assert (up.aimed, up.strayed) == (1, 0)
+    assert result.unreached == ("down",)
+    with pytest.raises(KeyError, match="no converged start ended in branch 'down'"):
+        result.branch("down")
+    aims = {o.label: (o.aim, o.branch, o.strayed) for o in result.starts}
+    assert aims == {"lambda0": (None, "up", False), "plain": (None, "up", False),
+                    "lift down": ("down", "up", True), "branch up": ("up", "up", False),
+                    "branch down": ("down", "up", True)}
+    assert {o.label for o in result.strays} == {"lift down", "branch down"}
+    data = result.to_dict()
+    json.dumps(data, allow_nan=False)
+    assert {o["label"]: (o["aim"], o["branch"]) for o in data["starts"]} == {
+        label: (aim, branch) for label, (aim, branch, _) in aims.items()}
+    assert data["unreached"] == ["down"]
+    assert (data["branches"][0]["aimed"], data["branches"][0]["strayed"]) == (1, 0)
+    with pytest.raises(ValueError, match="aims names no start 'nowhere'"):
+        optimize(problem, "energy", aims={"nowhere": "up"}, branch_of=side)
 
 
 @pytest.mark.parametrize("argv, message", [
