@@ -57,20 +57,41 @@ def test_plain_plan_reports_no_objective(tmp_path, capsys):
 
 
 def test_end_branch_auto_table(tmp_path, capsys):
+    # two threads whatever the machine: the first batch is the two nearest lifts (the two
+    # smallest bounds, 2.00 and 2.94); every other end state's bound (>= 4.68) is above the
+    # elbow-up plan's length (< 1.1 × 2.94), so the rest are pruned and the winner is decided
+    # by those two plans, outcomes that stay the same under 1e-7 relative perturbations of λ0
+    # (checked when this test was written). With one batch per core, a machine with more
+    # cores would also plan far windings, whose branch can turn on round-off.
     code = main(["plan", "--inverse", "GLJI_AB", "--objective", "length", "--end-branch",
-                 "auto", "--out", str(tmp_path), "--quiet", "--no-figures"])
+                 "auto", "--workers", "2", "--out", str(tmp_path), "--quiet", "--no-figures"])
     text = capsys.readouterr().out
     assert code == 0
-    header = next(line for line in text.splitlines() if line.startswith("inverse"))
+    lines = text.splitlines()
+    header = next(line for line in lines if line.startswith("inverse"))
     for column in ("objective", "|g|", "branch", "start"):
         assert column in header
-    row = next(line for line in text.splitlines() if line.startswith("GLJI_AB"))
+    row = next(line for line in lines if line.startswith("GLJI_AB"))
     assert "converged" in row and "elbow-up" in row
     # the straight-line distance to the nearest elbow-up end state bounds the length below
     problem = paper_problem()
     x_end = nearest_lift(problem.x0, ik_solutions(problem.y_d)["elbow-up"])
     length = float(row.split()[5])
     assert length >= np.linalg.norm(x_end - problem.x0)
+    # then every start: where it aimed, its status, where it ended, and whether it counted
+    at = lines.index("starts of the end-branch search:")
+    assert lines[at + 1].split() == ["inverse", "start", "aimed", "at", "status", "ended", "in",
+                                     "score", "counted", "note"]
+    rows = [line.split("  ") for line in lines[at + 3:at + 3 + 18]]
+    assert all(r[0] == "GLJI_AB" for r in rows)
+    cells = [[c.strip() for c in r if c.strip()] for r in rows]
+    assert sum(c[-1] == "kept" for c in cells) == 1
+    for c in cells:
+        assert c[2] == c[1].split(" ")[0]  # the branch the start aimed at
+        if c[3] == "pruned":
+            assert c[4:6] == ["-", "-"] and c[6] == "no"
+        else:
+            assert c[4] in ("elbow-up", "elbow-down")
 
 
 @pytest.mark.parametrize("choice, count", [
@@ -84,16 +105,24 @@ def test_end_branch_search_json_lists_every_start(tmp_path, capsys, choice, coun
     (entry,) = data["results"]
     starts = entry["starts"]
     assert len(starts) == count
+    for start in starts:  # the branch each aimed at, and (when planned) the one it ended in
+        assert start["aim"] == start["label"].split(" ")[0]
+        assert (start["branch"] is None) == (start["status"] == "pruned")
     if choice != "auto":
         assert all(s["label"].startswith(choice) for s in starts)
         assert entry["branch"] == choice
+    # only converged plans that end in the branch asked for count (any branch for auto)
+    for start in starts:
+        assert start["counted"] == (start["status"] == "converged"
+                                    and (choice == "auto" or start["branch"] == choice))
     best = entry["objective_value"]
     for start in starts:
         if start["status"] == "pruned":
             assert start["bound"] >= best
-        else:
+        elif start["counted"]:
             assert start["score"] >= best * (1 - 1e-12)
-    assert entry["start"] in {s["label"] for s in starts if s["status"] == "converged"}
+    assert entry["start"] in {s["label"] for s in starts if s["counted"]}
+    assert entry["branch"] == branch_of(np.array(entry["x_T"]))
 
 
 def test_end_branch_elbow_up_ends_there(tmp_path, capsys):

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from gljmpa.models.src_ik import ik_solutions, nearest_lift
+from gljmpa.models.src_ik import branch_of, ik_solutions, nearest_lift
 from gljmpa.studies.cases import expand_cases
 from gljmpa.studies.spec import StudyFileError, parse_study
 from gljmpa.studies.study import run_study
@@ -74,23 +74,45 @@ def test_auto_guess_is_refused_for_a_robot_without_known_branches():
 @pytest.fixture(scope="module")
 def descent_study(tmp_path_factory):
     out = tmp_path_factory.mktemp("descent_study")
-    return run_study(_spec('objective = ["length"]'), out, in_process=True, progress=None)
+    spec = parse_study(SMALL.format(objective='objective = ["length"]').replace(
+        'kinds = ["paper", "auto"]', 'kinds = ["paper", "auto", "elbow-up"]'))
+    return run_study(spec, out, in_process=True, progress=None)
+
+
+def _bounds():
+    """The straight-line distance from x0 to the nearest lift of each branch's IK solution:
+    a lower bound on the length of every plan that ends in that branch."""
+    x0 = np.array([0.0, 0.0, np.pi / 8])
+    return {b: float(np.linalg.norm(nearest_lift(x0, x) - x0))
+            for b, x in ik_solutions([0.0, 0.6, 0.0]).items()}
 
 
 def test_descent_rows(descent_study):
     rows = descent_study.rows
-    assert len(rows) == 4 and all(r["plan_status"] == "converged" for r in rows)
-    up = nearest_lift([0.0, 0.0, np.pi / 8], ik_solutions([0.0, 0.6, 0.0])["elbow-up"])
-    bound = float(np.linalg.norm(up - [0.0, 0.0, np.pi / 8]))
+    assert len(rows) == 6 and all(r["plan_status"] == "converged" for r in rows)
+    bounds = _bounds()
+    # x(T) is within ‖e‖ <= 1e-6 of y_d, within ~1e-6/σ_min(C) (σ_min = 0.44) of an end state
+    slack = 1e-5
+    nearest_up = {}
     for row in rows:
         assert float(row["projected_gradient"]) <= 1e-6
         assert float(row["objective_value"]) == pytest.approx(float(row["length"]))
         assert float(row["error_norm"]) <= 1e-6
-        if row["guess"] == "auto":  # the best end state is elbow-up here (2.94 vs 15.18)
-            assert row["branch"] == "elbow-up" and row["start"] == "elbow-up"
-            assert bound <= float(row["length"]) < 1.1 * bound
-        else:
+        assert row["branch"] == branch_of(json.loads(row["x_T"]))
+        assert float(row["length"]) >= bounds[row["branch"]] - slack
+        if row["guess"] == "elbow-up":  # one start, at the nearest elbow-up end state
+            assert row["branch"] == "elbow-up" and not row["start"]
+            assert float(row["length"]) < 1.1 * bounds["elbow-up"]
+            nearest_up[row["weighting_name"]] = float(row["length"])
+        elif row["guess"] == "paper":
             assert not row["start"]
+    # the search over every end state keeps its shortest plan, whichever branch and winding
+    # it ends in (not asserted: a far start's can turn on round-off): it includes the start of
+    # the "elbow-up" case (planned, or pruned by a bound the best is already below)
+    for row in rows:
+        if row["guess"] == "auto":
+            assert row["start"]
+            assert float(row["length"]) <= nearest_up[row["weighting_name"]]
     lam = [json.loads(r["lambda"]) for r in rows if r["guess"] == "paper"]
     # from the paper's λ0 both inverses reach one local minimum of the length
     assert np.linalg.norm(np.subtract(*lam)) < 1e-3 * np.linalg.norm(lam[0])
@@ -98,11 +120,16 @@ def test_descent_rows(descent_study):
 
 def test_summary_per_setting(descent_study):
     summary = summarize(descent_study.rows)
-    assert set(summary["by_setting"]) == {"length/paper", "length/auto"}
-    for setting in summary["by_setting"].values():
+    assert set(summary["by_setting"]) == {"length/paper", "length/auto", "length/elbow-up"}
+    for name, setting in summary["by_setting"].items():
         verdict = setting["verdict"]
         assert verdict["comparisons"] == 1
-        assert verdict["named_reach_one_minimum"] == 1.0  # JP and GLJI_AB: the same minimum
+        if name == "length/auto":  # which minimum each search keeps is not asserted (above)
+            continue
+        # from one start each, JP and GLJI_AB descend to one minimum: their lengths differ by
+        # ~1e-7 relative (the length is nearly flat along re-timings, and the descents stop at
+        # ‖g‖ <= 1e-6), far inside the descent's tie 1e-5, so this holds on any CPU
+        assert verdict["named_reach_one_minimum"] == 1.0
         assert verdict["ab_shortest_among_named"] == 1.0  # a tie at 1e-5 counts for both
 
 
@@ -138,8 +165,12 @@ def test_branch_search_guess_is_one_branchs_windings(tmp_path):
         assert row["plan_status"] == "converged" and row["branch"] == "elbow-down"
         assert float(row["projected_gradient"]) <= 1e-6
         assert float(row["length"]) >= np.linalg.norm(down - [0.0, 0.0, np.pi / 8])
+    # the search keeps the shortest plan that ends in elbow-down; the winding '+0,+1' gives
+    # one 0.84 × as long as the nearest lift's, an outcome that stays the same when its λ0 is
+    # perturbed by 1e-7 relative (checked when this test was written), so whichever start the
+    # search keeps on a CPU (a far winding's branch can turn on round-off), it is that short
     searched = rows["auto-elbow-down"]
-    assert searched["start"].startswith("elbow-down") and searched["start"] != "elbow-down"
+    assert searched["start"].startswith("elbow-down")
     assert float(searched["length"]) < 0.9 * float(rows["elbow-down"]["length"])
     (case,) = [c for c in expand_cases(parse_study(text)) if c.guess == "auto-elbow-down"]
     with pytest.raises(ValueError, match="several starts"):
