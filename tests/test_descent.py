@@ -299,7 +299,27 @@ def shortest_ab(paper):
     return plan(paper, "GLJI_AB", PlanOptions(objective="length"))
 
 
+def _first_order_gap(problem, result, outcome, smoothing):
+    """How far the true lengths of a plan and an optimizer's outcome near the same local
+    minimum may differ: to first order in Δλ = λ_opt − λ_plan, Δℓ_ε = gᵀΔλ = rᵀΔλ + μᵀJΔλ
+    with g = ∇ℓ_ε = Jᵀμ + r at the plan (μ by least squares; g and J = ∂e/∂λ from the
+    optimizer's sweep, which test_optimal checks against central differences) and JΔλ = Δe,
+    so |Δℓ_ε| ≤ ‖r‖‖Δλ‖ + ‖μ‖(‖e_plan‖ + ‖e_opt‖); the true lengths lie 0 to εT below ℓ_ε at
+    either point (‖x'‖ ≤ √(‖x'‖² + ε²) ≤ ‖x'‖ + ε), which adds εT. Both end within their
+    tolerances of y_d, and neither is exactly stationary: this is the slack that leaves."""
+    fns = ObjectiveFunctions(problem, "length", steps=outcome.steps, tableau=DOP853,
+                             smoothing=smoothing)
+    at_plan = fns.evaluate(result.lam)
+    mu = np.linalg.lstsq(at_plan.jacobian.T, at_plan.gradient, rcond=None)[0]
+    r = at_plan.gradient - at_plan.jacobian.T @ mu
+    return float(np.linalg.norm(r) * np.linalg.norm(outcome.lam - result.lam)
+                 + np.linalg.norm(mu) * (result.error_norm + outcome.constraint_violation)
+                 + smoothing * problem.T)
+
+
 def test_paper_descent_reaches_the_optimizers_local_minimum(paper, plain_ab, shortest_ab):
+    # SLSQP from the plain solution reaches 15.181377 also from λ perturbed by 1e-9 and 1e-7
+    # relative (checked when this test was written): not an outcome round-off decides
     assert plain_ab.converged
     reference = optimize(paper, "length", starts={"plain": plain_ab.lam})
     (from_plain,) = [o for o in reference.starts if o.label == "plain"]
@@ -307,7 +327,8 @@ def test_paper_descent_reaches_the_optimizers_local_minimum(paper, plain_ab, sho
     result = shortest_ab
     assert result.status is Status.CONVERGED, result.message
     assert result.objective == "length"
-    assert result.objective_value == pytest.approx(from_plain.value, rel=1e-4)
+    gap = _first_order_gap(paper, result, from_plain, reference.smoothing)
+    assert abs(result.objective_value - from_plain.value) <= gap
     assert result.objective_value < plain_ab.length - 1.0  # a real improvement
     assert result.error_norm <= 1e-6 and result.projected_gradient <= 1e-6
     # both end in the same branch, and the length is that of the trajectory, by scipy
@@ -667,24 +688,12 @@ def test_branch_search_keeps_the_shortest_plan_that_ends_in_the_branch(paper):
     assert nearest.counted and wound.counted
     assert found.objective_value <= wound.score < 0.9 * nearest.score
 
-    # SLSQP started at the kept plan stays at its minimum. Their lengths agree to first order
-    # in Δλ = λ_SLSQP − λ_plan: Δℓ_ε = gᵀΔλ = rᵀΔλ + μᵀJΔλ with g = ∇ℓ_ε = Jᵀμ + r (μ by
-    # least squares, J = ∂e/∂λ, both from the optimizer's sweep, which test_optimal checks
-    # against central differences) and JΔλ = Δe, so |Δℓ_ε| ≤ ‖r‖‖Δλ‖ + ‖μ‖(‖e_plan‖ + ‖e_SLSQP‖);
-    # the true lengths differ from ℓ_ε by 0 to εT at either point (‖x'‖ ≤ √(‖x'‖²+ε²) ≤
-    # ‖x'‖ + ε), which adds εT. (‖Δλ‖ ~ 1e-7: its square is below the length's round-off.)
+    # SLSQP started at the kept plan stays at its minimum (‖Δλ‖ ~ 1e-7)
     reference = optimize(paper, "length", starts={"plan": found.lam}, random_starts=0,
                          branch_of=branch_of)
     (polished,) = [o for o in reference.starts if o.label == "plan"]
     assert polished.converged and polished.branch == "elbow-down", polished.message
-    fns = ObjectiveFunctions(paper, "length", steps=polished.steps, tableau=DOP853,
-                             smoothing=reference.smoothing)
-    at_plan = fns.evaluate(found.lam)
-    mu = np.linalg.lstsq(at_plan.jacobian.T, at_plan.gradient, rcond=None)[0]
-    r = at_plan.gradient - at_plan.jacobian.T @ mu
-    tolerance = (np.linalg.norm(r) * np.linalg.norm(polished.lam - found.lam)
-                 + np.linalg.norm(mu) * (found.error_norm + polished.constraint_violation)
-                 + reference.smoothing * paper.T)
+    tolerance = _first_order_gap(paper, found, polished, reference.smoothing)
     assert abs(polished.length - found.length) <= tolerance
 
     # the optimizer from the same nine starts counts each where it ended, never where it aimed
