@@ -58,7 +58,11 @@ class Tried:
     counted: bool = False
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        """JSON-ready; a non-finite score (a diverged plan: its status says so) is None."""
+        data = dataclasses.asdict(self)
+        if data["score"] is not None and not math.isfinite(data["score"]):
+            data["score"] = None
+        return data
 
 
 def score(result: PlanResult) -> float:

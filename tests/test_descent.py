@@ -39,7 +39,7 @@ from gljmpa.models.mjcf_example import model_path
 from gljmpa.models.mjcf_robot import MJCFRobot
 from gljmpa.models.src_ik import branch_of, ik_solutions, nearest_lift
 from gljmpa.planner import PlanOptions, Status, plan, plan_flow
-from gljmpa.planner.multistart import Start, plan_best
+from gljmpa.planner.multistart import Start, Tried, plan_best
 from gljmpa.planner.optimal import ObjectiveFunctions, optimize
 from gljmpa.planner.tableau import DOP853
 
@@ -557,6 +557,13 @@ def test_search_without_a_plan_in_the_target_says_so(sides):
     assert with_branch(robot, plain, "up, ends down", None).status is Status.CONVERGED
     with pytest.raises(ValueError, match="target branch needs branch_of"):
         plan_best(_python_loop, sides, "JP", PlanOptions(), starts, target="up")
+
+
+def test_a_diverged_starts_score_is_null_in_the_json():
+    record = Tried("far", 3.0, "diverged", math.nan, None, "up").to_dict()
+    assert record["score"] is None and record["status"] == "diverged"
+    json.dumps(record, allow_nan=False)
+    assert Tried("near", 1.0, "converged", 2.5, "up", "up", True).to_dict()["score"] == 2.5
 
 
 # -- end branches and branch and bound ----------------------------------------------------------
