@@ -722,6 +722,9 @@ def test_branch_search_keeps_the_shortest_plan_that_ends_in_the_branch(paper):
 
 
 def test_elbow_down_start_ends_elbow_down(paper):
+    # one start, the nearest lift's straight line (2.0 from x0): its plan ends in elbow-down
+    # also from λ0 perturbed by 1e-9 and 1e-7 relative (checked when this test was written),
+    # so not by the grace of round-off; the far windings' are not asserted anywhere
     starts = end_branch_starts(paper, "elbow-down", windings=0)
     assert [s.label for s in starts] == ["elbow-down"]
     (start,) = starts

@@ -114,7 +114,9 @@ def test_descent_rows(descent_study):
             assert row["start"]
             assert float(row["length"]) <= nearest_up[row["weighting_name"]]
     lam = [json.loads(r["lambda"]) for r in rows if r["guess"] == "paper"]
-    # from the paper's λ0 both inverses reach one local minimum of the length
+    # from the paper's λ0 both inverses reach one local minimum of the length: their λ differ
+    # by ~1e-6 relative, as much as a 1e-7 relative perturbation of λ0 moves either (the
+    # length is nearly flat along re-timings), 1000 × inside the bound, on any CPU
     assert np.linalg.norm(np.subtract(*lam)) < 1e-3 * np.linalg.norm(lam[0])
 
 
