@@ -9,7 +9,7 @@
     target = [0.0, 0.6, 0.0] # the output y_d
     horizon = 20.0           # T [s]
     gamma = 0.5              # the iteration's step γ (13) by default (the paper's: 0.02)
-    timestep = 0.00025       # the MuJoCo replay's time step by default (1e-3)
+    timestep = 0.00025       # the MuJoCo replay's time step by default (1e-3); plans keep it
 
 Every key is optional; an option given on the command line wins. Without a target there is
 nothing to plan. The initial guess is the paper's pattern for every input, u_i = 0.04 sin ωt.
@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from gljmpa.planner.basis import FourierBasis
+from gljmpa.planner.input_file import MissingInputFile, read_text
 from gljmpa.planner.problem import MAX_COEFFICIENTS, PlanningProblem
 
 from .mjcf_robot import MJCFRobot
@@ -31,8 +32,6 @@ from .mjcf_robot import MJCFRobot
 #: Shipped robots by name (``--model NAME``): their MJCF files in this folder.
 SHIPPED = {"src": "src_robot.xml", "ssrms": "ssrms_robot.xml"}
 _KEYS = {"name", "ee_site", "momentum", "x0", "target", "horizon", "gamma", "timestep"}
-#: Bytes an example file may have at most.
-MAX_EXAMPLE_BYTES = 64_000
 
 
 def model_path(model: str) -> Path:
@@ -46,13 +45,13 @@ def read_example(path: Path) -> dict:
     """The example beside the MJCF ``path`` ({} when there is none); ValueError naming a bad
     key, a wrong type or a malformed file."""
     example = path.with_name(path.stem + ".example.toml")
-    if not example.is_file():
-        return {}
-    if example.stat().st_size > MAX_EXAMPLE_BYTES:
-        raise ValueError(f"{example}: larger than an example may be ({MAX_EXAMPLE_BYTES} bytes)")
     try:
-        data = tomllib.loads(example.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        text = read_text(example, "example")
+    except MissingInputFile:
+        return {}
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{example}: not valid TOML: {exc}") from None
     unknown = set(data) - _KEYS
     if unknown:
@@ -87,7 +86,8 @@ def mjcf_problem(model: str, *, x0=None, target=None, momentum=None, horizon=Non
     example = read_example(path)
     ee, name = ee_site or example.get("ee_site", "ee"), example.get("name", path.stem)
     momentum = momentum if momentum is not None else example.get("momentum")
-    robot = MJCFRobot.from_file(path, ee_site=ee, momentum=momentum, name=name)
+    robot = MJCFRobot.from_file(path, ee_site=ee, momentum=momentum, name=name,
+                                replay_timestep=example.get("timestep"))
     system = robot.system
     target = target if target is not None else example.get("target")
     if target is None:

@@ -2,9 +2,10 @@
 
 MuJoCo parses the MJCF (:mod:`gljmpa.models.mjcf_tree`); gljmpa computes the reduced model
 ẋ = M#(x) a + W(x) u, y = k(x) from the tree (:mod:`gljmpa.models.floating_kinematics`). The
-robot is described by the MJCF's text (so a saved plan carries its robot whole), the end
-effector's site and the momentum a (planar: the angular momentum a3 about the centre of mass,
-about the world's z axis; spatial: L, three numbers, world frame).
+robot is described by the MJCF's text and the asset files it uses (so a saved plan carries its
+robot whole: :mod:`gljmpa.models.mjcf_files`), the end effector's site, the momentum a (planar:
+the angular momentum a3 about the centre of mass, about the world's z axis; spatial: L, three
+numbers, world frame) and the MuJoCo replay's time step its example recommends.
 
 State and output: planar x = (φ, θ), y = (φ, x_e, y_e), the end effector in the base frame;
 spatial x = (q, θ), q the base's unit quaternion (w, x, y, z), y = (rotation vector of q,
@@ -13,31 +14,30 @@ end effector in the base frame).
 
 from __future__ import annotations
 
+import base64
+import binascii
 import functools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
+from gljmpa.planner.input_file import LIMITS, MissingInputFile
 from gljmpa.planner.system import ControlAffineSystem
 
 from . import floating_kinematics as fk
+from .mjcf_files import (
+    MAX_XML_CHARS,
+    check_asset_name,
+    model_from_string,
+    read_mjcf,
+    spec_from_string,
+)
 from .mjcf_tree import Tree, tree_from_model
 from .planar_codegen import planar_module
 from .reach import reach
 from .robot import RobotModel, register
-
-#: MJCF text a model may have at most (a saved plan stores it).
-MAX_XML_CHARS = 2_000_000
-
-
-def _compile(xml: str):
-    import mujoco
-
-    try:
-        return mujoco.MjModel.from_xml_string(xml)
-    except ValueError as exc:
-        raise ValueError(f"MuJoCo rejected the MJCF: {' '.join(str(exc).split())}") from None
 
 
 @register
@@ -59,11 +59,28 @@ class MJCFRobot(RobotModel):
     ee_site: str = "ee"
     momentum: tuple | None = None  # None: zero, of the base's size
     name: str = "MJCF robot"
+    assets: Mapping[str, bytes] | None = None  # the files the MJCF names, by name (read_mjcf)
+    replay_timestep: float | None = None  # MuJoCo replay step its example sets [s], > 0
 
     def __post_init__(self) -> None:
         if not isinstance(self.xml, str) or len(self.xml) > MAX_XML_CHARS:
             raise ValueError(f"the MJCF must be text of at most {MAX_XML_CHARS} characters")
-        tree = tree_from_model(_compile(self.xml), self.ee_site)
+        assets = dict(self.assets or {})
+        for key, value in assets.items():
+            check_asset_name(key)
+            if not isinstance(value, bytes):
+                raise ValueError(f"the MJCF asset {key!r} must be bytes")
+        if sum(len(v) for v in assets.values()) > LIMITS["MJCF asset"]:
+            raise ValueError(f"an MJCF's assets have at most {LIMITS['MJCF asset']} bytes "
+                             "together")
+        if self.replay_timestep is not None and not (
+                isinstance(self.replay_timestep, int | float)
+                and not isinstance(self.replay_timestep, bool)
+                and math.isfinite(self.replay_timestep) and self.replay_timestep > 0):
+            raise ValueError(f"a robot's replay time step must be a positive number of "
+                             f"seconds, got {self.replay_timestep!r}")
+        object.__setattr__(self, "assets", assets)
+        tree = tree_from_model(model_from_string(self.xml, self.assets), self.ee_site)
         size = 1 if tree.kind == "planar" else 3
         given = (0.0,) * size if self.momentum is None else self.momentum
         momentum = tuple(np.atleast_1d(np.asarray(given, dtype=float)).tolist())
@@ -83,19 +100,17 @@ class MJCFRobot(RobotModel):
 
     @classmethod
     def from_file(cls, path, **kwargs) -> MJCFRobot:
-        """The robot of the MJCF file ``path`` (ValueError if missing, unreadable, too big)."""
+        """The robot of the MJCF file ``path``, its includes and assets read from its folder
+        (:func:`~gljmpa.models.mjcf_files.read_mjcf`; ValueError if missing, not a regular
+        file, too big, or naming a file outside its folder)."""
         from pathlib import Path
 
         path = Path(path)
         try:
-            if path.stat().st_size > MAX_XML_CHARS * 4:
-                raise ValueError(f"{path}: larger than an MJCF model may be")
-            xml = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
+            xml, assets = read_mjcf(path)
+        except MissingInputFile:
             raise ValueError(f"no MJCF file {path}") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ValueError(f"cannot read the MJCF file {path}: {exc}") from None
-        return cls(xml=xml, **{"name": path.stem, **kwargs})
+        return cls(xml=xml, assets=assets, **{"name": path.stem, **kwargs})
 
     @functools.cached_property
     def system(self) -> ControlAffineSystem:
@@ -144,14 +159,28 @@ class MJCFRobot(RobotModel):
         return f"momentum {', '.join(f'{v:g}' for v in self.momentum)}"
 
     def to_dict(self) -> dict:
-        return {"kind": self.kind, "xml": self.xml, "ee_site": self.ee_site,
+        data = {"kind": self.kind, "xml": self.xml, "ee_site": self.ee_site,
                 "momentum": list(self.momentum), "name": self.name}
+        if self.assets:
+            data["assets"] = {k: base64.b64encode(v).decode("ascii")
+                              for k, v in self.assets.items()}
+        if self.replay_timestep is not None:
+            data["replay_timestep"] = self.replay_timestep
+        return data
 
     @classmethod
     def from_dict(cls, data: dict) -> MJCFRobot:
         try:
+            assets = data.get("assets", {})
+            if not isinstance(assets, dict) or not all(isinstance(v, str)
+                                                       for v in assets.values()):
+                raise ValueError("its assets must be a JSON object of base64 texts")
             return cls(xml=data["xml"], ee_site=data["ee_site"], momentum=data["momentum"],
-                       name=data.get("name", "MJCF robot"))
+                       name=data.get("name", "MJCF robot"),
+                       assets={k: base64.b64decode(v, validate=True) for k, v in assets.items()},
+                       replay_timestep=data.get("replay_timestep"))
+        except binascii.Error as exc:
+            raise ValueError(f"an MJCF robot's asset is not base64: {exc}") from None
         except (KeyError, TypeError) as exc:
             raise ValueError(f"incomplete MJCF robot description: {exc!r}") from None
 
@@ -173,7 +202,7 @@ class MJCFRobot(RobotModel):
         if integrator not in INTEGRATORS:
             raise ValueError(f"unknown MuJoCo integrator {integrator!r}; choose one of "
                              f"{', '.join(INTEGRATORS)}")
-        spec = mujoco.MjSpec.from_string(self.xml)
+        spec = spec_from_string(self.xml, self.assets)
         spec.option.timestep = float(timestep)
         spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
         driven = {a.target for a in spec.actuators}

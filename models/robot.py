@@ -117,9 +117,12 @@ class RobotModel(abc.ABC):
         rejects it)."""
         import mujoco
 
+        from .mjcf_files import check_self_contained
+
+        text = self.mjcf(target=target, timestep=timestep, integrator=integrator)
+        check_self_contained(text, {})  # nothing from disk: MuJoCo would read the current folder
         try:
-            return mujoco.MjSpec.from_string(
-                self.mjcf(target=target, timestep=timestep, integrator=integrator))
+            return mujoco.MjSpec.from_string(text)
         except ValueError as exc:
             raise ValueError(f"MuJoCo rejected the model of the {self.system.name}: {exc}"
                              ) from None

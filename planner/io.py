@@ -8,15 +8,19 @@ before loading, and each numeric member's type and shape checked by its reader.
 
 from __future__ import annotations
 
+import io
 import json
+import math
 import os
 import zipfile
+import zlib
 from collections.abc import Collection
 from pathlib import Path
 
 import numpy as np
 
 from .atomic import atomic_write
+from .input_file import MissingInputFile, read_input
 from .result import PlanResult
 
 #: Format tag stored in every plan archive; bumped when the layout changes.
@@ -59,46 +63,89 @@ def read_archive(path: str | os.PathLike, kind: str, fmt: str, members: Collecti
                  max_mib: float = MAX_ARCHIVE_MIB) -> dict:
     """The arrays of a gljmpa NPZ archive of the given ``kind`` and format tag.
 
+    The file is read through :func:`~gljmpa.planner.input_file.read_input` (a regular file of
+    at most about ``max_mib`` MiB); each member's ``.npy`` header is read before its data, and
+    its declared shape and dtype checked against the member's size in the archive, which
+    bounds what is decompressed: nothing is allocated that the limit does not allow.
+
     Raises
     ------
     FileNotFoundError
         No file at ``path``.
     ValueError
-        Not an NPZ archive, corrupt or truncated, members the format does not name, a total
-        declared size above ``max_mib`` MiB, or not a gljmpa ``kind`` file.
+        Not a regular file, not an NPZ archive, corrupt or truncated, members the format does
+        not name or that are not plain arrays, a total declared size above ``max_mib`` MiB, or
+        not a gljmpa ``kind`` file.
     """
-    path = Path(path)
     where = f"{kind} file {str(path)!r}"
-    if not path.is_file():
-        raise FileNotFoundError(f"{where} does not exist")
-    if not zipfile.is_zipfile(path):
-        with open(path, "rb") as fh:
-            zipped = fh.read(4) == b"PK\x03\x04"  # a zip's start, its directory missing
-        raise ValueError(f"{where} is corrupt or truncated" if zipped else
+    hint = " (--max-archive-mib raises it)"
+    try:
+        raw = read_input(path, kind, limit=_file_limit(max_mib), hint=hint)
+    except MissingInputFile:
+        raise FileNotFoundError(f"{where} does not exist") from None
+    if not zipfile.is_zipfile(io.BytesIO(raw)):
+        raise ValueError(f"{where} is corrupt or truncated" if raw[:4] == b"PK\x03\x04" else
                          f"{where} is not a gljmpa {kind} file (not an NPZ archive)")
     try:
-        with zipfile.ZipFile(path) as archive:
+        with zipfile.ZipFile(io.BytesIO(raw)) as archive:
             infos = archive.infolist()
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
-        raise ValueError(f"{where} is corrupt or truncated: {exc}") from None
-    names = [info.filename.removesuffix(".npy") for info in infos]
-    unknown = sorted(set(names) - set(members))
-    if unknown:
-        raise ValueError(f"{where} has members a gljmpa {kind} file does not have: "
-                         f"{', '.join(unknown[:5])}{' …' if len(unknown) > 5 else ''}")
-    declared = sum(info.file_size for info in infos)
-    if declared > max_mib * 2**20:
-        raise ValueError(f"{where} declares {declared / 2**20:.0f} MiB of data, above the limit "
-                         f"of {max_mib:g} MiB (--max-archive-mib raises it)")
-    try:
-        with np.load(path, allow_pickle=False) as archive:
+            names = [info.filename.removesuffix(".npy") for info in infos]
+            unknown = sorted(set(names) - set(members))
+            if unknown:
+                raise ValueError(f"{where} has members a gljmpa {kind} file does not have: "
+                                 f"{', '.join(unknown[:5])}{' …' if len(unknown) > 5 else ''}")
+            declared = sum(info.file_size for info in infos)
+            if declared > max_mib * 2**20:
+                raise ValueError(f"{where} declares {declared / 2**20:.0f} MiB of data, above "
+                                 f"the limit of {max_mib:g} MiB{hint}")
+            for info in infos:
+                _check_member(archive, info, where)
+        with np.load(io.BytesIO(raw), allow_pickle=False) as archive:
             data = {key: archive[key] for key in archive.files}
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+    except (zipfile.BadZipFile, OSError, EOFError, zlib.error) as exc:
+        raise ValueError(f"{where} is corrupt or truncated: {exc}") from None
+    except ValueError as exc:
+        if str(exc).startswith(where):
+            raise
         raise ValueError(f"{where} is corrupt or truncated: {exc}") from None
     if str(data.get("format", "")) != fmt:
         raise ValueError(f"{str(path)!r} is not a gljmpa {kind} file (format "
                          f"{str(data.get('format', 'missing'))!r}, expected {fmt!r})")
     return data
+
+
+def _file_limit(max_mib: float) -> int:
+    """Bytes an archive of at most ``max_mib`` MiB of members may have: deflate adds at most
+    5 bytes per 16 KiB block, a zip's headers some hundred bytes per member."""
+    data = max_mib * 2**20
+    return int(data + data / 2**14 * 5 + 2**16)
+
+
+def _check_member(archive: zipfile.ZipFile, info: zipfile.ZipInfo, where: str) -> None:
+    """ValueError unless member ``info`` is an ``.npy`` array of plain numbers or text whose
+    header declares exactly the member's size (read from the header alone)."""
+    name = info.filename.removesuffix(".npy")
+    with archive.open(info) as fh:
+        try:
+            version = np.lib.format.read_magic(fh)
+            read_header = {(1, 0): np.lib.format.read_array_header_1_0,
+                           (2, 0): np.lib.format.read_array_header_2_0}.get(version)
+            if read_header is None:
+                raise ValueError(f"{where}: member {name} is an .npy of version {version}, "
+                                 "which gljmpa does not write")
+            shape, _, dtype = read_header(fh)
+        except ValueError as exc:
+            if str(exc).startswith(where):
+                raise
+            raise ValueError(f"{where}: member {name} is not an array ({exc})") from None
+        header = fh.tell()
+    if dtype.hasobject or dtype.fields is not None or dtype.subdtype is not None or (
+            dtype.kind not in "biufcUS"):
+        raise ValueError(f"{where}: member {name} holds {dtype}, not plain numbers or text")
+    nbytes = math.prod(shape) * dtype.itemsize
+    if header + nbytes != info.file_size:
+        raise ValueError(f"{where}: member {name} declares shape {shape} of {dtype} "
+                         f"({nbytes:,} bytes), but holds {info.file_size - header:,} bytes")
 
 
 def real_array(data: dict, key: str, where: str, *, ndim: int) -> np.ndarray:
@@ -123,6 +170,9 @@ def json_header(data: dict, key: str, where: str) -> dict:
         value = json.loads(str(data[key]))
     except json.JSONDecodeError as exc:
         raise ValueError(f"{where} has a malformed {key} header: {exc}") from None
+    except RecursionError:
+        raise ValueError(f"{where} has a malformed {key} header: JSON nested too deeply"
+                         ) from None
     if not isinstance(value, dict):
         raise ValueError(f"{where} has a malformed {key} header: a JSON "
                          f"{type(value).__name__}, not an object")

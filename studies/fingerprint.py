@@ -15,6 +15,7 @@ import json
 from pathlib import Path
 
 from gljmpa.planner.atomic import write_json
+from gljmpa.planner.input_file import read_input
 
 from .spec import StudySpec
 
@@ -73,9 +74,9 @@ def check_folder(spec: StudySpec, out: Path, *, add: bool = False) -> None:
         write_json(path, {"studies": [mine]})
         return
     try:
-        recorded = json.loads(path.read_text(encoding="utf-8"))["studies"]
+        recorded = json.loads(read_input(path, "study fingerprint"))["studies"]
         assert isinstance(recorded, list) and all(isinstance(s, dict) for s in recorded)
-    except (OSError, ValueError, KeyError, TypeError, AssertionError):
+    except (OSError, ValueError, KeyError, TypeError, AssertionError, RecursionError):
         raise StudyFolderError(f"{str(path)!r} is not a study fingerprint written by gljmpa; "
                                "use another --out") from None
     if mine in recorded:

@@ -87,6 +87,7 @@ from pathlib import Path
 
 from gljmpa.models.paper_values import A3, HARMONICS, X0
 from gljmpa.models.paper_values import T as PAPER_T
+from gljmpa.planner.input_file import InputFileError, MissingInputFile, read_input
 from gljmpa.planner.names import MAX_COEFFICIENTS, OBJECTIVES, TABLE_I
 from gljmpa.planner.options import PlanOptions
 
@@ -796,20 +797,21 @@ def load_study(path: str | Path) -> StudySpec:
     Raises
     ------
     StudyFileError
-        The file does not exist or cannot be read as UTF-8, or :func:`parse_study` rejects it.
+        The file does not exist, is not a regular file, is larger than a study may be
+        (:data:`~gljmpa.planner.input_file.LIMITS`), cannot be read as UTF-8, or
+        :func:`parse_study` rejects it.
     """
     path = Path(path)
     try:
-        text = path.read_bytes().decode("utf-8")
-    except FileNotFoundError:
+        data = read_input(path, "study")
+    except MissingInputFile:
         raise StudyFileError(str(path), None, "study file not found") from None
-    except IsADirectoryError:
-        raise StudyFileError(str(path), None, "is a directory, not a study file") from None
+    except InputFileError as exc:
+        raise StudyFileError(str(path), None, exc.reason) from None
+    try:
+        text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise StudyFileError(str(path), None, f"not UTF-8 text ({exc.reason} at byte "
                              f"{exc.start})") from None
-    except OSError as exc:
-        raise StudyFileError(str(path), None, f"cannot read the study file: "
-                             f"{exc.strerror}") from None
     return parse_study(text, source=str(path))
 
