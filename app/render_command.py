@@ -78,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
     show = not args.quiet
     pairs = _replays_from_files(args) if args.replay else None
     plans = plans_from_files(args) if pairs is None and args.plan else None
-    replay_options = replay_options_from_args(args)
+    replay_options = replay_options_from_args(args, plans)
     if pairs is not None:
         durations = [float(rp.t[-1]) for rp, _ in pairs]
     else:

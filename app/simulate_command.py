@@ -91,13 +91,18 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
                    help="largest plan or replay file read, uncompressed [MiB] (default 512)")
 
 
-def replay_options_from_args(args: argparse.Namespace):
+def replay_options_from_args(args: argparse.Namespace, plans=None):
+    """The replay's options; its time step: --timestep, else the --model robot's example's,
+    else the one the ``plans``' robots carry, else 1 ms."""
     from gljmpa.validation.replay import ReplayOptions
+    from gljmpa.validation.replay_options import robot_timestep
 
     from .arguments import example_value
 
     timestep = args.timestep if args.timestep is not None else example_value(args, "timestep")
-    return ReplayOptions(timestep=0.001 if timestep is None else timestep,
+    if timestep is None and plans:
+        timestep = robot_timestep([p.problem.system.model for p in plans])
+    return ReplayOptions(timestep=ReplayOptions.timestep if timestep is None else timestep,
                          integrator=args.mj_integrator, a1=args.a1,
                          a2=args.a2, kp=args.kp, kd=args.kd, max_steps=args.max_replay_steps,
                          mode=args.replay_mode, torque_limit=args.torque_limit)
@@ -182,6 +187,8 @@ def _run(args: argparse.Namespace, figures: FigureWriter) -> int:
     if not args.target_tol > 0:
         raise ValueError(f"--target-tol must be > 0, got {args.target_tol:g}")
     plans = plans_from_files(args) if args.plan else None
+    if plans:
+        options = replay_options_from_args(args, plans)  # the time step the plans carry
     problem = plan_options = None
     if plans is None:
         problem, plan_options = problem_from_args(args), options_from_args(args)

@@ -79,3 +79,14 @@ class ReplayOptions:
             raise ValueError(f"the horizon T = {T:g} s is not a whole number of recording "
                              f"intervals of {self.record_interval:g} s")
         return steps
+
+
+def robot_timestep(robots) -> float | None:
+    """The MuJoCo time step the ``robots`` recommend for a replay (a plan's robot carries its
+    example's ``timestep``: :class:`~gljmpa.models.mjcf_robot.MJCFRobot`), None when none
+    does; ValueError when they recommend different ones."""
+    steps = {getattr(robot, "replay_timestep", None) for robot in robots} - {None}
+    if len(steps) > 1:
+        raise ValueError(f"the plans' robots are replayed at different MuJoCo time steps "
+                         f"({', '.join(f'{h:g} s' for h in sorted(steps))}); give --timestep")
+    return steps.pop() if steps else None
