@@ -103,7 +103,7 @@ def test_a_missing_site_is_named():
 
 
 def test_malformed_and_missing_files(tmp_path):
-    with pytest.raises(ValueError, match="MuJoCo rejected the MJCF"):
+    with pytest.raises(ValueError, match="the MJCF is not well-formed XML"):
         MJCFRobot(xml="<mujoco><worldbody><body>", momentum=0.0)
     with pytest.raises(ValueError, match="no MJCF file"):
         MJCFRobot.from_file(tmp_path / "absent.xml")
