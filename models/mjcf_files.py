@@ -42,11 +42,11 @@ _PATH_OPTIONS = ("meshdir", "texturedir", "assetdir", "strippath")
 
 def _parse(text: str, where: str) -> ET.Element:
     if "<!DOCTYPE" in text or "<!ENTITY" in text:
-        raise ValueError(f"{where}: an MJCF with a DOCTYPE or entities is not read")
+        raise ValueError(f"{where} has a DOCTYPE or entities, which gljmpa does not read")
     try:
         return ET.fromstring(text)
     except ET.ParseError as exc:
-        raise ValueError(f"{where}: not well-formed XML ({exc})") from None
+        raise ValueError(f"{where} is not well-formed XML ({exc})") from None
 
 
 def _references(root: ET.Element, where: str):
