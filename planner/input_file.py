@@ -114,8 +114,11 @@ def read_input(path: str | os.PathLike, kind: str, *, limit: int | None = None,
 
 
 def _too_large(size: int | None, kind: str, limit: int) -> str:
-    has = size_text(size) if size is not None else "grew while read"
-    return f"{has}, above the limit of {size_text(limit)} for {kind} files"
+    """``size`` None: the file had more to read than its ``st_size`` said (a file of /proc,
+    one growing)."""
+    if size is None:
+        return f"more than the limit of {size_text(limit)} for {kind} files"
+    return f"{size_text(size)}, above the limit of {size_text(limit)} for {kind} files"
 
 
 def read_text(path: str | os.PathLike, kind: str, *, limit: int | None = None) -> str:

@@ -162,6 +162,17 @@ def test_a_model_that_is_no_regular_file_or_too_large_is_refused_at_once(tmp_pat
     assert time.monotonic() - start < 60
 
 
+def test_the_reader_reads_at_most_one_byte_past_its_limit_whatever_st_size_says():
+    """/proc/self/maps is a regular file whose st_size is 0 and whose text is longer than 16
+    bytes: refused at the limit, not trusted to be empty; within the limit, read whole."""
+    from gljmpa.planner.input_file import read_input
+
+    assert os.stat("/proc/self/maps").st_size == 0
+    with pytest.raises(ValueError, match="more than the limit of 16 bytes for MJCF files"):
+        read_input("/proc/self/maps", "MJCF", limit=16)
+    assert len(read_input("/proc/self/cmdline", "MJCF", limit=2**20)) > 0
+
+
 def test_a_study_that_is_a_device_is_refused(tmp_path):
     done = cli("study", "/dev/zero", "--out", str(tmp_path / "out"), cwd=tmp_path, timeout=120)
     assert done.returncode == 2, done.stderr[-2000:]
