@@ -150,6 +150,9 @@ def read_mjcf(path: str | os.PathLike) -> tuple[str, dict[str, bytes]]:
     path = Path(path)
     text = read_text(path, "MJCF")
     where = f"MJCF file {str(path)!r}"
+    if len(text) > MAX_XML_CHARS:
+        raise ValueError(f"{where} has {len(text):,} characters, above the limit of "
+                         f"{MAX_XML_CHARS:,} for an MJCF")
     root = _parse(text, where)
     if not list(_references(root, where)):
         return text, {}
@@ -186,9 +189,9 @@ def read_mjcf(path: str | os.PathLike) -> tuple[str, dict[str, bytes]]:
 def check_asset_name(name) -> None:
     """ValueError unless ``name`` is a plain relative path (``meshes/arm.stl``): what
     :func:`read_mjcf` names an asset."""
-    if not (isinstance(name, str) and name and not name.startswith(("/", "~"))
-            and "\\" not in name and "\0" not in name
-            and posixpath.normpath(name) == name and not name.startswith("..")):
+    if not (isinstance(name, str) and name and name == name.strip()
+            and not name.startswith(("/", "~", "..")) and "\\" not in name
+            and all(c >= " " for c in name) and posixpath.normpath(name) == name):
         raise ValueError(f"an MJCF asset must be named by a plain relative path, got {name!r}")
 
 

@@ -21,7 +21,7 @@ import stat
 
 #: Bytes a file of each kind may have at most (archives: their reader's ``max_mib``).
 LIMITS = {
-    "MJCF": 8_000_000,  # a robot's MJCF, and each file it includes
+    "MJCF": 8_000_000,  # a robot's MJCF, and each file it includes (2e6 characters of UTF-8)
     "MJCF asset": 8_000_000,  # a mesh, texture or height field; also all of a model's, together
     "example": 64_000,  # ROBOT.example.toml
     "study": 4_000_000,  # a study's TOML

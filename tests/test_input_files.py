@@ -270,6 +270,23 @@ def test_a_plan_file_naming_a_file_outside_it_is_refused_unopened(mjcf_plan, tmp
     assert not (tmp_path / "out").exists()
 
 
+def test_a_plan_file_carrying_an_asset_named_by_an_outside_path_is_refused(mjcf_plan, tmp_path,
+                                                                           capsys):
+    """The mesh's stored name turned into the sentinel's absolute path, in the MJCF and in the
+    assets: refused by the name, the sentinel never opened."""
+    outside = Sentinel(tmp_path / "secret.obj")
+    with np.load(mjcf_plan, allow_pickle=False) as archive:
+        problem = json.loads(str(archive["problem"]))
+    model = problem["model"]
+    model["xml"] = model["xml"].replace("meshes/tet.obj", str(outside.path))
+    model["assets"] = {str(outside.path): model["assets"].pop("meshes/tet.obj")}
+    bad = rewrite(mjcf_plan, tmp_path / "plan_GLJI_AB.npz", problem=np.array(json.dumps(problem)))
+    code = main(["simulate", "--plan", str(bad), "--out", str(tmp_path / "out"), "--quiet"])
+    err = one_error_line(capsys.readouterr().err)
+    assert code == 2 and "an MJCF asset must be named by a plain relative path" in err, err
+    assert not outside.was_opened()
+
+
 # -- plan archives -------------------------------------------------------------------------------
 
 
