@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gljmpa.planner.input_file import LIMITS, MissingInputFile
+from gljmpa.planner.input_file import LIMITS, MissingInputFile, size_text
 from gljmpa.planner.system import ControlAffineSystem
 
 from . import floating_kinematics as fk
@@ -71,8 +71,8 @@ class MJCFRobot(RobotModel):
             if not isinstance(value, bytes):
                 raise ValueError(f"the MJCF asset {key!r} must be bytes")
         if sum(len(v) for v in assets.values()) > LIMITS["MJCF asset"]:
-            raise ValueError(f"an MJCF's assets have at most {LIMITS['MJCF asset']} bytes "
-                             "together")
+            raise ValueError(f"an MJCF's assets may have at most "
+                             f"{size_text(LIMITS['MJCF asset'])} together")
         if self.replay_timestep is not None and not (
                 isinstance(self.replay_timestep, int | float)
                 and not isinstance(self.replay_timestep, bool)
@@ -174,7 +174,7 @@ class MJCFRobot(RobotModel):
             assets = data.get("assets", {})
             if not isinstance(assets, dict) or not all(isinstance(v, str)
                                                        for v in assets.values()):
-                raise ValueError("its assets must be a JSON object of base64 texts")
+                raise ValueError("an MJCF robot's assets must be a JSON object of base64 texts")
             return cls(xml=data["xml"], ee_site=data["ee_site"], momentum=data["momentum"],
                        name=data.get("name", "MJCF robot"),
                        assets={k: base64.b64decode(v, validate=True) for k, v in assets.items()},
