@@ -4,11 +4,31 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 
 from gljmpa.models import paper_values as paper
 from gljmpa.models.names import WINDINGS, check_windings
 from gljmpa.planner.names import INTEGRATORS, MAX_COEFFICIENTS, OBJECTIVES, TABLE_I
 from gljmpa.planner.options import PlanOptions
+
+#: What a negative number looks like, in every way ``float`` reads one: ``-1``, ``-.5``,
+#: ``-1e-4``, ``-1E+3``, ``-inf``, ``-nan``. argparse's own pattern, ``^-\d+$|^-\d*\.\d+$``,
+#: takes ``-1e-4`` for an option, so that the value never reached the option's check.
+NEGATIVE_NUMBER = re.compile(
+    r"^-(?:(?:\d+\.?\d*|\.\d+)(?:e[+-]?\d+)?|inf(?:inity)?|nan)$", re.IGNORECASE)
+
+
+class Parser(argparse.ArgumentParser):
+    """The command line's parser (its subcommands' too): a negative number, however written,
+    is a value; an error is one line, like every other error of gljmpa."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_NUMBER
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())} "
+                     f"(see {self.prog} --help)\n")
 
 
 def inverses(value: str) -> list[str]:
@@ -107,6 +127,7 @@ def add_problem_arguments(parser: argparse.ArgumentParser, *, descent: bool = Tr
                    help="inverses planned in parallel threads (default: one per core)")
     if descent:
         add_descent_arguments(parser)
+    parser.set_defaults(check=check_problem_arguments)
 
 
 def add_descent_arguments(parser: argparse.ArgumentParser) -> None:
@@ -140,7 +161,7 @@ def problem_from_args(args: argparse.Namespace):
     """The problem the options describe: the paper's (the SRC's model (17)) or, with
     ``--model``, the example of the robot of that MJCF with the options given instead. The
     command's inverses are fitted to its system (:func:`fit_inverses`)."""
-    _check_windings_use(args)
+    check_problem_arguments(args)
     if getattr(args, "model", None) is not None:
         from gljmpa.models.mjcf_example import mjcf_problem
 
@@ -160,18 +181,40 @@ def problem_from_args(args: argparse.Namespace):
         return _checked_end_branch(args, problem)
     from gljmpa.models import paper_problem
 
-    for option, value in (("--ee-site", args.ee_site), ("--momentum", args.momentum)):
-        if value is not None:
-            raise ValueError(f"{option} applies to --model robots (the SRC's momentum is --a3)")
-    for option, value in (("--target", args.target), ("--x0", args.x0)):
-        if value is not None and len(value) != 3:
-            raise ValueError(f"{option} takes 3 numbers for the SRC robot, got {len(value)}")
     problem = paper_problem(a3=args.a3, T=paper.T if args.horizon is None else args.horizon,
                             x0=paper.X0 if args.x0 is None else args.x0,
                             y_d=paper.Y_D if args.target is None else args.target,
                             harmonics=args.harmonics, orthonormal=args.orthonormal,
                             max_coefficients=args.max_coefficients)
     return _checked_end_branch(args, problem)
+
+
+def check_problem_arguments(args: argparse.Namespace) -> None:
+    """The checks of the problem's and the iteration's options that need no robot model: the
+    command line runs them before the command starts, so that bad input is refused at once,
+    before numba, scipy or MuJoCo are loaded. The iteration's options are checked by
+    :class:`PlanOptions` itself (with the paper's γ standing in for a ``--model`` example's,
+    which is checked where it is read)."""
+    _check_windings_use(args)
+    if args.harmonics < 0:
+        raise ValueError(f"--harmonics must be >= 0, got {args.harmonics}")
+    if args.horizon is not None and not args.horizon > 0:
+        raise ValueError(f"--horizon: the horizon T must be positive, got {args.horizon:g}")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    _plan_options(args, paper.GAMMA if args.gamma is None else args.gamma)
+    if getattr(args, "model", None) is None:
+        _check_src_arguments(args)
+
+
+def _check_src_arguments(args: argparse.Namespace) -> None:
+    """The options that the SRC robot (no ``--model``) does not take, or takes 3 numbers of."""
+    for option, value in (("--ee-site", args.ee_site), ("--momentum", args.momentum)):
+        if value is not None:
+            raise ValueError(f"{option} applies to --model robots (the SRC's momentum is --a3)")
+    for option, value in (("--target", args.target), ("--x0", args.x0)):
+        if value is not None and len(value) != 3:
+            raise ValueError(f"{option} takes 3 numbers for the SRC robot, got {len(value)}")
 
 
 def _check_windings_use(args: argparse.Namespace) -> None:
@@ -220,12 +263,16 @@ def fit_inverses(args: argparse.Namespace, system) -> None:
 
 def options_from_args(args: argparse.Namespace) -> PlanOptions:
     gamma = args.gamma if args.gamma is not None else example_value(args, "gamma")
+    return _plan_options(args, paper.GAMMA if gamma is None else gamma)
+
+
+def _plan_options(args: argparse.Namespace, gamma: float) -> PlanOptions:
+    """The iteration's options the command line gives, with ``gamma`` (validated)."""
     descent = {}
     if getattr(args, "descent_objective", None) is not None:
         descent = dict(objective=args.descent_objective, eta=args.eta,
                        objective_tol=args.objective_tol, max_descent=args.max_descent)
-    return PlanOptions(gamma=paper.GAMMA if gamma is None else gamma, tol=args.tol,
-                       max_iter=args.max_iter,
+    return PlanOptions(gamma=gamma, tol=args.tol, max_iter=args.max_iter,
                        integrator=args.integrator, steps=args.steps, max_steps=args.max_steps,
                        **descent)
 

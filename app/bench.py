@@ -223,8 +223,9 @@ def format_bench(result: dict) -> str:
 
 
 def run(args) -> int:
-    import json
     import sys
+
+    from gljmpa.planner import strict_json
 
     problem, options = problem_from_args(args), options_from_args(args)
 
@@ -235,7 +236,7 @@ def run(args) -> int:
     result = bench(problem, options, args.rows, repeats=args.repeats,
                    process_repeats=args.process_repeats, workers=args.workers, progress=say)
     if args.json:
-        json.dump(result, sys.stdout, indent=2, default=str)
+        strict_json.dump(result, sys.stdout, indent=2, default=str)
         sys.stdout.write("\n")
     else:
         print(format_bench(result))

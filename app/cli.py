@@ -6,7 +6,10 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+import warnings
+from pathlib import PurePath
 
+from gljmpa import __version__
 from gljmpa.planner.names import TABLE_I
 
 from . import (
@@ -18,6 +21,7 @@ from . import (
     simulate_command,
     study_command,
 )
+from .arguments import Parser
 
 #: Each module registers one subcommand with ``add_parser(subparsers)``.
 COMMANDS = (plan_command, simulate_command, render_command, bench, optimal_command,
@@ -25,12 +29,13 @@ COMMANDS = (plan_command, simulate_command, render_command, bench, optimal_comma
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="gljmpa",
         description="GLJMPA motion planning (Tchoń & Ratajczak) for the SRC space robot. "
                     "With no command, runs the paper's experiment and replays it in MuJoCo "
                     "(`gljmpa simulate`).")
-    sub = parser.add_subparsers(dest="command")
+    parser.add_argument("--version", action="version", version=f"gljmpa {__version__}")
+    sub = parser.add_subparsers(dest="command")  # the subcommands' parsers are Parsers too
     for command in COMMANDS:
         command.add_parser(sub)
     return parser
@@ -46,6 +51,36 @@ def _terminate(signum, frame) -> None:
 
 def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def warning_line(message, category, filename: str) -> str:
+    """A warning as the user sees it: one line, ``gljmpa: warning: …``, naming the warning's
+    kind and the package it came from (never a file path and a line of source)."""
+    text = " ".join(str(message).split()) or category.__name__
+    return f"gljmpa: warning: {text} ({category.__name__} in {_package(filename)})"
+
+
+def _package(filename: str) -> str:
+    """The installed package a source file belongs to (``numpy``, ``gljmpa``), else its name."""
+    parts = PurePath(filename).parts
+    for i in range(len(parts) - 2, -1, -1):
+        if parts[i] in ("site-packages", "dist-packages"):
+            return parts[i + 1].removesuffix(".py")
+    if "gljmpa" in parts or "gljmpa" in filename:
+        return "gljmpa"
+    return PurePath(filename).stem or "python"
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    stream = sys.stderr if file is None else file
+    try:
+        stream.write(warning_line(message, category, filename) + "\n")
+    except (OSError, ValueError, AttributeError):  # no stream, or a closed one
+        pass
+
+
+def _format_warning(message, category, filename, lineno, line=None) -> str:
+    return warning_line(message, category, filename) + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -64,7 +99,12 @@ def main(argv: list[str] | None = None) -> int:
         args.inverse_given = args.inverse is not None
         args.inverse = args.inverse or list(TABLE_I)
     previous = signal.signal(signal.SIGTERM, _terminate) if _main_thread() else None
+    shown = warnings.showwarning, warnings.formatwarning
+    warnings.showwarning, warnings.formatwarning = _show_warning, _format_warning
     try:
+        check = getattr(args, "check", None)
+        if check is not None:  # the options' own checks, before anything is imported or built
+            check(args)
         return args.func(args)
     except KeyboardInterrupt:
         print("gljmpa: interrupted; finished files are kept, partial ones removed",
@@ -78,6 +118,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"gljmpa: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     finally:
+        warnings.showwarning, warnings.formatwarning = shown
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
 

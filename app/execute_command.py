@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gljmpa.planner import strict_json
 from gljmpa.planner.atomic import write_json
 
 from .arguments import add_output_arguments, add_problem_arguments, finite, options_from_args
@@ -181,7 +182,7 @@ def run(args: argparse.Namespace) -> int:
                             for inverse, (_, pair, _) in first.items()}}
         manifest.add(write_json(out / "execution.json", data))
     if args.json:
-        json.dump({"runs": runs}, sys.stdout, indent=2)
+        strict_json.dump({"runs": runs}, sys.stdout, indent=2)
         sys.stdout.write("\n")
     else:
         print(_report(summary, args))

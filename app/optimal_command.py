@@ -12,12 +12,12 @@ distinct local minima, beside the GLJMPA lengths; ``--json`` prints the same as 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from gljmpa.planner import strict_json
 from gljmpa.planner.atomic import write_json
 from gljmpa.planner.names import OBJECTIVES, OPTIMIZERS
 
@@ -198,7 +198,7 @@ def run(args: argparse.Namespace) -> int:
     if args.out is not None:
         write_json(Path(args.out) / "optimal.json", data)
     if args.json:
-        json.dump(data, sys.stdout, indent=2)
+        strict_json.dump(data, sys.stdout, indent=2)
         sys.stdout.write("\n")
     else:
         print(optimal_table(problem, result, plans, branch_of))

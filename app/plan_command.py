@@ -6,10 +6,10 @@ import argparse
 import contextlib
 import dataclasses
 import functools
-import json
 import sys
 from pathlib import Path
 
+from gljmpa.planner import strict_json
 from gljmpa.planner.atomic import write_json
 
 from .arguments import (
@@ -21,7 +21,7 @@ from .arguments import (
 from .figure_sets import submit_paper_figures
 from .figure_workers import FigureWriter
 from .outputs import RunManifest, prepare_output_folder
-from .report import plan_report, summary
+from .report import plan_report, summary, wrote_line
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -144,10 +144,9 @@ def run(args: argparse.Namespace) -> int:
             if figures is not None:
                 manifest.add(*figures.finish())
     if args.json:
-        json.dump(data, sys.stdout, indent=2)
+        strict_json.dump(data, sys.stdout, indent=2)
         sys.stdout.write("\n")
     else:
         print(plan_report(problem, options, results))
-        print(f"wrote {out}/summary.json, plan_*.npz" +
-              ("" if args.no_figures else ", fig3..fig6 *.png") + ", manifest.json")
+        print(wrote_line(out, manifest.files))
     return 0 if all(r.converged for r in results) else 1

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import time
 
 from .arguments import (
@@ -14,6 +15,7 @@ from .arguments import (
 )
 from .figure_workers import FigureWriter
 from .outputs import RunManifest, prepare_output_folder
+from .report import counted
 from .simulate_command import (
     add_simulate_arguments,
     planned,
@@ -98,17 +100,21 @@ def run(args: argparse.Namespace) -> int:
     with RunManifest(out, "render") as manifest:
         if pairs is None:
             if plans is None:
-                with FigureWriter(1) as figures:  # the cores are the renderers'
+                with (contextlib.nullcontext() if args.no_figures
+                      else FigureWriter(1)) as figures:  # the cores are the renderers'
                     plans = planned(args, problem, plan_options, manifest,
                                     show_progress=show, figures=figures)
-                    manifest.add(*figures.finish())
+                    if figures is not None:
+                        manifest.add(*figures.finish())
             replays = replay_all(plans, replay_options, out, manifest, show=show)
             pairs = [(rp, p.problem) for rp, p in zip(replays, plans, strict=True)]
         started = time.perf_counter()
         items = [(problem.system.model.mujoco_model(target=problem.y_d), problem.system.model,
                   rp) for rp, problem in pairs]
-        bar = FractionProgress(f"render ({len(items)} replays, {options.workers or 'one per core'}"
-                               " renderer processes)", enabled=show)
+        renderers = ("one renderer process per core" if options.workers is None
+                     else counted(options.workers, "renderer process"))
+        bar = FractionProgress(f"render ({counted(len(items), 'replay')}, {renderers})",
+                               enabled=show)
         try:
             grid = len(items) > 1 and not args.no_grid
             manifest.add(*render_videos(items, out, options, grid=grid, progress=bar))

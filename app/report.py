@@ -14,6 +14,13 @@ _VALIDATION_COLUMNS = ("plan", "converged", "phi err T", "max |dphi|", "ee err T
                        "wall [s]")
 
 
+def counted(count: int, noun: str, plural: str | None = None) -> str:
+    """``1 replay``, ``2 replays``: a count with its noun in the number it takes."""
+    if count != 1:
+        noun = plural or noun + ("es" if noun.endswith("s") else "s")
+    return f"{count} {noun}"
+
+
 def text_table(columns, rows, *, left: int = 1,
                right: Callable[[int, str], bool] | None = None) -> str:
     """Columns padded to their widest cell, a rule under the header. The first ``left`` columns
@@ -88,6 +95,22 @@ def validation_table(metrics: list[dict]) -> str:
                  "angular_momentum_drift", "linear_momentum_drift")),
              f"{m['wall_time']:.2f}") for m in metrics]
     return text_table(_VALIDATION_COLUMNS, rows, left=2)
+
+
+def wrote_line(folder, files: list[str]) -> str:
+    """``wrote out/: summary.json, plan_{GLJI_AB,JP}.npz, …, manifest.json``: every file a run
+    committed (its manifest's list, in the order written, then the manifest), those of one
+    kind (``plan_*.npz``) in braces."""
+    groups: dict[tuple[str, str | None], list[str]] = {}
+    for name in [*files, "manifest.json"]:
+        head, sep, rest = name.partition("_")
+        stem, dot, suffix = rest.rpartition(".")
+        key = (head, suffix) if sep and dot and "/" not in name else (name, None)
+        groups.setdefault(key, []).append(stem)
+    names = [head if suffix is None else f"{head}_{stems[0]}.{suffix}" if len(stems) == 1
+             else f"{head}_{{{','.join(stems)}}}.{suffix}"
+             for (head, suffix), stems in groups.items()]
+    return f"wrote {folder}/: {', '.join(names)}"
 
 
 def summary(problem, options, results: list[PlanResult]) -> dict:

@@ -11,7 +11,7 @@ reports unconverged plans without failing on them.
 from __future__ import annotations
 
 import argparse
-import json
+import contextlib
 import sys
 from collections import Counter
 from dataclasses import dataclass
@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gljmpa.models.names import INTEGRATORS
+from gljmpa.planner import strict_json
 from gljmpa.planner.atomic import write_json
 
 from .arguments import (
@@ -31,7 +32,7 @@ from .arguments import (
 from .figure_sets import submit_validation_figures
 from .figure_workers import FigureWriter
 from .outputs import RunManifest, prepare_output_folder
-from .report import plan_report, validation_table
+from .report import counted, plan_report, validation_table, wrote_line
 
 if TYPE_CHECKING:
     import numpy as np
@@ -89,10 +90,12 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
                    help="MuJoCo steps a replay may take at most (default 1e7)")
     g.add_argument("--max-archive-mib", type=finite, default=512,
                    help="largest plan or replay file read, uncompressed [MiB] (default 512)")
+    g.add_argument("--no-figures", action="store_true",
+                   help="skip the figures: Figs. 3-6 of new plans and the MuJoCo figures")
 
 
 def replay_options_from_args(args: argparse.Namespace):
-    from gljmpa.validation.replay import ReplayOptions
+    from gljmpa.validation.replay_options import ReplayOptions  # no numerics loaded
 
     from .arguments import example_value
 
@@ -159,7 +162,8 @@ def replay_all(plans: list[PlanToReplay], options, out: Path, manifest: RunManif
         if p.status != "converged":
             print(f"gljmpa: {p.label} did not converge (‖e‖ = {p.error:.3g}); replaying it "
                   "all the same", file=sys.stderr)
-    bar = FractionProgress(f"MuJoCo ({len(plans)} replays, {options.mode})", enabled=show)
+    bar = FractionProgress(f"MuJoCo ({counted(len(plans), 'replay')}, {options.mode})",
+                           enabled=show)
     try:
         replays = replay_many([(p.problem, p.lam, p.label) for p in plans], options,
                               progress=bar)
@@ -171,16 +175,16 @@ def replay_all(plans: list[PlanToReplay], options, out: Path, manifest: RunManif
 
 
 def run(args: argparse.Namespace) -> int:
-    # The figure processes start first: their imports overlap the checks, planning and replays.
-    with FigureWriter() as figures:
-        return _run(args, figures)
-
-
-def _run(args: argparse.Namespace, figures: FigureWriter) -> int:
-    show = not args.quiet
     options = replay_options_from_args(args)  # bad input fails before any work is done
     if not args.target_tol > 0:
         raise ValueError(f"--target-tol must be > 0, got {args.target_tol:g}")
+    # The figure processes start next: their imports overlap the planning and the replays.
+    with (contextlib.nullcontext() if args.no_figures else FigureWriter()) as figures:
+        return _run(args, options, figures)
+
+
+def _run(args: argparse.Namespace, options, figures: FigureWriter | None) -> int:
+    show = not args.quiet
     plans = plans_from_files(args) if args.plan else None
     problem = plan_options = None
     if plans is None:
@@ -202,16 +206,17 @@ def _run(args: argparse.Namespace, figures: FigureWriter) -> int:
             "kp": options.kp, "kd": options.kd},
             "target_tol": args.target_tol, "results": metrics}
         manifest.add(write_json(out / "validation.json", data))
-        from gljmpa.validation.base_state import ee_part
+        if figures is not None:
+            from gljmpa.validation.base_state import ee_part
 
-        submit_validation_figures(figures, replays, out, target=ee_part(
-            replays[0].spatial, plans[0].problem.y_d))
-        manifest.add(*figures.finish())
+            submit_validation_figures(figures, replays, out, target=ee_part(
+                replays[0].spatial, plans[0].problem.y_d))
+            manifest.add(*figures.finish())
     unconverged = [m["label"] for m in metrics if m["plan_status"] != "converged"]
     missed = [m["label"] for m in metrics
               if max(m["target_phi_error"], m["target_ee_error"]) > args.target_tol]
     if args.json:
-        json.dump(data, sys.stdout, indent=2)
+        strict_json.dump(data, sys.stdout, indent=2)
         sys.stdout.write("\n")
     else:
         momentum = (f"L = ({', '.join(f'{v:g}' for v in replays[0].a3)}), p = ({options.a1:g}, "
@@ -220,7 +225,7 @@ def _run(args: argparse.Namespace, figures: FigureWriter) -> int:
         print(f"MuJoCo replay ({options.mode}): {options.integrator}, time step "
               f"{options.timestep:g} s, {momentum}")
         print(validation_table(metrics))
-        print(f"wrote {out}/validation.json, replay_*.npz, mujoco_*.png, manifest.json")
+        print(wrote_line(out, manifest.files))
     if missed:
         print(f"gljmpa: the replays of {', '.join(missed)} end farther than --target-tol "
               f"{args.target_tol:g} from the target", file=sys.stderr)

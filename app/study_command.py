@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
+from gljmpa.planner import strict_json
+
 from .outputs import prepare_output_folder
+from .report import counted
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -38,6 +40,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    if not args.worker_timeout > 0:
+        raise ValueError(f"--worker-timeout must be > 0 seconds, got {args.worker_timeout:g}")
     from gljmpa.studies.spec import load_study, study_path
     from gljmpa.studies.study import run_study
     from gljmpa.studies.summary import format_summary
@@ -46,23 +52,19 @@ def run(args: argparse.Namespace) -> int:
     from .study_figures import write_figures
 
     spec = load_study(study_path(args.file))
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {args.workers}")
-    if not args.worker_timeout > 0:
-        raise ValueError(f"--worker-timeout must be > 0 seconds, got {args.worker_timeout:g}")
     out = prepare_output_folder(args.out or f"study_{spec.study.name}")
     result = run_study(spec, out, scheduler=args.scheduler, workers=args.workers,
                        in_process=args.in_process, progress=task_progress(not args.quiet),
                        add=args.add, worker_timeout=args.worker_timeout)
     write_figures(result.rows, out)
     if args.json:
-        json.dump(result.summary, sys.stdout, indent=2)
+        strict_json.dump(result.summary, sys.stdout, indent=2)
         sys.stdout.write("\n")
     else:
         plans = result.plans
-        print(f"study {spec.study.name!r}: {result.cases} cases, {plans.finished} planned now, "
-              f"{plans.skipped} already done, {plans.failed} failed; "
-              f"{plans.tasks_per_second:.2f} plans/s on {plans.workers} worker(s)")
+        print(f"study {spec.study.name!r}: {counted(result.cases, 'case')}, {plans.finished} "
+              f"planned now, {plans.skipped} already done, {plans.failed} failed; "
+              f"{plans.tasks_per_second:.2f} plans/s on {counted(plans.workers, 'worker')}")
         print(format_summary(result.summary))
         tables = "cases.csv, optimal.csv" if result.optimal is not None else "cases.csv"
         print(f"wrote {out}/{tables}, summary.json, fig_*.png")

@@ -11,13 +11,14 @@ of a run still going.
 
 from __future__ import annotations
 
-import json
 import os
 import re
 import secrets
 import threading
 from collections.abc import Callable
 from pathlib import Path
+
+from . import strict_json
 
 _STALE = re.compile(r"^\.(?P<name>.+)\.(?P<pid>\d+)\.(?P<token>[0-9a-f]{8})\.tmp(\.\w+)?$")
 _umask_lock = threading.Lock()
@@ -92,10 +93,13 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], None]) -> Path:
 
 
 def write_json(path: str | os.PathLike, data: dict) -> Path:
-    """``data`` as indented JSON, atomically."""
+    """``data`` as indented strict JSON (:mod:`gljmpa.planner.strict_json`: a non-finite
+    number is null, noted in its object), atomically."""
+    text = strict_json.dumps(data, indent=2)  # before the file is created: all or nothing
+
     def write(tmp: str) -> None:
         with open(tmp, "w", encoding="utf-8") as fh:
-            json.dump(data, fh, indent=2)
+            fh.write(text)
             fh.write("\n")
 
     return atomic_write(path, write)

@@ -123,6 +123,9 @@ def json_header(data: dict, key: str, where: str) -> dict:
         value = json.loads(str(data[key]))
     except json.JSONDecodeError as exc:
         raise ValueError(f"{where} has a malformed {key} header: {exc}") from None
+    except RecursionError:  # json's decoder recurses once per level of nesting
+        raise ValueError(f"{where} has a malformed {key} header: JSON nested too deeply "
+                         "to read") from None
     if not isinstance(value, dict):
         raise ValueError(f"{where} has a malformed {key} header: a JSON "
                          f"{type(value).__name__}, not an object")

@@ -75,7 +75,7 @@ def check_folder(spec: StudySpec, out: Path, *, add: bool = False) -> None:
     try:
         recorded = json.loads(path.read_text(encoding="utf-8"))["studies"]
         assert isinstance(recorded, list) and all(isinstance(s, dict) for s in recorded)
-    except (OSError, ValueError, KeyError, TypeError, AssertionError):
+    except (OSError, ValueError, KeyError, TypeError, AssertionError, RecursionError):
         raise StudyFolderError(f"{str(path)!r} is not a study fingerprint written by gljmpa; "
                                "use another --out") from None
     if mine in recorded:

@@ -22,7 +22,6 @@ from __future__ import annotations
 import csv
 import fcntl
 import io
-import json
 import math
 import numbers
 import os
@@ -30,6 +29,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from gljmpa.planner import strict_json
 from gljmpa.planner.atomic import atomic_write
 
 __all__ = ["Journal", "JournalError", "format_value", "format_row", "write_table", "read_table",
@@ -43,19 +43,13 @@ class JournalError(ValueError):
 # -- cells -------------------------------------------------------------------------------------
 
 
-def _json_default(value: Any) -> Any:
-    """JSON for numpy scalars and arrays inside lists and dicts (``.tolist()`` / ``.item()``)."""
-    if hasattr(value, "tolist"):
-        return value.tolist()
-    raise TypeError(f"{type(value).__name__} is not JSON serialisable")
-
-
 def format_value(value: Any) -> str:
     """The CSV cell of one value.
 
     ``None`` → ``""``; ``True`` / ``False`` → ``"true"`` / ``"false"``; integers → ``str``;
     other real numbers → ``repr(float(value))`` (``0.30000000000000004``, ``nan``, ``inf``);
-    lists, tuples, dicts and numpy arrays → JSON (floats inside at full precision);
+    lists, tuples, dicts and numpy arrays → strict JSON (floats inside at full precision, a
+    non-finite one null: :mod:`gljmpa.planner.strict_json`);
     strings unchanged. numpy scalars count as the Python number they hold.
 
     Raises
@@ -74,7 +68,7 @@ def format_value(value: Any) -> str:
     if isinstance(value, numbers.Real):
         return repr(float(value))  # shortest text that float() reads back exactly
     if isinstance(value, list | tuple | dict) or hasattr(value, "tolist"):
-        return json.dumps(value, default=_json_default, allow_nan=True)
+        return strict_json.dumps(value)  # a non-finite number inside is null
     raise TypeError(f"cannot write a {type(value).__name__} to a table cell: use a number, "
                     f"a string, a bool, None, a list or a dict")
 

@@ -105,9 +105,11 @@ def write_video(path: str | os.PathLike, frames: Iterator[np.ndarray], fps: floa
 
 
 def _gif_size(options: RenderOptions) -> tuple[int, int]:
-    """The GIF preview's size: ``gif_width`` wide, the video's aspect, even height."""
-    return (options.gif_width,
-            max(16, round(options.gif_width * options.height / options.width / 2) * 2))
+    """The GIF preview's size: ``gif_width`` wide but never wider than the video (a preview
+    is no larger than what it previews), the video's aspect, even height."""
+    width = min(options.gif_width, options.width)
+    return width, min(options.height, max(16, round(width * options.height / options.width / 2)
+                                          * 2))
 
 
 def _grid_shape(count: int, columns: int, options: RenderOptions) -> tuple[int, int, int]:
