@@ -63,19 +63,32 @@ def read_example(path: Path) -> dict:
             data[key] = _numbers(data[key], f"{example}: {key}")
     for key in ("horizon", "gamma", "timestep"):
         if key in data:
-            data[key] = _numbers([data[key]], f"{example}: {key}")[0]
+            data[key] = _number(data[key], f"{example}: {key}")
     for key in ("name", "ee_site"):
         if key in data and not isinstance(data[key], str):
             raise ValueError(f"{example}: {key} must be a string")
     return data
 
 
+def _is_number(value) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
 def _numbers(value, what: str) -> list[float]:
-    if not isinstance(value, list) or not all(
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-            for v in value):
-        raise ValueError(f"{what} must be a list of finite numbers, got {value!r}")
+    """A key that takes a list (``momentum``, ``x0``, ``target``)."""
+    if not isinstance(value, list) or not all(_is_number(v) for v in value):
+        hint = f" (one number is written [{value!r}])" if _is_number(value) else ""
+        raise ValueError(f"{what} must be a list of finite numbers, got "
+                         f"{value!r}{hint}")
     return [float(v) for v in value]
+
+
+def _number(value, what: str) -> float:
+    """A key that takes one number (``horizon``, ``gamma``, ``timestep``)."""
+    if not _is_number(value):
+        hint = " (one number, not a list)" if isinstance(value, list) else ""
+        raise ValueError(f"{what} must be a finite number, got {value!r}{hint}")
+    return float(value)
 
 
 def mjcf_problem(model: str, *, x0=None, target=None, momentum=None, horizon=None,

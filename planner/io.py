@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import strict_json
 from .atomic import atomic_write
 from .result import PlanResult
 
@@ -36,8 +37,8 @@ def save_plan(path: str | os.PathLike, problem, result: PlanResult) -> Path:
     h, tr = result.history, result.trajectory
     arrays = {
         "format": np.array(PLAN_FORMAT),
-        "problem": np.array(json.dumps(problem.to_dict())),
-        "summary": np.array(json.dumps(result.to_dict())),
+        "problem": np.array(strict_json.dumps(problem.to_dict())),
+        "summary": np.array(strict_json.dumps(result.to_dict())),
         "inverse": np.array(result.inverse),
         "status": np.array(result.status.value),
         "lam": result.lam,

@@ -48,7 +48,12 @@ def _copy_src(tmp_path, example: str | None):
     ('ee_site = "end_effector"\nspeed = 3\n', [], "unknown key\\(s\\) speed"),
     ('ee_site = "end_effector"\ntarget = [0, "a", 0]\n', [], "list of finite numbers"),
     ('ee_site = \n', [], "not valid TOML"),
-    ('ee_site = "end_effector"\ngamma = "big"\n', [], "gamma must be a list of finite numbers"),
+    ('ee_site = "end_effector"\ngamma = "big"\n', [], "gamma must be a finite number, got 'big'"),
+    ('ee_site = "end_effector"\nhorizon = [20]\n', [],
+     r"horizon must be a finite number, got \[20\] \(one number, not a list\)"),
+    ('ee_site = "end_effector"\nx0 = 0.3\n', [],
+     r"x0 must be a list of finite numbers, got 0.3 \(one number is written "
+     r"\[0.3\]\)"),
     ('ee_site = "end_effector"\ntarget = [0, 0.6, 0]\ngamma = 3\n', [], "gamma"),
     ('ee_site = "end_effector"\ntarget = [0, 1.5, 0]\n', [],
      "target end effector \\(1.5, 0\\) is at distance 1.5 m from the joint 'theta1', outside "

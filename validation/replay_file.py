@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 from pathlib import Path
 
 import numpy as np
 
 from gljmpa.models.robot import problem_from_dict
+from gljmpa.planner import strict_json
 from gljmpa.planner.atomic import atomic_write
 from gljmpa.planner.io import MAX_ARCHIVE_MIB, json_header, read_archive, real_array
 from gljmpa.planner.problem import PlanningProblem
@@ -32,9 +32,9 @@ def save_replay(path: str | os.PathLike, replay: Replay, problem) -> Path:
     arrays.update(
         format=np.array(REPLAY_FORMAT), inverse=np.array(replay.inverse),
         a3=np.array(replay.a3), wall_time=np.array(replay.wall_time),
-        options=np.array(json.dumps(dataclasses.asdict(replay.options))),
-        metrics=np.array(json.dumps(replay.metrics())),
-        problem=np.array(json.dumps(problem.to_dict())))
+        options=np.array(strict_json.dumps(dataclasses.asdict(replay.options))),
+        metrics=np.array(strict_json.dumps(replay.metrics())),
+        problem=np.array(strict_json.dumps(problem.to_dict())))
 
     def write(tmp: str) -> None:
         with open(tmp, "wb") as fh:
