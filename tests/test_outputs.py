@@ -334,6 +334,50 @@ def test_a_converged_plan_passes(planned, tmp_path, capsys):
     assert row["target_phi_error"] <= 1e-5 and row["target_ee_error"] <= 1e-5
 
 
+def named(out: str) -> set[str]:
+    """The files the ``wrote DIR/: a.json, b_{c,d}.npz`` line of ``out`` names, braces
+    expanded."""
+    (line,) = [line for line in out.splitlines() if line.startswith("wrote ")]
+    names = set()
+    for item in line.split(": ", 1)[1].split(", "):
+        head, brace, rest = item.partition("{")
+        if not brace:
+            names.add(item)
+            continue
+        inside, _, tail = rest.partition("}")
+        names.update(f"{head}{part}{tail}" for part in inside.split(","))
+    return names
+
+
+def written(folder: Path) -> set[str]:
+    return {p.name for p in folder.iterdir() if not p.name.startswith(".")}
+
+
+def test_simulate_names_every_file_it_wrote(tmp_path, capsys):
+    """The last line listed validation.json, replay_*.npz, mujoco_*.png and the manifest, not
+    summary.json, the plan files nor Figs. 3-6."""
+    out = tmp_path / "out"
+    code = main(["simulate", "--inverse", "GLJI_AB", "--horizon", "2", "--quiet", "--out",
+                 str(out)])
+    text = capsys.readouterr().out
+    assert code == 0
+    files = written(out)
+    assert {"summary.json", "plan_GLJI_AB.npz", "fig3_controls.png", "fig6_end_effector.png",
+            "validation.json", "replay_GLJI_AB.npz", "manifest.json"} <= files
+    assert named(text) == files == {*manifest(out)["files"], "manifest.json"}
+
+
+def test_simulate_no_figures(planned, tmp_path, capsys):
+    """`simulate --no-figures`, as `plan --no-figures`: no figure is drawn or written."""
+    capsys.readouterr()
+    code = main(["simulate", "--plan", str(planned.plan), "--horizon", "2", "--quiet",
+                 "--no-figures", "--out", str(tmp_path)])
+    text = capsys.readouterr().out
+    assert code == 0
+    assert written(tmp_path) == {"validation.json", "replay_GLJI_AB.npz", "manifest.json"}
+    assert named(text) == written(tmp_path)
+
+
 # -- 5. study folders --------------------------------------------------------------------------
 
 STUDY = """\
