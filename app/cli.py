@@ -9,6 +9,7 @@ import sys
 import warnings
 from pathlib import PurePath
 
+import gljmpa
 from gljmpa import __version__
 from gljmpa.planner.names import TABLE_I
 
@@ -62,13 +63,13 @@ def warning_line(message, category, filename: str) -> str:
 
 def _package(filename: str) -> str:
     """The installed package a source file belongs to (``numpy``, ``gljmpa``), else its name."""
-    parts = PurePath(filename).parts
-    for i in range(len(parts) - 2, -1, -1):
-        if parts[i] in ("site-packages", "dist-packages"):
-            return parts[i + 1].removesuffix(".py")
-    if "gljmpa" in parts or "gljmpa" in filename:
+    path = PurePath(filename)
+    if path.is_relative_to(PurePath(gljmpa.__file__).parent):  # also an editable install's
         return "gljmpa"
-    return PurePath(filename).stem or "python"
+    for i in range(len(path.parts) - 2, -1, -1):
+        if path.parts[i] in ("site-packages", "dist-packages"):
+            return path.parts[i + 1].removesuffix(".py")
+    return path.stem or "python"
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:

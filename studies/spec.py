@@ -771,6 +771,8 @@ def parse_study(text: str, source: str = "<string>") -> StudySpec:
             line = max(1, len(text.splitlines()))
             reason = f"TOML syntax error: {message}"
         raise StudyFileError(source, line, reason) from None
+    except RecursionError:  # tomllib recurses once per level of nesting
+        raise StudyFileError(source, None, "arrays or tables nested too deeply to read") from None
     rd = _Reader(text, source, data)
     for name, value in data.items():
         if name not in TABLE_KEYS:

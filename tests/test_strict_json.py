@@ -96,3 +96,20 @@ def test_a_json_header_nested_too_deeply_names_its_file():
     with pytest.raises(ValueError, match=r"plan file 'deep\.npz' has a malformed summary "
                                          r"header: JSON nested too deeply"):
         json_header(deep, "summary", "plan file 'deep.npz'")
+
+
+def test_a_study_fingerprint_nested_too_deeply_names_its_file(tmp_path):
+    from gljmpa.studies.fingerprint import FINGERPRINT, StudyFolderError, check_folder
+    from gljmpa.studies.spec import load_study, study_path
+
+    (tmp_path / FINGERPRINT).write_text("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(StudyFolderError, match=rf"{FINGERPRINT}' is not a study fingerprint"):
+        check_folder(load_study(study_path(None)), tmp_path)
+
+
+def test_a_study_file_nested_too_deeply_names_its_file():
+    from gljmpa.studies.spec import StudyFileError, parse_study
+
+    text = '[study]\nname = "deep"\nseed = 1\nx = ' + "[" * 5000 + "]" * 5000 + "\n"
+    with pytest.raises(StudyFileError, match=r"^deep\.toml: arrays or tables nested too deeply"):
+        parse_study(text, "deep.toml")
