@@ -198,6 +198,10 @@ def check_problem_arguments(args: argparse.Namespace) -> None:
     _check_windings_use(args)
     if args.harmonics < 0:
         raise ValueError(f"--harmonics must be >= 0, got {args.harmonics}")
+    if args.max_coefficients < 1:
+        raise ValueError(f"--max-coefficients must be >= 1, got {args.max_coefficients}")
+    if not args.flow_rtol > 0:  # its upper bound is FlowOptions' (imports the numerics)
+        raise ValueError(f"--flow-rtol must be > 0, got {args.flow_rtol:g}")
     if args.horizon is not None and not args.horizon > 0:
         raise ValueError(f"--horizon: the horizon T must be positive, got {args.horizon:g}")
     if args.workers is not None and args.workers < 1:

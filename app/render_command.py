@@ -18,10 +18,10 @@ from .outputs import RunManifest, prepare_output_folder
 from .report import counted
 from .simulate_command import (
     add_simulate_arguments,
+    check_replay_arguments,
     planned,
     plans_from_files,
     replay_all,
-    replay_options_from_args,
 )
 
 
@@ -78,9 +78,9 @@ def run(args: argparse.Namespace) -> int:
     options = RenderOptions(width=width, height=height, fps=args.fps, speed=args.speed,
                             max_frames=args.max_frames, workers=args.render_workers)
     show = not args.quiet
+    replay_options = check_replay_arguments(args)
     pairs = _replays_from_files(args) if args.replay else None
     plans = plans_from_files(args) if pairs is None and args.plan else None
-    replay_options = replay_options_from_args(args)
     if pairs is not None:
         durations = [float(rp.t[-1]) for rp, _ in pairs]
     else:

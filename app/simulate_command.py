@@ -174,10 +174,17 @@ def replay_all(plans: list[PlanToReplay], options, out: Path, manifest: RunManif
     return replays
 
 
-def run(args: argparse.Namespace) -> int:
-    options = replay_options_from_args(args)  # bad input fails before any work is done
+def check_replay_arguments(args: argparse.Namespace):
+    """The replay's options, checked (before any work: no numerics are loaded); returns them."""
     if not args.target_tol > 0:
         raise ValueError(f"--target-tol must be > 0, got {args.target_tol:g}")
+    if not args.max_archive_mib > 0:
+        raise ValueError(f"--max-archive-mib must be > 0, got {args.max_archive_mib:g}")
+    return replay_options_from_args(args)
+
+
+def run(args: argparse.Namespace) -> int:
+    options = check_replay_arguments(args)  # bad input fails before any work is done
     # The figure processes start next: their imports overlap the planning and the replays.
     with (contextlib.nullcontext() if args.no_figures else FigureWriter()) as figures:
         return _run(args, options, figures)

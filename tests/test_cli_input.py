@@ -112,6 +112,11 @@ REFUSALS = [
     (["simulate", "--target-tol", "-1e-5"], "--target-tol must be > 0"),
     (["render", "--fps", "-1e1"], "fps must be a positive number"),
     (["study", "--workers", "0"], "--workers must be >= 1, got 0"),
+    # options that were accepted when unused (no --method flow, no --plan)
+    (["plan", "--flow-rtol", "-1e-8"], "--flow-rtol must be > 0, got -1e-08"),
+    (["plan", "--max-coefficients", "-1"], "--max-coefficients must be >= 1, got -1"),
+    (["simulate", "--max-archive-mib", "-1"], "--max-archive-mib must be > 0, got -1"),
+    (["render", "--max-archive-mib", "-.5"], "--max-archive-mib must be > 0, got -0.5"),
 ]
 
 
