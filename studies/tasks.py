@@ -18,6 +18,7 @@ from threadpoolctl import threadpool_limits
 
 from gljmpa.models.end_branch import end_branch_starts
 from gljmpa.models.src_ik import BRANCHES
+from gljmpa.planner import strict_json
 from gljmpa.planner.flow import FlowOptions, plan_flow
 from gljmpa.planner.iteration import plan
 from gljmpa.planner.multistart import plan_best
@@ -40,7 +41,7 @@ OPTIMAL_COLUMNS = (
 
 
 def _json(array) -> str:
-    return json.dumps([float(v) for v in np.asarray(array, dtype=float).ravel()])
+    return strict_json.dumps(np.asarray(array, dtype=float).ravel())  # a non-finite one: null
 
 
 def _branch(robot, x_T) -> str:
