@@ -15,7 +15,7 @@ from .arguments import (
 )
 from .figure_workers import FigureWriter
 from .outputs import RunManifest, prepare_output_folder
-from .report import counted
+from .report import counted, wrote_line
 from .simulate_command import (
     add_simulate_arguments,
     check_replay_arguments,
@@ -122,9 +122,7 @@ def run(args: argparse.Namespace) -> int:
             bar.close()
         video_seconds = sum(float(rp.t[-1]) / options.speed for rp, _ in pairs)
         elapsed = time.perf_counter() - started
-    for name in manifest.files:
-        if name.startswith("video_"):
-            print(f"wrote {out / name}")
+    print(wrote_line(out, manifest.files))
     if video_seconds > 0:
         print(f"rendered {video_seconds:.1f} s of {width}x{height} video (plus previews"
               f"{'' if args.no_grid or len(pairs) < 2 else ' and the grid'}) in {elapsed:.1f} s")
