@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import time
 
 from .arguments import (
@@ -14,8 +15,10 @@ from .arguments import (
 )
 from .figure_workers import FigureWriter
 from .outputs import RunManifest, prepare_output_folder
+from .report import counted, wrote_line
 from .simulate_command import (
     add_simulate_arguments,
+    check_replay_arguments,
     planned,
     plans_from_files,
     replay_all,
@@ -76,9 +79,11 @@ def run(args: argparse.Namespace) -> int:
     options = RenderOptions(width=width, height=height, fps=args.fps, speed=args.speed,
                             max_frames=args.max_frames, workers=args.render_workers)
     show = not args.quiet
+    replay_options = check_replay_arguments(args)
     pairs = _replays_from_files(args) if args.replay else None
     plans = plans_from_files(args) if pairs is None and args.plan else None
-    replay_options = replay_options_from_args(args, plans)
+    if plans:
+        replay_options = replay_options_from_args(args, plans)  # the time step they carry
     if pairs is not None:
         durations = [float(rp.t[-1]) for rp, _ in pairs]
     else:
@@ -98,17 +103,21 @@ def run(args: argparse.Namespace) -> int:
     with RunManifest(out, "render") as manifest:
         if pairs is None:
             if plans is None:
-                with FigureWriter(1) as figures:  # the cores are the renderers'
+                with (contextlib.nullcontext() if args.no_figures
+                      else FigureWriter(1)) as figures:  # the cores are the renderers'
                     plans = planned(args, problem, plan_options, manifest,
                                     show_progress=show, figures=figures)
-                    manifest.add(*figures.finish())
+                    if figures is not None:
+                        manifest.add(*figures.finish())
             replays = replay_all(plans, replay_options, out, manifest, show=show)
             pairs = [(rp, p.problem) for rp, p in zip(replays, plans, strict=True)]
         started = time.perf_counter()
         items = [(problem.system.model.mujoco_model(target=problem.y_d), problem.system.model,
                   rp) for rp, problem in pairs]
-        bar = FractionProgress(f"render ({len(items)} replays, {options.workers or 'one per core'}"
-                               " renderer processes)", enabled=show)
+        renderers = ("one renderer process per core" if options.workers is None
+                     else counted(options.workers, "renderer process"))
+        bar = FractionProgress(f"render ({counted(len(items), 'replay')}, {renderers})",
+                               enabled=show)
         try:
             grid = len(items) > 1 and not args.no_grid
             manifest.add(*render_videos(items, out, options, grid=grid, progress=bar))
@@ -116,9 +125,7 @@ def run(args: argparse.Namespace) -> int:
             bar.close()
         video_seconds = sum(float(rp.t[-1]) / options.speed for rp, _ in pairs)
         elapsed = time.perf_counter() - started
-    for name in manifest.files:
-        if name.startswith("video_"):
-            print(f"wrote {out / name}")
+    print(wrote_line(out, manifest.files))
     if video_seconds > 0:
         print(f"rendered {video_seconds:.1f} s of {width}x{height} video (plus previews"
               f"{'' if args.no_grid or len(pairs) < 2 else ' and the grid'}) in {elapsed:.1f} s")

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import strict_json
 from .atomic import atomic_write
 from .input_file import MissingInputFile, read_input
 from .result import PlanResult
@@ -40,8 +41,8 @@ def save_plan(path: str | os.PathLike, problem, result: PlanResult) -> Path:
     h, tr = result.history, result.trajectory
     arrays = {
         "format": np.array(PLAN_FORMAT),
-        "problem": np.array(json.dumps(problem.to_dict())),
-        "summary": np.array(json.dumps(result.to_dict())),
+        "problem": np.array(strict_json.dumps(problem.to_dict())),
+        "summary": np.array(strict_json.dumps(result.to_dict())),
         "inverse": np.array(result.inverse),
         "status": np.array(result.status.value),
         "lam": result.lam,
@@ -170,9 +171,9 @@ def json_header(data: dict, key: str, where: str) -> dict:
         value = json.loads(str(data[key]))
     except json.JSONDecodeError as exc:
         raise ValueError(f"{where} has a malformed {key} header: {exc}") from None
-    except RecursionError:
-        raise ValueError(f"{where} has a malformed {key} header: JSON nested too deeply"
-                         ) from None
+    except RecursionError:  # json's decoder recurses once per level of nesting
+        raise ValueError(f"{where} has a malformed {key} header: JSON nested too deeply "
+                         "to read") from None
     if not isinstance(value, dict):
         raise ValueError(f"{where} has a malformed {key} header: a JSON "
                          f"{type(value).__name__}, not an object")
