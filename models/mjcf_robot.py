@@ -26,6 +26,7 @@ from .mjcf_tree import Tree, tree_from_model
 from .planar_codegen import planar_module
 from .reach import reach
 from .robot import RobotModel, register
+from .spec_names import compile_additions, element, name_of, unique_name
 
 #: MJCF text a model may have at most (a saved plan stores it).
 MAX_XML_CHARS = 2_000_000
@@ -75,11 +76,12 @@ class MJCFRobot(RobotModel):
         set_(self, "momentum", momentum)
         set_(self, "tree", tree)
         set_(self, "reach", reach(tree))
-        set_(self, "base_joints", tree.base_joints)
-        set_(self, "arm_joints", tree.arm_joints)
-        set_(self, "base_body", tree.base_body)
-        set_(self, "state_joints", ((tree.base_joints[2], *tree.arm_joints)
-                                    if tree.kind == "planar" else tree.arm_joints))
+        # references, valid in every model gljmpa compiles: names, an unnamed element's id
+        set_(self, "base_joints", tree.base_joint_refs)
+        set_(self, "arm_joints", tree.arm_joint_refs)
+        set_(self, "base_body", tree.base_body_ref)
+        set_(self, "state_joints", ((tree.base_joint_refs[2], *tree.arm_joint_refs)
+                                    if tree.kind == "planar" else tree.arm_joint_refs))
 
     @classmethod
     def from_file(cls, path, **kwargs) -> MJCFRobot:
@@ -102,7 +104,7 @@ class MJCFRobot(RobotModel):
         tree: Tree = self.tree
         planar = tree.kind == "planar"
         n = (1 if planar else 4) + tree.n_arm
-        state = (("φ", *tree.arm_joints) if planar
+        state = (("φ", *tree.arm_joints) if planar  # labels: names, or "#" and the id
                  else ("q_w", "q_x", "q_y", "q_z", *tree.arm_joints))
         outputs = (("φ", "x_e", "y_e") if planar
                    else ("r_x", "r_y", "r_z", "x_e", "y_e", "z_e"))
@@ -164,8 +166,12 @@ class MJCFRobot(RobotModel):
     def mjcf_spec(self, *, target: np.ndarray, timestep: float = 0.001,
                   integrator: str = "RK4"):
         """The robot's MJCF as a ``mujoco.MjSpec``, with MuJoCo's options for a replay, a motor
-        on every arm joint that has no actuator, and a red marker site ``target`` at the output
-        target's end-effector part, in the base's frame."""
+        on every arm joint that has no actuator, and a red marker site at the output target's
+        end-effector part, in the base's frame: the MJCF's own site ``target`` on the base if
+        it has one (the shipped models do), else one gljmpa adds, named ``target`` unless a
+        site already is (then ``gljmpa_target``, made unique). Every name gljmpa adds is unique
+        among the MJCF's own (:mod:`gljmpa.models.spec_names`); an unnamed arm joint is given a
+        name for its motor to point at."""
         import mujoco
 
         from .names import INTEGRATORS
@@ -174,22 +180,35 @@ class MJCFRobot(RobotModel):
             raise ValueError(f"unknown MuJoCo integrator {integrator!r}; choose one of "
                              f"{', '.join(INTEGRATORS)}")
         spec = mujoco.MjSpec.from_string(self.xml)
+        spec.compile()  # MuJoCo accepted the MJCF (__post_init__); this numbers its elements
         spec.option.timestep = float(timestep)
         spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
-        driven = {a.target for a in spec.actuators}
-        for joint in self.arm_joints:
+        # the joints an actuator drives (names are per kind: a tendon may share a joint's)
+        driven = {a.target for a in spec.actuators if a.trntype == mujoco.mjtTrn.mjTRN_JOINT}
+        for ref in self.arm_joints:
+            joint = name_of(spec, "joint", ref)
             if joint not in driven:
-                motor = spec.add_actuator(name=f"gljmpa_motor_{joint}", target=joint)
+                motor = spec.add_actuator(name=unique_name(spec, "actuator",
+                                                           f"gljmpa_motor_{joint}"),
+                                          target=joint)
                 motor.trntype = mujoco.mjtTrn.mjTRN_JOINT
                 motor.set_to_motor()
         target = np.asarray(target, dtype=float)
         where = ([target[1], target[2], 0.1] if self.tree.kind == "planar"
                  else list(target[3:6]))
+        base = element(spec, "body", self.base_body)
         marker = spec.site("target")
-        if marker is None:
+        if marker is None or marker.parent.id != base.id:
             # a sphere of 2 % of the arm's reach (the SRC's 4.5 cm at 1.2 m), seen at any size
             radius = max(0.045, 0.02 * float(self.reach.outer))
-            marker = spec.body(self.base_body).add_site(name="target", size=[radius, 0, 0],
-                                                        rgba=[1, 0.1, 0.1, 1])
+            name = "target" if marker is None else unique_name(spec, "site", "gljmpa_target")
+            marker = base.add_site(name=name, size=[radius, 0, 0], rgba=[1, 0.1, 0.1, 1])
         marker.pos = where
         return spec
+
+    def mujoco_model(self, *, target: np.ndarray, timestep: float = 0.001,
+                     integrator: str = "RK4"):
+        """The compiled ``mujoco.MjModel`` of :meth:`mjcf_spec` (MuJoCo accepted the MJCF, so
+        a failure here is gljmpa's own: RuntimeError saying so)."""
+        spec = self.mjcf_spec(target=target, timestep=timestep, integrator=integrator)
+        return compile_additions(spec, f"the MuJoCo model of {self.name}")

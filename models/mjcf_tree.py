@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .spec_names import label, reference
+
 #: MuJoCo's joint types (mjtJoint), by the names errors use.
 FREE, BALL, SLIDE, HINGE = 0, 1, 2, 3
 _TYPE_NAMES = {FREE: "free", BALL: "ball", SLIDE: "slide", HINGE: "hinge"}
@@ -38,9 +40,13 @@ class Tree:
     """A free-floating robot's tree (module docstring); bodies exclude the world body.
 
     kind : "planar" or "spatial"
-    base_joints : names of the base's joints (slide, slide, hinge; or the free joint)
-    arm_joints : names of the hinges, in MuJoCo's order: the inputs u and the state's joint part
+    base_joints : labels of the base's joints (slide, slide, hinge; or the free joint): their
+        names, ``#`` and the id for an unnamed one (for messages; :func:`spec_names.label`)
+    arm_joints : labels of the hinges, in MuJoCo's order: the inputs u and the state's joint part
     ee_site : the site whose position is the output
+    base_body_ref, base_joint_refs, arm_joint_refs : references to the base body and the joints
+        in every model gljmpa compiles of the robot: a name, or an unnamed element's id
+        (:func:`spec_names.reference`)
     """
 
     kind: str
@@ -54,6 +60,9 @@ class Tree:
     joint_rows: np.ndarray
     ee_body: int
     ee_pos: np.ndarray
+    base_body_ref: str | int
+    base_joint_refs: tuple[str | int, ...]
+    arm_joint_refs: tuple[str | int, ...]
 
     @property
     def n_arm(self) -> int:
@@ -97,7 +106,8 @@ def tree_from_model(model, ee_site: str = "ee") -> Tree:
     if model.nbody - 1 > MAX_BODIES:
         raise ValueError(f"the model has {model.nbody - 1} bodies; at most {MAX_BODIES} are "
                          "supported")
-    name = lambda kind, i: mujoco.mj_id2name(model, kind, i) or f"#{i}"  # noqa: E731
+    ref = lambda kind, i: reference(mujoco.mj_id2name(model, kind, i), i)  # noqa: E731
+    name = lambda kind, i: label(ref(kind, i))  # noqa: E731
     body_name = lambda i: name(mujoco.mjtObj.mjOBJ_BODY, i)  # noqa: E731
     joint_name = lambda j: name(mujoco.mjtObj.mjOBJ_JOINT, j)  # noqa: E731
     if model.njnt == 0:
@@ -176,7 +186,11 @@ def tree_from_model(model, ee_site: str = "ee") -> Tree:
                 arm_joints=tuple(joint_name(j) for j in arm), ee_site=ee_site,
                 total_mass=float(model.body_mass[1:].sum()), body_rows=body_rows,
                 joint_rows=joint_rows, ee_body=int(model.site_bodyid[site]) - 1,
-                ee_pos=np.array(model.site_pos[site], dtype=float))  # in its body's frame
+                ee_pos=np.array(model.site_pos[site], dtype=float),  # in its body's frame
+                base_body_ref=ref(mujoco.mjtObj.mjOBJ_BODY, base),
+                base_joint_refs=tuple(ref(mujoco.mjtObj.mjOBJ_JOINT, first + k)
+                                      for k in range(count)),
+                arm_joint_refs=tuple(ref(mujoco.mjtObj.mjOBJ_JOINT, j) for j in arm))
 
 
 def _check_planar(model, base: int, first: int, arm: list[int], joint_name) -> None:

@@ -53,22 +53,25 @@ def ee_part(spatial: bool, y: np.ndarray) -> np.ndarray:
     return y[..., 3:6] if spatial else y[..., 1:3]
 
 
-def joint_qpos(model, names) -> np.ndarray:
-    """qpos addresses of the joints ``names``, every coordinate of each (free: 7, ball: 4)."""
-    return _addresses(model, names, "qposadr", _QPOS_WIDTH)
+def joint_qpos(model, joints) -> np.ndarray:
+    """qpos addresses of ``joints``, every coordinate of each (free: 7, ball: 4). A joint is
+    given by its name or, unnamed, its id (a robot's references,
+    :mod:`gljmpa.models.spec_names`)."""
+    return _addresses(model, joints, "qposadr", _QPOS_WIDTH)
 
 
-def joint_dofs(model, names) -> np.ndarray:
-    """qvel (dof) addresses of the joints ``names``, every dof of each (free: 6, ball: 3)."""
-    return _addresses(model, names, "dofadr", _DOF_WIDTH)
+def joint_dofs(model, joints) -> np.ndarray:
+    """qvel (dof) addresses of ``joints`` (names or ids), every dof of each (free: 6,
+    ball: 3)."""
+    return _addresses(model, joints, "dofadr", _DOF_WIDTH)
 
 
-def _addresses(model, names, field: str, widths: dict) -> np.ndarray:
-    """The addresses each joint of ``names`` takes from its ``field`` on, ``widths[type]``
-    of them (1 for a hinge or a slide)."""
+def _addresses(model, joints, field: str, widths: dict) -> np.ndarray:
+    """The addresses each of ``joints`` takes from its ``field`` on, ``widths[type]`` of them
+    (1 for a hinge or a slide)."""
     out = []
-    for name in names:
-        joint = model.joint(name)
+    for ref in joints:
+        joint = model.joint(ref)  # a name or an id
         start = int(getattr(joint, field)[0])
         out.extend(range(start, start + widths.get(int(joint.type[0]), 1)))
     return np.array(out, dtype=int)

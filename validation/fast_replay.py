@@ -41,6 +41,8 @@ import mujoco.rollout
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from gljmpa.models.spec_names import compile_additions, label, name_of, unique_name
+
 from .base_state import joint_dofs, joint_qpos, orientation_size, position_size, qpos_of_states
 from .controller import actuator_indices
 from .feedforward import arm_torques
@@ -48,8 +50,9 @@ from .momentum import initial_velocities
 from .reference import ReferenceMotion, reference_motion
 
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
+#: Stems of the names of the ramps and the feedback's tendons and actuators (made unique).
 RAMP_PREFIX = "gljmpa_ramp_"
-PD_PREFIX = "gljmpa_pd_"  # the feedback's tendons and their actuators
+PD_PREFIX = "gljmpa_pd_"
 
 
 @dataclass(frozen=True)
@@ -68,45 +71,57 @@ class FastModel:
 
 def fast_model(robot, target: np.ndarray, timestep: float, integrator: str) -> FastModel:
     """The robot's MJCF, edited with MjSpec: ramp actuators, the feedback's tendons and their
-    actuators (coefficients and gains set by :func:`prepare`) and recording sensors added."""
+    actuators (coefficients and gains set by :func:`prepare`) and recording sensors added, each
+    named uniquely among the MJCF's own names (:mod:`gljmpa.models.spec_names`).
+
+    Raises
+    ------
+    RuntimeError
+        MuJoCo rejects the edited model (gljmpa's fault: the robot's MJCF compiled).
+    """
     spec = robot.mjcf_spec(target=target, timestep=timestep, integrator=integrator)
-    for joint in robot.arm_joints:
-        ramp = spec.add_actuator()
-        ramp.name = RAMP_PREFIX + joint
-        ramp.target = joint
+    joints = [name_of(spec, "joint", ref) for ref in robot.arm_joints]  # mjcf_spec named them
+    ramp_names, pd_names, tendon_names = [], [], []
+    for joint in joints:
+        ramp = spec.add_actuator(name=unique_name(spec, "actuator", RAMP_PREFIX + joint),
+                                 target=joint)
         ramp.trntype = mujoco.mjtTrn.mjTRN_JOINT
         ramp.dyntype = mujoco.mjtDyn.mjDYN_INTEGRATOR
         ramp.dynprm[0] = 1.0
         ramp.gainprm[0] = 1.0
-    for i in range(len(robot.arm_joints)):
-        tendon = spec.add_tendon(name=f"{PD_PREFIX}{i}")
-        for joint in robot.arm_joints:
+        ramp_names.append(ramp.name)
+    for i in range(len(joints)):
+        tendon = spec.add_tendon(name=unique_name(spec, "tendon", f"{PD_PREFIX}{i}"))
+        for joint in joints:
             tendon.wrap_joint(joint, 1.0)
-        pd = spec.add_actuator()
-        pd.name, pd.target, pd.trntype = tendon.name, tendon.name, mujoco.mjtTrn.mjTRN_TENDON
+        pd = spec.add_actuator(name=unique_name(spec, "actuator", tendon.name),
+                               target=tendon.name)
+        pd.trntype = mujoco.mjtTrn.mjTRN_TENDON
         pd.gainprm[0] = 0.0  # force = biasprm · (1, L, L'): the feedback's state part
         pd.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+        pd_names.append(pd.name)
+        tendon_names.append(tendon.name)
+    base = name_of(spec, "body", robot.base_body)  # the frame of the end effector's sensor
     wanted = {"linvel": (mujoco.mjtSensor.mjSENS_SUBTREELINVEL, mujoco.mjtObj.mjOBJ_BODY,
                          "world", None),
               "angmom": (mujoco.mjtSensor.mjSENS_SUBTREEANGMOM, mujoco.mjtObj.mjOBJ_BODY,
                          "world", None),
               "ee": (mujoco.mjtSensor.mjSENS_FRAMEPOS, mujoco.mjtObj.mjOBJ_SITE, robot.ee_site,
-                     robot.base_body)}
+                     base)}
+    sensor_names = {}
     for name, (kind, objtype, objname, refname) in wanted.items():
-        sensor = spec.add_sensor()
-        sensor.name, sensor.type, sensor.objtype, sensor.objname = (
-            "gljmpa_" + name, kind, objtype, objname)
+        sensor = spec.add_sensor(name=unique_name(spec, "sensor", "gljmpa_" + name))
+        sensor.type, sensor.objtype, sensor.objname = kind, objtype, objname
         if refname is not None:
             sensor.reftype, sensor.refname = mujoco.mjtObj.mjOBJ_XBODY, refname  # the body frame
-    model = spec.compile()
+        sensor_names[name] = sensor.name
+    model = compile_additions(spec, f"the fast replay's MuJoCo model of {robot.system.name}")
     motors = actuator_indices(model, robot.arm_joints)
-    ramps = np.array([int(model.actuator(RAMP_PREFIX + j).id) for j in robot.arm_joints])
-    count = len(robot.arm_joints)
-    feedback = np.array([int(model.actuator(f"{PD_PREFIX}{i}").id) for i in range(count)])
-    tendons = np.array([int(model.tendon_adr[model.tendon(f"{PD_PREFIX}{i}").id])
-                        for i in range(count)])
-    sensors = {name: (int(model.sensor("gljmpa_" + name).adr[0]),
-                      int(model.sensor("gljmpa_" + name).dim[0])) for name in wanted}
+    ramps = np.array([int(model.actuator(name).id) for name in ramp_names])
+    feedback = np.array([int(model.actuator(name).id) for name in pd_names])
+    tendons = np.array([int(model.tendon_adr[model.tendon(name).id]) for name in tendon_names])
+    sensors = {name: (int(model.sensor(full).adr[0]), int(model.sensor(full).dim[0]))
+               for name, full in sensor_names.items()}
     return FastModel(model=model, motors=motors, ramps=ramps, feedback=feedback, tendons=tendons,
                      ramp_act=np.array([int(model.actuator_actadr[a]) for a in ramps]),
                      sensors=sensors)
@@ -230,7 +245,7 @@ def check_torque_limit(tau: np.ndarray, dt: float, limit: float | None, joints) 
     worst = np.unravel_index(int(np.argmax(np.abs(tau))), tau.shape)
     peak = float(abs(tau[worst]))
     if peak > limit:
-        raise ValueError(f"the plan needs {peak:.4g} N m at joint {joints[worst[1]]!r} "
+        raise ValueError(f"the plan needs {peak:.4g} N m at joint {label(joints[worst[1]])!r} "
                          f"(t = {worst[0] * dt:.4g} s), above --torque-limit {limit:g} N m")
 
 

@@ -30,6 +30,8 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
+from gljmpa.models.spec_names import element, label, reference, unique_name
+
 from .base_state import assumed_momentum
 
 __all__ = ["NOMINAL", "TARGET_PLANT", "Perturbation", "Plant", "build_plant"]
@@ -107,7 +109,7 @@ class Plant:
     """The plant's compiled MuJoCo model and what was drawn for it."""
 
     model: object  # mujoco.MjModel
-    link_factors: dict  # body name → the factor on its mass and inertia
+    link_factors: dict  # body name ("#" and its id if unnamed) → its mass and inertia factor
     payload_mass: float  # [kg]
     momentum: tuple  # what the plant carries: (a3,) planar, L (3) spatial
 
@@ -131,11 +133,11 @@ def build_plant(robot, perturbation: Perturbation, rng: np.random.Generator, *,
     base_id = int(nominal.body(robot.base_body).id)
     factors = {}
     for b in range(1, nominal.nbody):
-        name = mujoco.mj_id2name(nominal, mujoco.mjtObj.mjOBJ_BODY, b)
+        name = label(reference(mujoco.mj_id2name(nominal, mujoco.mjtObj.mjOBJ_BODY, b), b))
         half = pert.base_scale if b == base_id else pert.link_scale
         factor = float(rng.uniform(1.0 - half, 1.0 + half)) if half > 0 else 1.0
         factors[name] = factor
-        body = spec.body(name)
+        body = element(spec, "body", b)  # by id: a body may be unnamed
         body.explicitinertial = True
         body.mass = float(nominal.body_mass[b]) * factor
         body.inertia = nominal.body_inertia[b] * factor
@@ -145,23 +147,24 @@ def build_plant(robot, perturbation: Perturbation, rng: np.random.Generator, *,
     carrier = int(site.bodyid[0])
     payload = pert.payload * float(nominal.body_mass[carrier])
     if payload > 0:
-        holder = spec.body(mujoco.mj_id2name(nominal, mujoco.mjtObj.mjOBJ_BODY, carrier))
+        holder = element(spec, "body", carrier)
         inertia = 0.4 * payload * pert.payload_radius ** 2
-        holder.add_body(name="gljmpa_payload", pos=nominal.site_pos[site.id],
-                        mass=payload, inertia=[inertia] * 3, explicitinertial=True)
-    for name in robot.arm_joints:
-        joint = spec.joint(name)
+        holder.add_body(name=unique_name(spec, "body", "gljmpa_payload"),
+                        pos=nominal.site_pos[site.id], mass=payload, inertia=[inertia] * 3,
+                        explicitinertial=True)
+    for ref in robot.arm_joints:
+        joint = element(spec, "joint", ref)
         joint.damping = [pert.viscous, 0.0, 0.0]  # MuJoCo 4: linear, then polynomial terms
         joint.frictionloss = pert.coulomb
     if robot.spatial:
         if pert.base_drag != pert.base_angular_drag:
             raise ValueError("a free-joint base has one damping for its six dofs: give base_drag "
                              "equal to base_angular_drag")
-        spec.joint(robot.base_joints[0]).damping = [pert.base_drag, 0.0, 0.0]
+        element(spec, "joint", robot.base_joints[0]).damping = [pert.base_drag, 0.0, 0.0]
     else:
-        for name in robot.base_joints[:2]:
-            spec.joint(name).damping = [pert.base_drag, 0.0, 0.0]
-        spec.joint(robot.base_joints[2]).damping = [pert.base_angular_drag, 0.0, 0.0]
+        for ref in robot.base_joints[:2]:
+            element(spec, "joint", ref).damping = [pert.base_drag, 0.0, 0.0]
+        element(spec, "joint", robot.base_joints[2]).damping = [pert.base_angular_drag, 0.0, 0.0]
     if pert.torque_limit is not None:
         for actuator in spec.actuators:
             actuator.ctrllimited = True
