@@ -357,3 +357,18 @@ def test_simulate_an_unnamed_plan_file(tmp_path, capsys):
         assert code == 0, captured.err
         row = json.loads(captured.out)["results"][0]
         assert row["max_phi_deviation"] <= 1e-7 and row["max_ee_deviation"] <= 1e-7
+
+
+def test_a_tendon_named_like_a_joint_does_not_drive_it():
+    """Names are per kind: a user's motor on a tendon called ``j1`` does not drive the joint
+    ``j1``, which gets gljmpa's motor (before, it got none: no actuator drove j1)."""
+    from gljmpa.validation.controller import actuator_indices
+
+    xml = PLANAR.replace("</worldbody>", """</worldbody>
+  <tendon><fixed name="j1"><joint joint="j2" coef="1"/></fixed></tendon>
+  <actuator><motor name="m" tendon="j1"/></actuator>""")
+    robot = MJCFRobot(xml=xml, momentum=[0.0])
+    model = robot.mujoco_model(target=np.array([0.0, 0.9, 0.2]))
+    motors = actuator_indices(model, robot.arm_joints)
+    assert [model.actuator(int(a)).name for a in motors] == [
+        "gljmpa_motor_j1", "gljmpa_motor_j2", "gljmpa_motor_j3"]
