@@ -26,6 +26,8 @@ LIMITS = {
     "example": 64_000,  # ROBOT.example.toml
     "study": 4_000_000,  # a study's TOML
     "study fingerprint": 4_000_000,  # a study folder's study.json
+    # a study folder's journal or table: up to max_cases rows of a few kB (a λ of s numbers)
+    "study journal": 1_000_000_000,
 }
 
 _CHUNK = 2**20
@@ -111,6 +113,13 @@ def read_input(path: str | os.PathLike, kind: str, *, limit: int | None = None,
         raise InputFileError(kind, path, f"cannot be read ({exc.strerror})") from None
     finally:
         os.close(fd)
+
+
+def check_regular(fd: int, path, kind: str) -> None:
+    """InputFileError unless the open descriptor ``fd`` is a regular file."""
+    what = _not_regular(os.fstat(fd).st_mode)
+    if what is not None:
+        raise InputFileError(kind, path, f"{what}, not a regular file")
 
 
 def _too_large(size: int | None, kind: str, limit: int) -> str:

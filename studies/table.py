@@ -31,6 +31,7 @@ from typing import Any
 
 from gljmpa.planner import strict_json
 from gljmpa.planner.atomic import atomic_write
+from gljmpa.planner.input_file import LIMITS, InputFileError, check_regular, read_input
 
 __all__ = ["Journal", "JournalError", "format_value", "format_row", "write_table", "read_table",
            "cell_number"]
@@ -225,7 +226,20 @@ class Journal:
             return self
         new = not self.path.exists()
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        handle = open(self.path, "a+b")  # kept open (and locked) until close()
+        # kept open (and locked) until close(); never through a symbolic link, and without
+        # blocking, so that a FIFO or a device put in its place is refused, not waited on
+        try:
+            fd = os.open(self.path, os.O_RDWR | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW
+                         | os.O_NONBLOCK | os.O_CLOEXEC, 0o666)
+        except OSError as exc:
+            raise JournalError(f"journal {str(self.path)!r} cannot be opened "
+                               f"({exc.strerror})") from None
+        try:
+            check_regular(fd, self.path, "study journal")
+        except InputFileError as exc:
+            os.close(fd)
+            raise JournalError(str(exc)) from None
+        handle = os.fdopen(fd, "a+b")
         try:
             try:
                 fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -233,7 +247,12 @@ class Journal:
                 raise JournalError(f"journal {str(self.path)!r} is in use by another run "
                                    f"(it is locked); wait for it to end") from None
             handle.seek(0)
-            scan = _Scan(handle.read(), self.path, self.columns)
+            limit = LIMITS["study journal"]
+            data = handle.read(limit + 1)  # at most limit + 1 bytes: never trust st_size
+            if len(data) > limit:
+                raise JournalError(f"journal {str(self.path)!r} is larger than the limit of "
+                                   f"{limit:,} bytes for study journals")
+            scan = _Scan(data, self.path, self.columns)
             if scan.header is None or scan.truncated:
                 handle.truncate(scan.keep)  # in place: the lock stays on this very file
             if scan.header is None:
@@ -283,9 +302,11 @@ class Journal:
         if self._file is not None:
             return dict(self._rows)
         try:
-            data = self.path.read_bytes()
+            data = read_input(self.path, "study journal")
         except FileNotFoundError:
             return {}
+        except InputFileError as exc:
+            raise JournalError(str(exc)) from None
         return {row[self.key]: row for row in _Scan(data, self.path, self.columns).rows}
 
     def append(self, row: Mapping[str, Any]) -> None:
@@ -392,10 +413,10 @@ def read_table(path: str | os.PathLike) -> list[dict[str, str]]:
         The file is empty or a record has a different number of fields than the header.
     """
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise FileNotFoundError(f"table {str(path)!r} does not exist")
-    with open(path, encoding="utf-8", newline="") as handle:
-        records = list(csv.reader(handle))
+    text = read_input(path, "study journal").decode("utf-8", errors="strict")
+    records = list(csv.reader(io.StringIO(text, newline="")))
     if not records:
         raise ValueError(f"table {str(path)!r} is empty (no header)")
     header, body = records[0], records[1:]

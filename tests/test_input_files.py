@@ -346,3 +346,29 @@ def test_a_plan_of_the_ssrms_arm_replays_at_its_examples_time_step(tmp_path, cap
               str(tmp_path / f"sim{len(extra)}"), "--quiet", "--json", *extra])
         data = json.loads(capsys.readouterr().out)
         assert data["replay"]["timestep"] == step
+
+
+@pytest.mark.parametrize("kind", ["fifo", "link", "device"])
+def test_a_journal_that_is_no_regular_file_is_refused_without_waiting(tmp_path, kind):
+    """A study folder may be shared: a FIFO, a device or a link in a journal's place is refused
+    (a FIFO at once, not waited on), whether the journal is resumed or only read."""
+    from gljmpa.studies.table import Journal, JournalError, read_table
+
+    path = tmp_path / "cases.journal.csv"
+    if kind == "fifo":
+        os.mkfifo(path)
+    elif kind == "link":
+        (tmp_path / "elsewhere.csv").write_text("key,value\n")
+        path.symlink_to(tmp_path / "elsewhere.csv")
+    else:
+        path.symlink_to("/dev/zero")
+    journal = Journal(path, ["key", "value"])
+    started = time.monotonic()
+    with pytest.raises(JournalError):
+        journal.open()
+    if kind != "link":  # done() and read_table follow a link, as a reader of a table may
+        with pytest.raises(JournalError, match="not a regular file"):
+            journal.done()
+        with pytest.raises(ValueError, match="not a regular file"):
+            read_table(path)
+    assert time.monotonic() - started < 5  # a FIFO opened for reading would wait for ever
