@@ -4,7 +4,6 @@ in MuJoCo (``gljmpa simulate``)."""
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 
 from gljmpa.planner.names import TABLE_I
@@ -12,12 +11,14 @@ from gljmpa.planner.names import TABLE_I
 from . import (
     bench,
     execute_command,
+    interrupts,
     optimal_command,
     plan_command,
     render_command,
     simulate_command,
     study_command,
 )
+from .interrupts import Terminated  # noqa: F401  (SIGTERM's exception, raised in main)
 
 #: Each module registers one subcommand with ``add_parser(subparsers)``.
 COMMANDS = (plan_command, simulate_command, render_command, bench, optimal_command,
@@ -36,22 +37,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-class Terminated(BaseException):
-    """SIGTERM, raised in the main thread so that partial files are removed as on Ctrl-C."""
-
-
-def _terminate(signum, frame) -> None:
-    raise Terminated()
-
-
 def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, *, watchdog: bool = False) -> int:
     """Run the command line; the exit status: 0 success, 1 a result that failed its check
     (a plan that did not converge, a replay off its target), 2 bad input or an error,
-    130 interrupted (Ctrl-C), 143 terminated (SIGTERM)."""
+    130 interrupted (Ctrl-C), 143 terminated (SIGTERM). ``watchdog``: end the process within
+    a second of a signal even if the main thread cannot unwind (:mod:`.interrupts`; the
+    ``gljmpa`` command, not a host program)."""
     argv = sys.argv[1:] if argv is None else argv
     parser = build_parser()
     if not argv:
@@ -63,23 +58,21 @@ def main(argv: list[str] | None = None) -> int:
     if hasattr(args, "inverse"):  # None: not given, all of Table I
         args.inverse_given = args.inverse is not None
         args.inverse = args.inverse or list(TABLE_I)
-    previous = signal.signal(signal.SIGTERM, _terminate) if _main_thread() else None
-    try:
-        return args.func(args)
-    except KeyboardInterrupt:
-        print("gljmpa: interrupted; finished files are kept, partial ones removed",
-              file=sys.stderr)
-        return 130
-    except Terminated:
-        print("gljmpa: terminated; finished files are kept, partial ones removed",
-              file=sys.stderr)
-        return 143
-    except (ValueError, OSError, TypeError, RuntimeError) as exc:
-        print(f"gljmpa: error: {_one_line(exc)}", file=sys.stderr)
-        return 2
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+    # After a signal, whatever ends the command (KeyboardInterrupt, an exception numba made of
+    # it, or a normal return when it was swallowed) ends it as interrupted: one line, 130/143.
+    with interrupts.Guard(watchdog=watchdog) as guard:
+        try:
+            code = args.func(args)
+        except (ValueError, OSError, TypeError, RuntimeError) as exc:
+            if guard.signum is None:
+                print(f"gljmpa: error: {_one_line(exc)}", file=sys.stderr)
+                return 2
+        except BaseException as exc:
+            if not guard.caught(exc):
+                raise
+        finally:
+            _release_output_folders()
+        return guard.stopped() if guard.signum is not None else code
 
 
 def entry() -> None:
@@ -92,7 +85,7 @@ def entry() -> None:
     """
     import os
 
-    code = main()
+    code = main(watchdog=True)
     try:
         sys.stdout.flush()
         sys.stderr.flush()
@@ -101,10 +94,11 @@ def entry() -> None:
     os._exit(code)
 
 
-def _main_thread() -> bool:
-    import threading
-
-    return threading.current_thread() is threading.main_thread()
+def _release_output_folders() -> None:
+    """Unlock the output folders the command locked (:mod:`.outputs`), if it locked any."""
+    outputs = sys.modules.get("gljmpa.app.outputs")
+    if outputs is not None:
+        outputs.release_output_folders()
 
 
 if __name__ == "__main__":
