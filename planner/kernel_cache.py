@@ -68,13 +68,21 @@ def trusted_cache_dir() -> Path | None:
     """The cache folder if it (and its ``__pycache__``) is private to the user; else None,
     after a warning. Missing folders are created private (mode 0700)."""
     folder = cache_dir()
-    try:
-        folder.mkdir(mode=0o700, parents=True, exist_ok=True)
-        (folder / "__pycache__").mkdir(mode=0o700, exist_ok=True)
-    except OSError as exc:
-        _warn(folder, f"cannot be created ({exc.strerror})")
-        return None
-    for candidate in (folder, folder / "__pycache__"):
+    # each folder is checked before anything is made in it: nothing is created in a folder
+    # that is not the user's own
+    for candidate, parents in ((folder, True), (folder / "__pycache__", False)):
+        if candidate.is_symlink() and not candidate.exists():
+            _warn(candidate, f"is a symbolic link to {os.readlink(candidate)!r}, which does "
+                             "not exist")
+            return None
+        if candidate.exists() and not candidate.is_dir():
+            _warn(candidate, "is a file, not a folder")
+            return None
+        try:
+            candidate.mkdir(mode=0o700, parents=parents, exist_ok=True)
+        except OSError as exc:
+            _warn(candidate, f"cannot be created ({exc.strerror})")
+            return None
         why = _untrusted(candidate)
         if why is not None:
             _warn(candidate, why)

@@ -99,3 +99,25 @@ def test_a_symbolic_link_planted_at_the_kernel_path_is_replaced_not_written_thro
     second, _ = _run(tmp_path, cache)
     assert victim.read_text() == "keep me"
     assert not os.path.islink(first["file"]) and second["file"] == first["file"]
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="giving a folder to another user needs root")
+def test_nothing_is_created_in_a_refused_folder(tmp_path):
+    """Another user's world-writable folder (a shared /tmp-like one): refused, and neither
+    gljmpa nor numba makes ``__pycache__`` or a kernel file in it."""
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    os.chown(cache, 65534, 65534)
+    cache.chmod(0o777)
+    result, err = _run(tmp_path, cache)
+    assert result["file"] is None and "does not use the kernel cache" in err
+    assert list(cache.iterdir()) == []
+
+
+def test_a_cache_path_that_is_a_file_is_named_so(tmp_path):
+    cache = tmp_path / "cache"
+    cache.write_text("not a folder")
+    result, err = _run(tmp_path, cache)
+    assert result["file"] is None
+    assert "is a file, not a folder" in err and "File exists" not in err
+    assert cache.read_text() == "not a folder"
