@@ -190,6 +190,42 @@ def _run_in_process(todo, fn, journal, retries, progress) -> tuple[int, int]:
 
 
 @contextmanager
+def _children_ignore_ctrl_c() -> Iterator[None]:
+    """SIGINT ignored while the LocalCluster starts its processes, which inherit that (an
+    ignored signal stays ignored across fork and exec, and a nanny's restarted worker inherits
+    it from the nanny). Ctrl-C at a terminal reaches every process of the group: the workers
+    would each print a KeyboardInterrupt traceback; this process stops them instead. A Ctrl-C
+    in the second or two of the cluster's start is lost (the run can be interrupted after)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _stop_quietly(client, cluster) -> None:
+    """Stop the LocalCluster at once, on Ctrl-C or SIGTERM: its nanny processes killed (each
+    worker exits with its nanny), then the client and the scheduler closed, with nothing
+    logged (the tasks in flight are not wanted, their workers' complaints not either)."""
+    import multiprocessing
+
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
+    for process in multiprocessing.active_children():  # the nannies
+        process.kill()
+    for close in (client.close, cluster.close):
+        try:
+            close(timeout=2)
+        except Exception:  # noqa: BLE001 - stopping anyway; the interrupt propagates
+            pass
+
+
+@contextmanager
 def _client(scheduler: str | None, workers: int | None, retries: int) -> Iterator[Any]:
     """A distributed Client: on a new LocalCluster, or connected to ``scheduler``."""
     from distributed import Client, LocalCluster
@@ -198,18 +234,28 @@ def _client(scheduler: str | None, workers: int | None, retries: int) -> Iterato
         # allowed_failures = retries: the scheduler marks a task KilledWorker when more than
         # allowed_failures workers died running it (Scheduler.remove_worker: suspicious >
         # allowed_failures), so the task runs retries + 1 times, as a task that raises does.
-        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                               processes=True, dashboard_address=":0",  # a free port
-                               silence_logs=logging.WARNING,
-                               scheduler_kwargs={"allowed_failures": retries})
+        with _children_ignore_ctrl_c():
+            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
+                                   threads_per_worker=1, processes=True,
+                                   dashboard_address=":0",  # a free port
+                                   silence_logs=logging.WARNING,
+                                   scheduler_kwargs={"allowed_failures": retries})
+        interrupted = False
         try:
             client = Client(cluster, set_as_default=False)
             try:
                 yield client
+            except BaseException as exc:
+                interrupted = not isinstance(exc, Exception)  # Ctrl-C, SIGTERM
+                raise
             finally:
-                client.close()
+                if interrupted:
+                    _stop_quietly(client, cluster)
+                else:
+                    client.close()
         finally:
-            cluster.close()
+            if not interrupted:
+                cluster.close()
     else:
         try:
             client = Client(scheduler, timeout=CONNECT_TIMEOUT, set_as_default=False)

@@ -97,3 +97,40 @@ def test_a_signal_stops_a_long_compiled_sweep_at_once(tmp_path, signum):
         ["plan", "--inverse", "GLJI_AB", "--no-figures", "--integrator", "rk4",
          "--steps", "400000", "--max-steps", "400000"], out, signum, after=4.0)
     _check_stopped(out, signum, code, lines, elapsed)
+
+
+def test_ctrl_c_on_a_study_stops_its_workers_quietly(tmp_path):
+    """Ctrl-C at a terminal signals the whole process group: the Dask nanny and worker
+    processes too. They ignore it (the parent stops them): exit 130, one line, no traceback."""
+    out = tmp_path / "out"
+    process = subprocess.Popen([sys.executable, "-m", "gljmpa", "study", "default", "--workers",
+                                "1", "--out", str(out)], stdout=subprocess.DEVNULL,
+                               stderr=subprocess.PIPE, text=True, start_new_session=True,
+                               preexec_fn=default_sigint)
+    lines: list[str] = []
+    running = threading.Event()
+
+    def read() -> None:
+        for line in process.stderr:
+            lines.append(line.rstrip("\n"))
+            if line.startswith("plans: 1/"):  # a worker has finished a case: it is running
+                running.set()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    try:
+        assert running.wait(120), f"no case finished: {lines}"
+        sent = time.monotonic()
+        os.killpg(process.pid, signal.SIGINT)
+        process.wait(timeout=STOP_WITHIN + 30)
+        elapsed = time.monotonic() - sent
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+    reader.join(5)
+    after = lines[[i for i, line in enumerate(lines) if line.startswith("plans: 1/")][0] + 1:]
+    after = [line for line in after if not line.startswith("plans: ")]
+    assert process.returncode == 130, lines
+    assert elapsed < STOP_WITHIN, f"stopped {elapsed:.1f} s after the signal"
+    assert after == [LINES[signal.SIGINT]], after  # no traceback, no worker's warning
