@@ -157,6 +157,7 @@ def problem_from_args(args: argparse.Namespace):
                                orthonormal=args.orthonormal,
                                max_coefficients=args.max_coefficients)
         fit_inverses(args, problem.system)
+        _check_sizes(args, problem)
         return _checked_end_branch(args, problem)
     from gljmpa.models import paper_problem
 
@@ -171,7 +172,25 @@ def problem_from_args(args: argparse.Namespace):
                             y_d=paper.Y_D if args.target is None else args.target,
                             harmonics=args.harmonics, orthonormal=args.orthonormal,
                             max_coefficients=args.max_coefficients)
+    _check_sizes(args, problem)
     return _checked_end_branch(args, problem)
+
+
+def _check_sizes(args: argparse.Namespace, problem) -> None:
+    """The run's compile and sweeps fit the machine's time and memory, before any work
+    (:mod:`gljmpa.planner.checks`: the growth model and the limits)."""
+    from gljmpa.planner.checks import check_compile, check_sweep
+    from gljmpa.planner.parallel import default_workers
+    from gljmpa.planner.tableau import get_tableau
+
+    system, what = problem.system, "the problem"
+    if getattr(args, "model", None) is not None:
+        check_compile(system.n, problem.s, what)
+    steps = args.steps if getattr(args, "steps", None) is not None else args.max_steps
+    inverses = len(getattr(args, "inverse", None) or [None])
+    parallel = getattr(args, "workers", None) or default_workers(inverses)
+    check_sweep(system.n, system.m, problem.basis.size, steps,
+                int(get_tableau(args.integrator).b.size), min(parallel, inverses), what)
 
 
 def _check_windings_use(args: argparse.Namespace) -> None:

@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gljmpa.planner.checks import check_compile
+
 #: MuJoCo's joint types (mjtJoint), by the names errors use.
 FREE, BALL, SLIDE, HINGE = 0, 1, 2, 3
 _TYPE_NAMES = {FREE: "free", BALL: "ball", SLIDE: "slide", HINGE: "hinge"}
@@ -171,6 +173,8 @@ def tree_from_model(model, ee_site: str = "ee") -> Tree:
                          f"sites: {sites}")
     if not arm:
         raise ValueError("the robot has no hinge joints below its base: nothing to steer with")
+    # before the generated code and the kernels for its n states are compiled
+    check_compile(offset + len(arm), 0, f"the robot ({len(arm)} arm joints)")
     return Tree(kind=kind, body_names=tuple(body_name(b) for b in range(1, model.nbody)),
                 base_body=body_name(base), base_joints=base_joints,
                 arm_joints=tuple(joint_name(j) for j in arm), ee_site=ee_site,
