@@ -44,6 +44,8 @@ def plan_many(solve: Solver, problem, inverses: Sequence, options, *,
     ------
     Exception
         The first error of any plan, after the others have finished.
+    KeyboardInterrupt
+        At once: the plans running are not waited for.
     """
     workers = default_workers(len(inverses)) if workers is None else int(workers)
     if workers < 1:
@@ -56,6 +58,15 @@ def plan_many(solve: Solver, problem, inverses: Sequence, options, *,
 
     if workers == 1 or len(inverses) <= 1:
         return [one(i) for i in range(len(inverses))]
-    with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="gljmpa-plan") as pool:
+    pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="gljmpa-plan")
+    stopped = False
+    try:
         futures = [pool.submit(one, i) for i in range(len(inverses))]
         return [future.result() for future in futures]
+    except BaseException as exc:
+        stopped = not isinstance(exc, Exception)
+        raise
+    finally:
+        # Ctrl-C or SIGTERM: the plans not started are cancelled and those running (in compiled
+        # code, which cannot be stopped) are not waited for; the command ends now
+        pool.shutdown(wait=not stopped, cancel_futures=stopped)

@@ -134,3 +134,28 @@ def test_ctrl_c_on_a_study_stops_its_workers_quietly(tmp_path):
     assert process.returncode == 130, lines
     assert elapsed < STOP_WITHIN, f"stopped {elapsed:.1f} s after the signal"
     assert after == [LINES[signal.SIGINT]], after  # no traceback, no worker's warning
+
+
+def test_an_interrupt_does_not_wait_for_the_plans_running_in_threads():
+    """plan_many, two plans in threads (here: each waits 60 s, as a compiled sweep would run
+    on): Ctrl-C in the main thread, which waits for them, propagates at once."""
+    from gljmpa.planner.parallel import plan_many
+
+    release = threading.Event()
+
+    def solve(problem, inverse, options, progress=None):
+        release.wait(60)
+        return inverse
+
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
+    started = time.monotonic()
+    try:
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            plan_many(solve, None, ["JP", "GLJI_AB"], None, workers=2)
+        assert time.monotonic() - started < STOP_WITHIN
+    finally:
+        release.set()
+        timer.cancel()
+        signal.signal(signal.SIGINT, previous)
