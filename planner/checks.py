@@ -30,11 +30,11 @@ def finite_vector(value, size: int, what: str) -> np.ndarray:
 # s = 10, 122, 242, 602:
 #   compile  ≈ 58 s + 0.9 s · n + 0.24 s · n² + 0.035 s · s      (MJCF; the SRC's model (17): 29 s
 #              less, no generated code to compile)
-#   its peak memory ≈ 0.3 GB + 65 kB · n³
+#   its peak memory (the process's) ≈ 0.43 GB + 65 kB · n³
 #   sweep    ≈ N · stages · (0.19 µs + 0.10 ns · (n + m) s² / 2)
 #   its memory ≈ 8 B · (3.5 N · stages · nb + 8 s² + 3 stages · n · s), per plan in parallel
 COMPILE_FIXED_S, COMPILE_PER_N_S, COMPILE_PER_N2_S, COMPILE_PER_S_S = 58.0, 0.9, 0.24, 0.035
-COMPILE_FIXED_BYTES, COMPILE_PER_N3_BYTES = 0.3e9, 65e3
+COMPILE_FIXED_BYTES, COMPILE_PER_N3_BYTES = 0.43e9, 65e3
 STEP_STAGE_S, STEP_STAGE_PER_UNIT_S = 0.19e-6, 0.10e-9
 #: The limits: estimated compile time (in the units above; about a minute on an idle core),
 #: one sweep's estimated time, and the share of the machine's memory a run may plan to use.
