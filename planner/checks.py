@@ -26,15 +26,15 @@ def finite_vector(value, size: int, what: str) -> np.ndarray:
 # basis tables of the compiled iteration, at N, 2N and N/2 steps) plus a few s × s matrices.
 # Fitted to measurements (CPU seconds of a cold run, numba 0.68, on a 2-core AMD EPYC shared
 # with other jobs, where the SRC's first compile takes 34 s; about 3 times what an idle core
-# takes): planar chains of k hinges (n = k + 1 = 3, 5, 9, 13, 21) and the SRC at
-# s = 10, 122, 242, 602:
-#   compile  ≈ 58 s + 0.9 s · n + 0.24 s · n² + 0.035 s · s      (MJCF; the SRC's model (17): 29 s
-#              less, no generated code to compile)
-#   its peak memory (the process's) ≈ 0.43 GB + 65 kB · n³
+# takes): planar chains of k hinges (n = k + 1 = 3, 5, 9, 13, 21: 62, 72, 91, 111, 280 s;
+# within 8 s of the fit) and the SRC at s = 10, 122, 242, 602 (34, 44, 45, 56 s):
+#   compile  ≈ 60 s + 0.024 s · n³ + 0.035 s · s     (MJCF; the SRC's hand-derived model (17)
+#              has no generated code: 29 s less)
+#   its peak memory (the process's) ≈ 0.45 GB + 47 kB · n³
 #   sweep    ≈ N · stages · (0.19 µs + 0.10 ns · (n + m) s² / 2)
 #   its memory ≈ 8 B · (3.5 N · stages · nb + 8 s² + 3 stages · n · s), per plan in parallel
-COMPILE_FIXED_S, COMPILE_PER_N_S, COMPILE_PER_N2_S, COMPILE_PER_S_S = 58.0, 0.9, 0.24, 0.035
-COMPILE_FIXED_BYTES, COMPILE_PER_N3_BYTES = 0.43e9, 65e3
+COMPILE_FIXED_S, COMPILE_PER_N3_S, COMPILE_PER_S_S = 60.0, 0.024, 0.035
+COMPILE_FIXED_BYTES, COMPILE_PER_N3_BYTES = 0.45e9, 47e3
 STEP_STAGE_S, STEP_STAGE_PER_UNIT_S = 0.19e-6, 0.10e-9
 #: The limits: estimated compile time (in the units above; about a minute on an idle core),
 #: one sweep's estimated time, and the share of the machine's memory a run may plan to use.
@@ -69,8 +69,7 @@ def _gb(nbytes: float) -> str:
 def compile_estimate(n: int, s: int) -> tuple[float, float]:
     """(seconds, bytes) of the first compile of the kernels of a system with n states and s
     coefficients (the fit above)."""
-    seconds = (COMPILE_FIXED_S + COMPILE_PER_N_S * n + COMPILE_PER_N2_S * n * n
-               + COMPILE_PER_S_S * s)
+    seconds = COMPILE_FIXED_S + COMPILE_PER_N3_S * n**3 + COMPILE_PER_S_S * s
     return seconds, COMPILE_FIXED_BYTES + COMPILE_PER_N3_BYTES * n**3
 
 
@@ -85,7 +84,7 @@ def check_compile(n: int, s: int, what: str) -> None:
             f"{f' (s = {s} coefficients)' if s else ''} need about {seconds:.0f} s and "
             f"{_gb(nbytes)} to compile, "
             f"the limits being {MAX_COMPILE_SECONDS:.0f} s and {_gb(memory)} (compile time "
-            "grows as n², memory as n³; docs/conventions.md)")
+            "and memory grow as n³; docs/conventions.md)")
 
 
 def sweep_estimate(n: int, m: int, nb: int, steps: int, stages: int) -> tuple[float, float]:

@@ -83,7 +83,7 @@ def _chain(k: int) -> str:
 
 def test_a_chain_too_long_to_compile_is_refused(tmp_path, capsys):
     """The issue's 63-hinge chain (under the 64-body limit): 6.4 GB and more than 5 minutes
-    loading the kernels. The compile grows as n², so it is refused before any compile."""
+    loading the kernels. The compile grows as n³, so it is refused before any compile."""
     model = tmp_path / "chain63.xml"
     model.write_text(_chain(63))
     err = _refused(["plan", "--model", str(model), "--ee-site", "ee", "--momentum", "0",
