@@ -87,7 +87,7 @@ def test_ctrl_c_stops_a_cold_compile_at_once(tmp_path):
     _check_stopped(out, signal.SIGINT, code, lines, elapsed)
 
 
-@pytest.mark.parametrize("signum", [signal.SIGTERM])
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
 def test_a_signal_stops_a_long_compiled_sweep_at_once(tmp_path, signum):
     """A signal while the main thread is inside the compiled iteration: 4e5 RK4 steps per
     sweep, about 25 sweeps per compiled chunk (planner.compiled_iteration.CHUNK), a minute or
