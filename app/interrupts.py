@@ -119,21 +119,21 @@ class Guard:
 
     def stopped(self) -> int:
         """Print the line of the signal received (once) and return its exit status."""
-        self._say(self.signum)
+        self._say(self.signum, watchdog=False)
         return 128 + int(self.signum)
 
-    def _say(self, signum: int) -> None:
+    def _say(self, signum: int, *, watchdog: bool) -> None:
         with self._said:
             if self._said_flag:
                 return
             self._said_flag = True
         try:
-            sys.stderr.flush()
-        except (OSError, ValueError):
-            pass
-        try:  # os.write: the main thread may hold sys.stderr's lock
+            if not watchdog:
+                print(LINES[signum], file=sys.stderr, flush=True)
+                return
+            # the watchdog: os.write, since the main thread may hold sys.stderr's lock
             os.write(2, (LINES[signum] + "\n").encode())
-        except OSError:
+        except (OSError, ValueError):
             pass
 
     # -- the watchdog ----------------------------------------------------------------------
@@ -168,5 +168,5 @@ class Guard:
         try:
             outputs.abandon()
         finally:
-            self._say(self.signum)
+            self._say(self.signum, watchdog=True)
             os._exit(128 + int(self.signum))

@@ -159,3 +159,37 @@ def test_an_interrupt_does_not_wait_for_the_plans_running_in_threads():
         release.set()
         timer.cancel()
         signal.signal(signal.SIGINT, previous)
+
+
+def _signal_then(handle):
+    """A command that gets SIGINT and lets ``handle(KeyboardInterrupt)`` decide what of it
+    reaches main: what numba's compiler and ctypes callbacks do."""
+    def run(args):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5)  # the handler raises here
+        except KeyboardInterrupt as exc:
+            return handle(exc)
+        raise AssertionError("no KeyboardInterrupt")
+    return run
+
+
+def _chained(exc):
+    raise SystemError("<built-in function compile> returned a result with an exception set") \
+        from exc
+
+
+@pytest.mark.parametrize("handle", [_chained, lambda exc: 0],
+                         ids=["chained into SystemError", "swallowed"])
+def test_an_interrupt_numba_chains_or_swallows_still_ends_the_run(monkeypatch, capsys, handle):
+    from gljmpa.app import cli, plan_command
+
+    monkeypatch.setattr(plan_command, "run", _signal_then(handle))
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        code = cli.main(["plan"])
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    err = capsys.readouterr().err
+    assert code == 130
+    assert err.strip() == LINES[signal.SIGINT]  # one line, no traceback
