@@ -87,9 +87,11 @@ from pathlib import Path
 
 from gljmpa.models.paper_values import A3, HARMONICS, X0
 from gljmpa.models.paper_values import T as PAPER_T
+from gljmpa.planner.checks import check_compile, check_sweep
 from gljmpa.planner.input_file import InputFileError, MissingInputFile, read_input
 from gljmpa.planner.names import MAX_COEFFICIENTS, OBJECTIVES, TABLE_I
 from gljmpa.planner.options import PlanOptions
+from gljmpa.planner.tableau import get_tableau
 
 from .sampler import FAMILIES
 
@@ -362,6 +364,7 @@ class _Reader:
         self.source = source
         self.locate = _Locator(text, data.keys())
         self.data = data
+        self.sizes = (3, 2, 2 * HARMONICS + 1)  # n, m, nb of the problem, set by _problem
 
     def fail(self, reason: str, table: str, key: str | None = None, **where) -> StudyFileError:
         return StudyFileError(self.source, self.locate.key(table, key, **where), reason)
@@ -492,6 +495,12 @@ def _problem(rd: _Reader) -> ProblemAxes:
         raise rd.fail(f"harmonics = {harmonics} gives s = {m * (2 * harmonics + 1)} "
                       f"coefficients, above the limit of {limit} ([problem] max_coefficients "
                       "raises it)", "problem", "harmonics")
+    rd.sizes = (3 if robot is None else robot.system.n, m, 2 * harmonics + 1)
+    if robot is not None:  # the SRC's kernels are the package's own, compiled once
+        try:
+            check_compile(robot.system.n, m * (2 * harmonics + 1), "the study's robot")
+        except ValueError as exc:
+            raise rd.fail(str(exc), "problem", "harmonics") from None
     T = rd.numbers(tab["T"], "problem", "T") if "T" in tab else default.T
     for value in T:
         if value <= 0:
@@ -790,6 +799,15 @@ def parse_study(text: str, source: str = "<string>") -> StudySpec:
         raise rd.fail(f"the study expands to {spec.case_count:,} cases, above the limit of "
                       f"{spec.study.max_cases:,} ([study] max_cases raises it)", "study",
                       "max_cases" if "max_cases" in data.get("study", {}) else None)
+    n, m, nb = rd.sizes
+    stages = int(get_tableau(PlanOptions.integrator).b.size)
+    try:  # one plan per worker: a case's sweeps fit the machine (planner.checks' model)
+        check_sweep(n, m, nb, spec.method.max_steps, stages, 1, "a case of the study")
+    except ValueError as exc:
+        reason = str(exc).replace("--steps / --max-steps or --harmonics",
+                                  "[method] max_steps or [problem] harmonics")
+        raise rd.fail(reason, "method", "max_steps"
+                      if "max_steps" in data.get("method", {}) else None) from None
     return spec
 
 

@@ -91,3 +91,36 @@ def test_a_chain_too_long_to_compile_is_refused(tmp_path, capsys):
                    capsys)
     assert "too large to compile" in err and "n = 64 states" in err
     assert f"{MAX_COMPILE_SECONDS:.0f} s" in err
+
+
+
+def _study(tmp_path: Path, problem: str, method: str = "") -> Path:
+    path = tmp_path / "big.toml"
+    path.write_text(f'[study]\nname = "big"\nseed = 1\n\n[targets]\nkind = "list"\n'
+                    f'points = [[0.0, 0.6, 0.0]]\n\n[problem]\n{problem}\n\n'
+                    f'[method]\ngamma = [0.5]\n{method}\n')
+    return path
+
+
+def test_a_study_whose_cases_exceed_the_machine_is_refused_when_read(tmp_path):
+    """A study's cases go to workers that would each run for hours: the same limits, checked
+    when the file is read (naming the key to change), before any case is planned."""
+    import pytest
+
+    from gljmpa.studies.spec import StudyFileError, load_study
+
+    # line 14 is max_steps = 1e8's
+    with pytest.raises(StudyFileError, match=r"line 14: .*GB for its sweeps.*\[method\] max_st"):
+        load_study(_study(tmp_path, "harmonics = 2", "max_steps = 100000000"))
+    load_study(_study(tmp_path, "harmonics = 2", "max_steps = 4096"))  # the paper's sizes pass
+
+
+def test_a_study_of_a_robot_too_large_to_compile_is_refused_when_read(tmp_path):
+    import pytest
+
+    from gljmpa.studies.spec import StudyFileError, load_study
+
+    (tmp_path / "chain63.xml").write_text(_chain(63))
+    study = _study(tmp_path, 'model = "chain63.xml"\nee_site = "ee"\nmomentum = [[0.0]]')
+    with pytest.raises(StudyFileError, match="too large to compile.*n = 64 states"):
+        load_study(study)
