@@ -215,7 +215,11 @@ def _stop_quietly(client, cluster) -> None:
     logged (the tasks in flight are not wanted, their workers' complaints not either)."""
     import multiprocessing
 
-    logging.getLogger("distributed").setLevel(logging.CRITICAL)
+    # distributed's own loggers, and tornado's and asyncio's, which log an exception raised in
+    # a callback of the event loop (distributed.utils.sync's cancel, when the interrupt came
+    # while the main thread waited on the loop) as an ERROR with its traceback
+    for name in ("distributed", "tornado", "asyncio"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
     for process in multiprocessing.active_children():  # the nannies
         process.kill()
     for close in (client.close, cluster.close):
