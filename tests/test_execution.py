@@ -96,6 +96,49 @@ def test_the_plant_is_what_its_perturbation_says(paper):
     np.testing.assert_array_equal(again.body_mass, plant.body_mass)  # seeded: reproduced
 
 
+def test_the_compiled_payload_is_a_sphere_at_the_end_effector(paper):
+    """Issue 24: the payload's centre of mass is AT the end-effector site in MuJoCo's compiled
+    plant (its ``body_ipos``, ``xipos``, ``subtree_com``), and the inertia it adds about joint 2
+    (MuJoCo's mass matrix, ``mj_fullM``) is a solid sphere's, 2/5 m r², plus m d² (parallel
+    axes), d the site's distance from joint 2's axis; m = payload × the carrying link's mass."""
+    problem, _ = paper
+    robot = problem.system.model
+    pert = Perturbation(payload=0.3, payload_radius=0.05)
+    nominal = robot.mujoco_model(target=problem.y_d)
+    plant = build_plant(robot, pert, np.random.default_rng(0), target=problem.y_d,
+                        timestep=0.001).model
+    carrier = int(nominal.site(robot.ee_site).bodyid[0])
+    m, r = 0.3 * nominal.body_mass[carrier], 0.05
+    body = int(plant.body("gljmpa_payload").id)
+    assert plant.body_mass[body] == pytest.approx(m, rel=1e-12)
+    np.testing.assert_allclose(plant.body_ipos[body], 0.0, atol=1e-15)
+    np.testing.assert_allclose(plant.body_inertia[body], 0.4 * m * r ** 2, rtol=1e-12)
+    joint2 = robot.arm_joints[-1]
+    dof_p, dof_n = int(plant.joint(joint2).dofadr[0]), int(nominal.joint(joint2).dofadr[0])
+    data_p, data_n = mujoco.MjData(plant), mujoco.MjData(nominal)
+    for x in (problem.x0, problem.x0 + np.array([0.3, -0.7, 1.1])):
+        data_p.qpos[:] = qpos_of_states(plant, robot, x[None])[0]
+        data_n.qpos[:] = qpos_of_states(nominal, robot, x[None])[0]
+        mujoco.mj_forward(plant, data_p)
+        mujoco.mj_forward(nominal, data_n)
+        site = data_n.site_xpos[nominal.site(robot.ee_site).id]
+        np.testing.assert_allclose(data_p.xipos[body], site, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(data_p.subtree_com[body], site, rtol=0, atol=1e-12)
+        link = data_n.xipos[carrier] * nominal.body_mass[carrier]
+        np.testing.assert_allclose(data_p.subtree_com[carrier],
+                                   (link + m * site) / (nominal.body_mass[carrier] + m),
+                                   rtol=0, atol=1e-12)
+        jid = int(nominal.joint(joint2).id)
+        axis, anchor = data_n.xaxis[jid], data_n.xanchor[jid]
+        arm = site - anchor
+        d2 = arm @ arm - (arm @ axis) ** 2
+        M_p, M_n = np.zeros((plant.nv, plant.nv)), np.zeros((nominal.nv, nominal.nv))
+        mujoco.mj_fullM(plant, data_p, M_p)
+        mujoco.mj_fullM(nominal, data_n, M_n)
+        assert M_p[dof_p, dof_p] - M_n[dof_n, dof_n] == pytest.approx(
+            0.4 * m * r ** 2 + m * d2, rel=1e-9)
+
+
 def test_the_plant_keeps_the_momentum_it_was_given(paper):
     """Payload, mass errors and joint friction are internal: the plant's angular momentum about
     its centre of mass stays the (1 + 10 %) a3 it started with, whatever the controller does."""

@@ -147,8 +147,13 @@ def build_plant(robot, perturbation: Perturbation, rng: np.random.Generator, *,
     if payload > 0:
         holder = spec.body(mujoco.mj_id2name(nominal, mujoco.mjtObj.mjOBJ_BODY, carrier))
         inertia = 0.4 * payload * pert.payload_radius ** 2
+        # its centre of mass at the site: ipos = 0 in its own frame, which sits at the site
+        # (given no ipos, MuJoCo puts the centre of mass at ipos = pos in the body's frame,
+        # pos beyond the site: issue 24)
         holder.add_body(name="gljmpa_payload", pos=nominal.site_pos[site.id],
-                        mass=payload, inertia=[inertia] * 3, explicitinertial=True)
+                        quat=nominal.site_quat[site.id], ipos=[0.0, 0.0, 0.0],
+                        iquat=[1.0, 0.0, 0.0, 0.0], mass=payload, inertia=[inertia] * 3,
+                        explicitinertial=True)
     for name in robot.arm_joints:
         joint = spec.joint(name)
         joint.damping = [pert.viscous, 0.0, 0.0]  # MuJoCo 4: linear, then polynomial terms
