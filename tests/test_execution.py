@@ -5,6 +5,8 @@ tail basis continues a plan exactly, and with no perturbation replanning changes
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
 
 import mujoco
@@ -17,10 +19,18 @@ from gljmpa.planner.basis import TailBasis
 from gljmpa.planner.sweep import run_sweep
 from gljmpa.planner.tableau import DOP853
 from gljmpa.validation.base_state import joint_dofs, joint_qpos, qpos_of_states
+from gljmpa.validation.diagnosis import FIT_RATIO, findings, within
 from gljmpa.validation.execution import ExecuteOptions, execute
+from gljmpa.validation.execution_task import row_of
 from gljmpa.validation.identification import MomentumIdentifier
 from gljmpa.validation.momentum import initial_velocities
-from gljmpa.validation.plant import NOMINAL, TARGET_PLANT, Perturbation, build_plant
+from gljmpa.validation.plant import (
+    NOMINAL,
+    TARGET_PLANT,
+    UPPER_BOUNDS,
+    Perturbation,
+    build_plant,
+)
 from gljmpa.validation.replanning import replan
 
 
@@ -233,3 +243,108 @@ def test_a_failed_replan_is_recorded_and_the_plan_kept(paper):
                                 np.array([np.nan, 0.1, 0.2]), (0.02,), lam, "JP")
     assert tail is None and not record.accepted and record.status.startswith("failed:")
     np.testing.assert_array_equal(kept, lam)
+
+
+def test_saturation_is_reported_and_the_applied_torque_is_the_limit(paper):
+    """Issue 24: with a torque limit the stiff servo asks for more than the motors give. The run
+    says for how long and how much; the applied torque is MuJoCo's own (``actuator_force``),
+    never beyond the limit and equal to the commanded torque clipped to it (a motor's law);
+    with no limit nothing is saturated and the applied torque is the commanded one."""
+    problem, lams = paper
+    limit = 0.15
+    limited = execute(problem, lams["GLJI_AB"], "GLJI_AB",
+                      dataclasses.replace(TARGET_PLANT, torque_limit=limit), 1, closed_loop=False)
+    s = limited.saturation
+    assert s["limit"] == limit and s["seconds"] > 0 and s["peak_commanded"] > limit
+    assert np.abs(limited.applied_torque).max() <= limit * (1 + 1e-12)
+    assert s["peak_applied"] <= limit * (1 + 1e-12)
+    np.testing.assert_allclose(limited.applied_torque, np.clip(limited.torque, -limit, limit),
+                               rtol=1e-12, atol=1e-15)
+    free = execute(problem, lams["GLJI_AB"], "GLJI_AB", TARGET_PLANT, 1, closed_loop=False)
+    assert free.saturation["limit"] is None and free.saturation["seconds"] == 0
+    np.testing.assert_allclose(free.applied_torque, free.torque, rtol=1e-12, atol=1e-15)
+    assert not [f for f in findings(row_of("GLJI_AB", 1, free, free), 1e-3, 1e-3)
+                if f["cause"] == "saturation"]
+    causes = [f["cause"] for f in findings(row_of("GLJI_AB", 1, limited, limited), 1e-3, 1e-3)]
+    assert "saturation" in causes
+
+
+def test_a_replan_whose_feedforward_exceeds_the_limit_is_not_applied(paper):
+    """The plan's feedforward peaks near 0.1 N m; with a 0.05 N m limit a replan that needs
+    more is rejected ('over the torque limit') and the plan in charge stays; one that is applied
+    needs no more than the limit."""
+    problem, lams = paper
+    limit = 0.05
+    run = execute(problem, lams["GLJI_AB"], "GLJI_AB",
+                  dataclasses.replace(TARGET_PLANT, torque_limit=limit), 1, closed_loop=True)
+    assert run.saturation["plan_peak_feedforward"] > limit
+    over = [r for r in run.replans if r.status == "over the torque limit"]
+    assert over and all(not r.accepted and r.peak_feedforward > limit for r in over)
+    assert all(r.peak_feedforward <= limit for r in run.replans if r.accepted)
+    row = row_of("GLJI_AB", 1, run, run)
+    assert row["rejected_reasons"]["over the torque limit"] == len(over)
+    causes = {f["cause"] for f in findings(row, 1e-3, 1e-3)}
+    assert {"saturation", "plan over the limit", "rejected replans"} <= causes
+
+
+def test_the_torque_step_at_a_replan_is_bounded_by_the_blend(paper):
+    """docs/conventions.md §14: at a replan the command moves by (Δt_c / T_b) D, D the step
+    switching at once would make (recorded), plus its own change between control periods
+    (at most twice the open loop's largest on the same plant). Noise-free plant, so the steps
+    are the controller's alone; every control period recorded."""
+    problem, lams = paper
+    pert = dataclasses.replace(TARGET_PLANT, angle_noise=0.0, rate_noise=0.0)
+    options = ExecuteOptions(record_interval=0.001)
+    open_run = execute(problem, lams["GLJI_AB"], "GLJI_AB", pert, 1, options, closed_loop=False)
+    own = np.abs(np.diff(open_run.torque, axis=0)).max()
+    run = execute(problem, lams["GLJI_AB"], "GLJI_AB", pert, 1, options, closed_loop=True)
+    share = options.control_period / options.blend_time
+    steps = np.abs(np.diff(run.torque, axis=0)).max(axis=1)  # steps[k - 1]: into t_k
+    checked = 0
+    for r in run.replans:
+        k = round(r.t / options.control_period)
+        if k == 0 or not r.accepted:
+            continue
+        assert steps[k - 1] <= share * r.switch_step + 2 * own
+        checked += 1
+    assert checked >= 10
+    # the bound bites: switching at once would have stepped far more
+    assert max(r.switch_step for r in run.replans) > 10 * (share * max(
+        r.switch_step for r in run.replans) + 2 * own)
+
+
+def test_drag_shows_as_a_poor_fit_of_the_learnt_law(paper):
+    """Base angular drag takes momentum away, which model (17) has no term for: the learnt law
+    leaves a residual far beyond what the measurement noise explains, and the run says so; on
+    issue 14's plant (no drag) the residual is the noise's (χ about 1)."""
+    problem, lams = paper
+    drag = execute(problem, lams["JP"], "JP",
+                   dataclasses.replace(TARGET_PLANT, base_angular_drag=3e-3), 1, closed_loop=True)
+    assert drag.identification["ratio"] > 10 * FIT_RATIO
+    row = row_of("JP", 1, drag, drag, angle_noise=TARGET_PLANT.angle_noise)
+    assert "model fit" in {f["cause"] for f in findings(row, 1e-3, 1e-3)}
+    if not within(row, 1e-3, 1e-3):
+        assert findings(row, 1e-3, 1e-3)
+    plain = execute(problem, lams["JP"], "JP", TARGET_PLANT, 1, closed_loop=True)
+    assert plain.identification["ratio"] < FIT_RATIO
+    assert plain.identification["noise"] > 0
+
+
+def test_a_plant_that_blows_up_is_reported_diverged_not_nan(paper):
+    """Viscous friction 1e3 N m s/rad on the paper's arm is beyond what RK4 at 1 ms integrates:
+    the run stops with status 'diverged', and its row carries None, never NaN."""
+    problem, lams = paper
+    run = execute(problem, lams["JP"], "JP", dataclasses.replace(NOMINAL, viscous=1e3), 0,
+                  closed_loop=False)
+    assert run.status == "diverged" and "diverged" in run.message
+    row = row_of("JP", 0, run, run)
+    assert row["run_status"] == "diverged" and row["open_ee_error"] is None
+    json.dumps(row, allow_nan=False)
+    assert findings(row, 1e-3, 1e-3)[0]["cause"] == "diverged"
+
+
+@pytest.mark.parametrize("name", sorted(UPPER_BOUNDS))
+def test_absurd_magnitudes_are_refused_with_the_range(name):
+    with pytest.raises(ValueError, match=rf"{name} must lie in .*{UPPER_BOUNDS[name]:g}\]"):
+        Perturbation(**{name: UPPER_BOUNDS[name] * 10})
+    Perturbation(**{name: UPPER_BOUNDS[name]})  # the bound itself is allowed

@@ -29,17 +29,24 @@ was 2e-2 rad and dominated the closed loop's final error.
   which the mass errors shift.) The new plan's motion then is the reference. The last replan is the
   last one with at least ``min_horizon`` left (default one replanning period): over a shorter
   horizon the same correction needs controls growing like 1/τ², and the tail of the basis is
-  nearly degenerate there (its functions look alike over a short window). A replan that fails
-  or does not improve leaves the current plan in charge; the run goes on.
+  nearly degenerate there (its functions look alike over a short window). A replan that fails,
+  does not improve, or whose feedforward needs more than the plant's torque limit leaves the
+  current plan in charge; the run goes on. An applied replan's plan takes over linearly in
+  ``blend_time``, so the command does not step (docs/conventions.md §14).
 
 The result records, every ``record_interval``, the plant's true output y (base orientation, end
-effector in the base frame) and the reference's, the torques, the plant's momentum about its
-centre of mass (MuJoCo's, ``mj_subtreeVel``) and the errors to the target; at T the final
-errors against y_d.
+effector in the base frame) and the reference's, the commanded torque and the applied one
+(MuJoCo's ``actuator_force``: the commanded one clipped to the limit), the plant's momentum
+about its centre of mass (MuJoCo's, ``mj_subtreeVel``) and the errors to the target; at T the
+final errors against y_d. Over every control period: how long the commanded torque exceeded
+the limit and its peak (``saturation``); with learning, how well the learnt momentum law fits
+(``identification``). A simulation MuJoCo finds unstable stops the run with status
+``diverged`` and no final errors (nan), never a result computed from NaN.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import asdict, dataclass, field
 
@@ -91,6 +98,8 @@ class ExecuteOptions:
     iterations: int = 5  # their iteration cap
     identify: bool = True  # learn model (17)'s coefficients from the motion (SRC-type robots)
     linear_momentum: tuple = (0.0, 0.0, 0.0)  # the plant's p [kg m/s]
+    blend_time: float = 0.05  # [s] a replan's plan takes over linearly in this time
+    # (docs/conventions.md §14); 0: at once
 
     def __post_init__(self) -> None:
         for name in ("timestep", "control_period", "reference_dt", "record_interval",
@@ -103,6 +112,11 @@ class ExecuteOptions:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if isinstance(self.blend_time, bool) or not isinstance(self.blend_time, int | float) or (
+                not (math.isfinite(self.blend_time) and 0 <= self.blend_time
+                     <= self.replan_period)):
+            raise ValueError(f"blend_time must lie in [0, replan_period] s, got "
+                             f"{self.blend_time!r}")
         if self.gamma > 1:
             raise ValueError(f"gamma must lie in (0, 1], got {self.gamma:g}")
         if self.min_horizon is not None and not (math.isfinite(self.min_horizon)
@@ -148,7 +162,7 @@ class Execution:
     t: np.ndarray  # (K,)
     y: np.ndarray  # (K, r): the plant's output
     y_ref: np.ndarray  # (K, r): the reference's (the plan in charge)
-    torque: np.ndarray  # (K, n_arm)
+    torque: np.ndarray  # (K, n_arm): the commanded torque
     angular_momentum: np.ndarray  # (K, 3): the plant's, about its centre of mass
     ee_error: float  # ‖end effector − target‖ at T [m]
     phi_error: float  # base orientation's distance to the target's at T [rad]
@@ -159,6 +173,11 @@ class Execution:
     x: np.ndarray | None = None  # (K, n): the plant's reduced state
     qpos: np.ndarray | None = None  # (K, base then arm joints): the plant's joint positions
     plant_model: object = None  # the plant's mujoco.MjModel (for videos)
+    status: str = "ok"  # "ok", or "diverged" (MuJoCo's simulation blew up; errors are nan)
+    message: str = ""  # what happened, when not ok
+    applied_torque: np.ndarray | None = None  # (K, n_arm): MuJoCo's actuator_force
+    saturation: dict = field(default_factory=dict)  # the torque limit and how it was met
+    identification: dict | None = None  # the learnt law's fit (MomentumIdentifier.fit)
 
 
 
@@ -182,6 +201,7 @@ class _Reference:
         first = orientation_size(robot.spatial)
         stacked = np.hstack([motion.x[:, first:], motion.xdot[:, first:], torque, motion.y])
         self.n = motion.x.shape[1] - first
+        self.peak = float(np.max(np.abs(torque))) if torque.size else 0.0  # max |τ_ff| [N m]
         self.start = start
         self.spline = CubicSpline(motion.t + start, stacked, axis=0)
 
@@ -189,6 +209,18 @@ class _Reference:
         v = self.spline(t)
         n = self.n
         return v[:n], v[n:2 * n], v[2 * n:3 * n], v[3 * n:]
+
+
+class _Blend:
+    """Two references mixed with a fixed weight w: (1 − w) old + w new (θ_d, θ'_d, τ_ff, y);
+    the command is affine in them, so this is the blended command (docs/conventions.md §14)."""
+
+    def __init__(self, old, new, w: float):
+        self.old, self.new, self.w = old, new, float(w)
+
+    def at(self, t: float):
+        return tuple((1.0 - self.w) * a + self.w * b
+                     for a, b in zip(self.old.at(t), self.new.at(t), strict=True))
 
 
 def execute(problem, lam: np.ndarray, inverse: str, perturbation: Perturbation, seed: int,
@@ -202,6 +234,19 @@ def execute(problem, lam: np.ndarray, inverse: str, perturbation: Perturbation, 
         Options that do not fit the horizon, a problem of no robot model, a plant MuJoCo
         rejects. A replan that fails does not raise (it is recorded).
     """
+    # MuJoCo's warnings (an unstable simulation) are the run's status, not a log file in the
+    # current folder and lines on stderr
+    caught: list[str] = []
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(caught.append)
+    try:
+        return _execute(problem, lam, inverse, perturbation, seed, options, closed_loop, caught)
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
+def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bool,
+             caught: list[str]) -> Execution:
     from .replay import robot_of
 
     options = options or ExecuteOptions()
@@ -246,12 +291,15 @@ def execute(problem, lam: np.ndarray, inverse: str, perturbation: Perturbation, 
     system = robot.system
     current, current_start, current_lam = problem, 0.0, lam
     replans: list[Replan] = []
-    identifier = (MomentumIdentifier(system) if closed_loop and options.identify
-                  and supports(system) else None)
+    identifier = (MomentumIdentifier(system, angle_noise=pert.angle_noise,
+                                     rate_noise=pert.rate_noise)
+                  if closed_loop and options.identify and supports(system) else None)
+    initial_peak = reference.peak
 
     def _reduced_rate(qvel: np.ndarray) -> np.ndarray:
         return np.concatenate([qvel[base_dofs[2:3]], qvel[arm_dofs]])
     rows_t, rows_y, rows_ref, rows_tau, rows_L, rows_orientation = [], [], [], [], [], []
+    rows_applied: list[np.ndarray] = []
     rows_qpos: list[np.ndarray] = []
     rows_x: list[np.ndarray] = []
     order = joint_qpos(model, (*robot.base_joints, *robot.arm_joints))
@@ -282,6 +330,7 @@ def execute(problem, lam: np.ndarray, inverse: str, perturbation: Perturbation, 
 
     def record(t: float, tau: np.ndarray) -> None:
         rows_L.append(momentum_vectors(model, data)[1])  # mj_forward: the kinematics too
+        rows_applied.append(data.actuator_force[motors].copy())  # MuJoCo's, from data.ctrl
         x = reduced_state(data.qpos)
         rows_t.append(t)
         rows_x.append(x)
@@ -291,7 +340,19 @@ def execute(problem, lam: np.ndarray, inverse: str, perturbation: Perturbation, 
         rows_orientation.append(orientation_to_target(robot.spatial, x, problem.y_d))
         rows_qpos.append(data.qpos[order].copy())
 
+    limit = pert.torque_limit
+    # the weight's step per control period, Δt_c / T_b (docs/conventions.md §14)
+    dw = options.control_period / options.blend_time if options.blend_time > 0 else math.inf
+    blend_from, w, switching = None, 1.0, None  # the command blended out, its weight, replan
+
+    def command(ref, t: float, qpos_m: np.ndarray, qvel_m: np.ndarray) -> np.ndarray:
+        theta_d, rate_d, tau_ff, _ = ref.at(t)
+        return tau_ff + H @ (options.kp * (theta_d - qpos_m[arm_qpos])
+                             + options.kd * (rate_d - qvel_m[arm_dofs]))
+
     tau = np.zeros(len(robot.arm_joints))
+    saturated_steps, peak_commanded, peak_applied = 0, 0.0, 0.0
+    status, message = "ok", ""
     for k in range(controls):
         t = k * options.control_period
         qpos_m, qvel_m = measured()
@@ -305,30 +366,70 @@ def execute(problem, lam: np.ndarray, inverse: str, perturbation: Perturbation, 
             record_, tail, new_lam = replan(model_now, current, current_start, t, x_m, momentum,
                                             current_lam, inverse, gamma=options.gamma,
                                             tol=options.tol, iterations=options.iterations)
-            replans.append(record_)
+            record_ = dataclasses.replace(record_, learnt=model_now is not system)
             if tail is not None:
-                current, current_start, current_lam = tail, t, new_lam
-                reference = _Reference(nominal, robot, tail, new_lam, t, options.reference_dt,
-                                       momentum, p)
+                fresh = _Reference(nominal, robot, tail, new_lam, t, options.reference_dt,
+                                   momentum, p)
+                record_ = dataclasses.replace(record_, peak_feedforward=fresh.peak)
+                if limit is not None and fresh.peak > limit:
+                    # not applied: its motion needs more than the motors give (§14)
+                    record_ = dataclasses.replace(record_, status="over the torque limit",
+                                                  accepted=False, step=0.0)
+                else:
+                    current, current_start, current_lam = tail, t, new_lam
+                    blend_from = reference if blend_from is None else _Blend(
+                        blend_from, reference, w)
+                    reference, w, switching = fresh, 0.0, len(replans)
+            replans.append(record_)
         if identifier is not None:
             identifier.add(reduced_state(qpos_m), _reduced_rate(qvel_m))
         if k % inertia_every == 0 and k > 0:  # the gains follow the arm's inertia
             H = inertia_at(qpos_m)
-        theta_d, rate_d, tau_ff, _ = reference.at(t)
-        tau = tau_ff + H @ (options.kp * (theta_d - qpos_m[arm_qpos])
-                            + options.kd * (rate_d - qvel_m[arm_dofs]))
+        tau = command(reference, t, qpos_m, qvel_m)
+        if blend_from is not None:  # (§14): τ = τ_old + w (τ_new − τ_old), w += Δt_c / T_b
+            tau_old = command(blend_from, t, qpos_m, qvel_m)
+            D = float(np.max(np.abs(tau - tau_old)))
+            if switching is not None:  # what switching at once would have commanded
+                replans[switching] = dataclasses.replace(replans[switching], switch_step=D)
+                switching = None
+            w = min(1.0, w + dw)
+            tau = tau_old + w * (tau - tau_old)
+            if w >= 1.0:
+                blend_from, w = None, 1.0
+        if limit is not None and np.any(np.abs(tau) > limit):
+            saturated_steps += 1
+        peak_commanded = max(peak_commanded, float(np.max(np.abs(tau))))
+        data.ctrl[motors] = tau
         if k % every == 0:
             record(t, tau)
-        data.ctrl[motors] = tau
         mujoco.mj_step(model, data, nstep=substeps)
-    record(problem.T, tau)
+        if not np.all(np.isfinite(data.qpos)) or data.warning[
+                mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
+            status = "diverged"
+            said = f" (MuJoCo: {' '.join(caught[0].split())})" if caught else ""
+            message = (f"MuJoCo's simulation diverged at t = {t + options.control_period:g} s"
+                       f"{said}: no final errors")
+            break
+        peak_applied = max(peak_applied, float(np.max(np.abs(data.actuator_force[motors]))))
+    if status == "ok":
+        record(problem.T, tau)
     y = np.array(rows_y)
     errors = np.column_stack([
         np.linalg.norm(ee_part(robot.spatial, y) - ee_part(robot.spatial, problem.y_d), axis=1),
         np.array(rows_orientation)])  # the last row is at T
+    final = errors[-1] if status == "ok" else (math.nan, math.nan)
+    steps = k + 1
+    saturation = {"limit": limit,
+                  "seconds": saturated_steps * options.control_period,
+                  "fraction": saturated_steps / steps,
+                  "peak_commanded": peak_commanded, "peak_applied": peak_applied,
+                  "plan_peak_feedforward": initial_peak}
     return Execution(closed_loop=closed_loop, t=np.array(rows_t), y=y, y_ref=np.array(rows_ref),
                      torque=np.array(rows_tau), angular_momentum=np.array(rows_L),
-                     ee_error=float(errors[-1, 0]), phi_error=float(errors[-1, 1]),
+                     ee_error=float(final[0]), phi_error=float(final[1]),
                      replans=replans, plant_momentum=plant.momentum,
                      payload_mass=plant.payload_mass, t_errors=errors, x=np.array(rows_x),
-                     qpos=np.array(rows_qpos), plant_model=model)
+                     qpos=np.array(rows_qpos), plant_model=model, status=status,
+                     message=message, applied_torque=np.array(rows_applied),
+                     saturation=saturation,
+                     identification=identifier.fit() if identifier is not None else None)

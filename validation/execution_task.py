@@ -10,10 +10,16 @@ from __future__ import annotations
 
 import numpy as np
 
-#: The columns of a row, after the engine's own (key, status, error).
-COLUMNS = ("inverse", "plant", "seed", "open_ee_error", "open_phi_error", "closed_ee_error",
-           "closed_phi_error", "replans", "rejected", "replan_seconds_median", "sweeps",
-           "plant_momentum", "payload_mass")
+#: The columns of a row, after the engine's own (key, status, error). Errors are None when a
+#: run diverged; saturation: seconds the commanded torque exceeded the limit, peaks [N m];
+#: ``rejected_reasons`` counts the closed loop's rejected replans by status; ``identification``
+#: the learnt law's fit (:meth:`~gljmpa.validation.identification.MomentumIdentifier.fit`).
+COLUMNS = ("inverse", "plant", "seed", "run_status", "message", "open_ee_error",
+           "open_phi_error", "closed_ee_error", "closed_phi_error", "replans", "rejected",
+           "rejected_reasons", "replan_seconds_median", "sweeps", "plant_momentum",
+           "payload_mass", "torque_limit", "plan_peak_feedforward", "open_saturated_seconds",
+           "closed_saturated_seconds", "open_peak_torque", "closed_peak_torque",
+           "closed_peak_applied", "max_switch_step", "identification", "angle_noise")
 
 
 def payload(problem, lam, inverse: str, perturbation, seed: int, options, *,
@@ -32,18 +38,43 @@ def run_pair(problem, lam, inverse: str, perturbation, seed: int, options):
             execute(problem, lam, inverse, perturbation, seed, options, closed_loop=True))
 
 
-def row_of(inverse: str, seed: int, open_run, closed_run, *, plant: str = "plant") -> dict:
-    """The journal row of one plant's pair of runs."""
+def row_of(inverse: str, seed: int, open_run, closed_run, *, plant: str = "plant",
+           angle_noise: float = 0.0) -> dict:
+    """The journal row of one plant's pair of runs (strict-JSON values: a non-finite number is
+    None)."""
+    from .diagnosis import finite_or_none
+
     seconds = [r.seconds for r in closed_run.replans]
-    return {"inverse": inverse, "plant": plant, "seed": int(seed),
-            "open_ee_error": open_run.ee_error,
-            "open_phi_error": open_run.phi_error, "closed_ee_error": closed_run.ee_error,
-            "closed_phi_error": closed_run.phi_error, "replans": len(closed_run.replans),
-            "rejected": sum(not r.accepted for r in closed_run.replans),
-            "replan_seconds_median": float(np.median(seconds)) if seconds else 0.0,
-            "sweeps": sum(r.sweeps for r in closed_run.replans),
-            "plant_momentum": [float(v) for v in closed_run.plant_momentum],
-            "payload_mass": float(closed_run.payload_mass)}
+    reasons: dict[str, int] = {}
+    for r in closed_run.replans:
+        if not r.accepted:
+            key = r.status.split(":")[0]  # "failed: <error>" counts as "failed"
+            reasons[key] = reasons.get(key, 0) + 1
+    diverged = [run for run in (open_run, closed_run) if run.status != "ok"]
+    sat_open, sat_closed = open_run.saturation, closed_run.saturation
+    return finite_or_none({
+        "inverse": inverse, "plant": plant, "seed": int(seed),
+        "run_status": "diverged" if diverged else "ok",
+        "message": "; ".join(f"{'replanned' if run.closed_loop else 'open loop'}: "
+                             f"{run.message}" for run in diverged),
+        "open_ee_error": open_run.ee_error,
+        "open_phi_error": open_run.phi_error, "closed_ee_error": closed_run.ee_error,
+        "closed_phi_error": closed_run.phi_error, "replans": len(closed_run.replans),
+        "rejected": sum(not r.accepted for r in closed_run.replans),
+        "rejected_reasons": reasons,
+        "replan_seconds_median": float(np.median(seconds)) if seconds else 0.0,
+        "sweeps": sum(r.sweeps for r in closed_run.replans),
+        "plant_momentum": [float(v) for v in closed_run.plant_momentum],
+        "payload_mass": float(closed_run.payload_mass),
+        "torque_limit": sat_closed["limit"],
+        "plan_peak_feedforward": sat_closed["plan_peak_feedforward"],
+        "open_saturated_seconds": sat_open["seconds"],
+        "closed_saturated_seconds": sat_closed["seconds"],
+        "open_peak_torque": sat_open["peak_commanded"],
+        "closed_peak_torque": sat_closed["peak_commanded"],
+        "closed_peak_applied": sat_closed["peak_applied"],
+        "max_switch_step": max((r.switch_step for r in closed_run.replans), default=0.0),
+        "identification": closed_run.identification, "angle_noise": float(angle_noise)})
 
 
 def run_execution(task: dict) -> dict:
@@ -61,4 +92,5 @@ def run_execution(task: dict) -> dict:
     lam = np.asarray(task["lam"], dtype=float)
     open_run, closed_run = run_pair(problem, lam, task["inverse"], perturbation, task["seed"],
                                     options)
-    return row_of(task["inverse"], task["seed"], open_run, closed_run, plant=task["plant"])
+    return row_of(task["inverse"], task["seed"], open_run, closed_run, plant=task["plant"],
+                  angle_noise=perturbation.angle_noise)

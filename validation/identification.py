@@ -18,6 +18,19 @@ the nominal values was tried: it biased exactly the weakly excited directions an
 plans worse.) The controller replans with the learnt model; it never reads the plant's
 parameters.
 
+How well the law fits is measured against what the measurement noise alone would leave
+(:meth:`MomentumIdentifier.fit`). A residual r = K(x)·x' − a3 of the noisy measurement has,
+to first order, the variance
+
+    σ_r² |K(x)|² + σ_θ² (D sin θ2 (2φ' + 2θ1' + θ2'))²
+
+(σ_r on each measured rate, σ_θ on θ2, the only angle in K); the fit ratio
+χ = (Σ r² / Σ variance)^½ is about 1 when model (17) explains the motion up to the noise, and
+well above it when the plant does something (17) has no term for: base drag, which takes
+momentum away, a payload off the link's axis, which adds a sin θ2 term. (A floor of
+(1e-5 |a3|)² per sample stands for the simulation's own error when there is no noise: the
+closed loop on issue 14's plant without noise leaves 6e-7 |a3|.)
+
 Only a model whose reduced form is (17) can be learnt this way (``supports``); other robots are
 replanned with the nominal model.
 """
@@ -43,9 +56,11 @@ class MomentumIdentifier:
     """Least squares for (B, C, D, a3) of model (17) from measured states and rates (module
     docstring)."""
 
-    def __init__(self, system):
+    def __init__(self, system, *, angle_noise: float = 0.0, rate_noise: float = 0.0):
         if not supports(system):
             raise ValueError("momentum identification needs an SRC-type model (17)")
+        self.angle_noise, self.rate_noise = float(angle_noise), float(rate_noise)
+        self.sums = np.zeros(4)  # Σ 1, Σ cos θ2, Σ cos² θ2, Σ (sin θ2 (2φ' + 2θ1' + θ2'))²
         self.system = system
         self.nominal = np.asarray(system.params, dtype=float).copy()
         I, B, C, D, a3 = self.nominal[:5]
@@ -67,6 +82,8 @@ class MomentumIdentifier:
         self.rhs += row * (-I * phi_r)
         self.rr += (I * phi_r) ** 2
         self.samples += 1
+        self.sums += (1.0, c2, c2 * c2,
+                      (math.sin(float(x[2])) * (2 * phi_r + 2 * t1_r + t2_r)) ** 2)
 
     def coefficients(self) -> np.ndarray:
         """(I, B, C, D, a3, l1, l2): the least-squares parameters (the nominal ones while the
@@ -92,6 +109,39 @@ class MomentumIdentifier:
         variance = residual / (self.samples - 4)
         a3 = z[3]
         return math.sqrt(max(variance * covariance[3, 3], 0.0)) / abs(a3) if a3 != 0 else math.inf
+
+    def fit(self) -> dict | None:
+        """How the learnt law fits the samples (module docstring): ``residual`` the RMS of
+        K(x)·x' − a3 [kg m²/s], ``relative`` it over |a3|, ``noise`` the RMS the measurement
+        noise alone would leave, ``ratio`` χ, ``coefficients`` (B, C, D, a3) learnt,
+        ``nominal`` theirs in the planner's model, ``moved`` the relative change of each and
+        ``moved_max`` the largest; None before the samples determine the law."""
+        if self.samples <= 8:
+            return None
+        z = np.linalg.lstsq(self.normal, self.rhs, rcond=None)[0]
+        ssr = max(float(z @ self.normal @ z - 2.0 * z @ self.rhs + self.rr), 0.0)
+        I = self.nominal[0]
+        B, C, D, a3 = z * self.scale
+        u, v, w = I + B + C, B + C, C  # K = (u + 2Dc, v + 2Dc, w + Dc)
+        n, sc, scc, sq = self.sums
+        k2 = n * (u * u + v * v + w * w) + 2 * D * (2 * u + 2 * v + w) * sc + 9 * D * D * scc
+        variance = (self.rate_noise ** 2 * k2 + (self.angle_noise * D) ** 2 * sq
+                    + n * (1e-5 * a3) ** 2)
+        learnt = np.array([B, C, D, a3])
+        nominal = self.nominal[1:5]
+        moved = (learnt - nominal) / np.where(nominal != 0, np.abs(nominal), 1.0)
+        residual = math.sqrt(ssr / self.samples)
+        return {"samples": self.samples, "residual": residual,
+                "relative": residual / abs(a3) if a3 != 0 else math.inf,
+                "noise": math.sqrt(variance / self.samples),
+                "ratio": math.sqrt(ssr / variance) if variance > 0 else math.inf,
+                "coefficients": dict(zip("BCD", learnt[:3].tolist(), strict=True))
+                | {"a3": float(a3)},
+                "nominal": dict(zip("BCD", nominal[:3].tolist(), strict=True))
+                | {"a3": float(nominal[3])},
+                "moved": dict(zip("BCD", moved[:3].tolist(), strict=True))
+                | {"a3": float(moved[3])},
+                "moved_max": float(np.max(np.abs(moved)))}
 
     def learnt_system(self, trust: float = 0.01):
         """The nominal system with the learnt parameters, once a3 is known to ``trust``

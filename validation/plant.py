@@ -32,7 +32,23 @@ import numpy as np
 
 from .base_state import assumed_momentum
 
-__all__ = ["NOMINAL", "TARGET_PLANT", "Perturbation", "Plant", "build_plant"]
+__all__ = ["NOMINAL", "TARGET_PLANT", "UPPER_BOUNDS", "Perturbation", "Plant", "build_plant"]
+
+
+#: The largest value each perturbation may take (the smallest is 0, or as
+#: :class:`Perturbation` says): beyond them the plant is no longer "the robot, known
+#: approximately", and MuJoCo's explicit integration of it blows up.
+UPPER_BOUNDS = {
+    "payload": 10.0,  # × the mass of the link carrying the end effector
+    "payload_radius": 10.0,  # [m]
+    "viscous": 1e3,  # [N m s/rad]
+    "coulomb": 1e3,  # [N m]
+    "base_drag": 1e3,  # [N s/m]
+    "base_angular_drag": 1e3,  # [N m s/rad]
+    "angle_noise": 1.0,  # [rad]: a σ beyond a radian measures nothing
+    "rate_noise": 10.0,  # [rad/s]
+    "momentum_error": 10.0,  # the plant's momentum at most 11 × the planner's
+}
 
 
 @dataclass(frozen=True)
@@ -69,6 +85,12 @@ class Perturbation:
             if not 0.0 <= getattr(self, name) < 1.0:
                 raise ValueError(f"perturbation {name} must lie in [0, 1) (a factor 1 ± it on "
                                  f"masses and inertias stays positive), got "
+                                 f"{getattr(self, name):g}")
+        for name, bound in UPPER_BOUNDS.items():
+            if getattr(self, name) > bound:
+                low = {"payload_radius": "(0", "momentum_error": "(-1"}.get(name, "[0")
+                raise ValueError(f"perturbation {name} must lie in {low}, {bound:g}] (its "
+                                 f"physical range, gljmpa.validation.plant.UPPER_BOUNDS), got "
                                  f"{getattr(self, name):g}")
         if not self.payload_radius > 0:
             raise ValueError(f"perturbation payload_radius must be > 0 [m], got "

@@ -18,12 +18,15 @@ A replan is **accepted** when it converged (‖e‖ ≤ tol), or when it did not
 error than the current plan has from x_m (status ``improved``). Otherwise (singular, diverged,
 no better) the controller keeps the current plan and the replan is recorded with its status;
 so is a replan whose sweep the planner itself doubted (a warning that its estimated error
-exceeds its target: status ``inaccurate``).
+exceeds its target: status ``inaccurate``). The executor (:mod:`gljmpa.validation.execution`)
+also rejects a replan whose feedforward needs more than the plant's torque limit (status
+``over the torque limit``).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 import warnings
 from dataclasses import dataclass
@@ -48,12 +51,22 @@ class Replan:
     error_after: float  # ‖e‖ of the new plan (nan when it failed)
     momentum: tuple  # the momentum it assumed (measured)
     step: float  # ‖λ_new − λ_current‖ (0 when not accepted)
+    peak_feedforward: float | None = None  # max |τ_ff| of the new plan over [t, T] [N m]
+    switch_step: float = 0.0  # max |Δτ| an immediate switch to it would command [N m]
+    learnt: bool = False  # planned with the momentum law learnt from the motion
 
     def to_dict(self) -> dict:
+        """JSON-ready (a value that is not finite, e.g. the error of a failed replan, is
+        None)."""
+        def number(v):
+            return float(v) if v is not None and math.isfinite(v) else None
+
         return {"t": self.t, "status": self.status, "accepted": self.accepted,
                 "iterations": self.iterations, "sweeps": self.sweeps, "seconds": self.seconds,
-                "error_before": self.error_before, "error_after": self.error_after,
-                "momentum": list(self.momentum), "step": self.step}
+                "error_before": number(self.error_before), "error_after": number(self.error_after),
+                "momentum": [number(v) for v in self.momentum], "step": number(self.step),
+                "peak_feedforward": number(self.peak_feedforward),
+                "switch_step": number(self.switch_step), "learnt": self.learnt}
 
 
 def tail_problem(system, problem: PlanningProblem, t: float, x: np.ndarray,

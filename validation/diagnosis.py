@@ -1,0 +1,104 @@
+"""What a run on the plant saw, in words: the causes a closed loop that misses its tolerance is
+checked for (issue 24: no silent failure).
+
+A journal row (:func:`gljmpa.validation.execution_task.row_of`) carries the measurements; this
+turns them into findings, ``{"cause": …, "detail": …}``:
+
+- ``diverged``: MuJoCo's simulation blew up; there are no final errors.
+- ``saturation``: the commanded torque exceeded the torque limit for some time (the motors
+  gave the limit, not what the controller asked), and ``plan over the limit``: the plan as made
+  already needs more feedforward than the limit.
+- ``rejected replans``: replans that left the plan in charge, counted by status (one whose
+  feedforward needs more than the limit is ``over the torque limit``).
+- ``model fit``: the momentum law learnt from the motion leaves a residual more than
+  :data:`FIT_RATIO` times what the measurement noise explains
+  (:meth:`~gljmpa.validation.identification.MomentumIdentifier.fit`): the plant does something
+  model (17) has no term for (drag, a payload off the link's axis), and replans that
+  "converged" did so on a wrong model.
+- ``noise``: :data:`NOISE_SIGMAS` σ of the measured base angle reach the tolerance: the last
+  replan starts from a state measured about that far off, and nothing after it corrects that.
+
+A run that misses with none of these is said to (``unexplained``).
+"""
+
+from __future__ import annotations
+
+import math
+
+__all__ = ["FIT_RATIO", "NOISE_SIGMAS", "findings", "within"]
+
+#: χ above which the learnt law does not explain the motion. With N ≈ 2·10⁴ samples (1 kHz over
+#: 20 s) a residual that is only noise gives χ = 1 ± (2N)^-½ ≈ 1 ± 0.005, and the first-order
+#: variance is good to a few per cent at σ ≤ 1e-3; twice is no noise.
+FIT_RATIO = 2.0
+#: σ of the measured base angle times this reaching the tolerance: noise-limited.
+NOISE_SIGMAS = 3.0
+
+
+def within(row: dict, ee_tol: float, phi_tol: float) -> bool:
+    """Whether the closed loop ended within both tolerances (a diverged run did not)."""
+    ee, phi = row.get("closed_ee_error"), row.get("closed_phi_error")
+    return (row.get("run_status", "ok") == "ok" and ee is not None and phi is not None
+            and ee <= ee_tol and phi <= phi_tol)
+
+
+def _g(value: float) -> str:
+    return f"{value:.3g}"
+
+
+def findings(row: dict, ee_tol: float, phi_tol: float) -> list[dict]:
+    """The findings of one row (module docstring); a run within its tolerances that saw
+    saturation or rejected replans still says so."""
+    out = []
+    if row.get("run_status", "ok") != "ok":
+        out.append({"cause": "diverged", "detail": row.get("message") or "diverged"})
+    limit = row.get("torque_limit")
+    for loop in ("open", "closed"):
+        seconds = row.get(f"{loop}_saturated_seconds") or 0.0
+        if limit is not None and seconds > 0:
+            out.append({"cause": "saturation", "detail":
+                        f"{'replanned' if loop == 'closed' else 'open loop'}: the commanded "
+                        f"torque exceeded the limit {_g(limit)} N m for {_g(seconds)} s, peak "
+                        f"{_g(row.get(f'{loop}_peak_torque') or 0.0)} N m (applied: the limit)"})
+    plan_peak = row.get("plan_peak_feedforward")
+    if limit is not None and plan_peak is not None and plan_peak > limit:
+        out.append({"cause": "plan over the limit", "detail":
+                    f"the plan as made needs {_g(plan_peak)} N m of feedforward, above the "
+                    f"limit {_g(limit)} N m"})
+    reasons = row.get("rejected_reasons") or {}
+    if reasons:
+        total = sum(reasons.values())
+        listed = ", ".join(f"{n} {status}" for status, n in reasons.items())
+        out.append({"cause": "rejected replans", "detail":
+                    f"{total} of {row.get('replans', total)} replans rejected ({listed}); the "
+                    f"plan in charge stayed"})
+    fit = row.get("identification")
+    if fit and fit.get("ratio") is not None and fit["ratio"] > FIT_RATIO:
+        out.append({"cause": "model fit", "detail":
+                    f"the momentum law (17) learnt from the motion leaves a residual "
+                    f"{_g(fit['ratio'])}× what the measurement noise explains "
+                    f"({_g(fit['relative'])} of a3), its coefficients moved up to "
+                    f"{fit['moved_max']:.0%} from nominal: an effect the model lacks (base "
+                    f"drag, a payload off the link's axis); replans converge on a wrong model"})
+    sigma = row.get("angle_noise") or 0.0
+    if NOISE_SIGMAS * sigma >= phi_tol:
+        out.append({"cause": "noise", "detail":
+                    f"the measured angles' noise σ = {_g(sigma)} rad: {NOISE_SIGMAS:g} σ reach "
+                    f"the tolerance {_g(phi_tol)} rad, and the last replan starts from a state "
+                    f"measured so"})
+    if not within(row, ee_tol, phi_tol) and not out:
+        out.append({"cause": "unexplained", "detail":
+                    "missed the tolerance with none of the causes checked (saturation, rejected "
+                    "replans, the learnt model's fit, noise)"})
+    return out
+
+
+def finite_or_none(value):
+    """``value`` with every non-finite float (recursively) replaced by None: strict JSON."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [finite_or_none(v) for v in value]
+    return value
