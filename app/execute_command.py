@@ -20,14 +20,24 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from gljmpa.planner.atomic import write_json
+from gljmpa.validation.diagnosis import finite_or_none
 
 from .arguments import add_output_arguments, add_problem_arguments, finite, options_from_args
+
+#: The inverses executed when --inverse is not given.
+DEFAULT_INVERSES = ("GLJI_AB", "JP")
+#: Wall time of one plant's pair of runs (open loop, then replanned) of a 20 s horizon on one
+#: core: issue 14's 400 pairs took 6 min 7 s on 2 workers; the estimate scales it with T.
+PAIR_SECONDS = 1.8
+#: A Monte Carlo estimated to take longer than this needs --yes.
+CONFIRM_SECONDS = 3600.0
 
 #: Perturbation options: (flag, field of Perturbation, help).
 PERTURBATIONS = (
@@ -54,6 +64,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         "robot in MuJoCo, open loop and with replanning every --replan-period; "
                         "--runs N: a Monte Carlo on Dask")
     add_problem_arguments(p)
+    for action in p._actions:  # execute's own default (run): say it
+        if action.dest == "inverse":
+            action.help = ("a Table I name, a comma-separated list, or 'all' (default: "
+                           f"{', '.join(DEFAULT_INVERSES)})")
     g = p.add_argument_group(
         "plant (default: issue 14's: --plant target)",
         "An option given several values is an axis of the study: every combination of the "
@@ -77,6 +91,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         "loop and replanned side by side, the plan as made drawn as a ghost")
     e.add_argument("--seed", type=int, default=0, help="seed of the first plant (default 0)")
     e.add_argument("--runs", type=int, default=1, help="plants drawn (default 1)")
+    e.add_argument("--yes", action="store_true",
+                   help=f"run a Monte Carlo estimated to take more than "
+                        f"{CONFIRM_SECONDS / 3600:g} h (the estimate is printed first)")
     e.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="--runs > 1: a running Dask scheduler (default: a local cluster)")
     e.add_argument("--ee-tol", type=finite, default=1e-3,
@@ -136,6 +153,36 @@ def _checked(args: argparse.Namespace) -> None:
         raise ValueError("--scheduler applies to --runs > 1")
 
 
+def cost_estimate(args: argparse.Namespace, T: float, plants: int) -> tuple[float, int, int]:
+    """(seconds, pairs, workers): the Monte Carlo's estimated wall time, PAIR_SECONDS × (T / 20
+    s) × pairs / workers, pairs = plants × inverses × runs."""
+    workers = args.workers or os.cpu_count() or 1
+    pairs = plants * len(args.inverse) * args.runs
+    return PAIR_SECONDS * (T / 20.0) * pairs / workers, pairs, workers
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+def _check_cost(args: argparse.Namespace, T: float, plants: int) -> None:
+    """Print what a Monte Carlo will cost; refuse one above CONFIRM_SECONDS without --yes."""
+    if args.runs == 1 and plants == 1:
+        return
+    seconds, pairs, workers = cost_estimate(args, T, plants)
+    text = (f"{pairs} pairs of runs (open loop and replanned) × about {PAIR_SECONDS * T / 20:.2g}"
+            f" s each / {workers} worker(s): about {_duration(seconds)}")
+    if seconds > CONFIRM_SECONDS and not args.yes:
+        raise ValueError(f"--runs {args.runs}: {text}, more than "
+                         f"{_duration(CONFIRM_SECONDS)}; give --yes to run it")
+    if not args.quiet:
+        print(f"execute: {text}", file=sys.stderr, flush=True)
+
+
 def run(args: argparse.Namespace) -> int:
     from .arguments import problem_from_args
     from .outputs import RunManifest, prepare_output_folder
@@ -151,9 +198,10 @@ def run(args: argparse.Namespace) -> int:
     perturbation = plants[0][1]
     options = execute_options_from_args(args)
     if not args.inverse_given:  # the command line's default is all of Table I
-        args.inverse = ["GLJI_AB", "JP"]
+        args.inverse = list(DEFAULT_INVERSES)
     problem = problem_from_args(args)
     options.check(problem.T)
+    _check_cost(args, problem.T, len(plants))
     plan_options = options_from_args(args)
     out = prepare_output_folder(args.out)
     show = not args.quiet
@@ -171,27 +219,58 @@ def run(args: argparse.Namespace) -> int:
             rows = [row for row, _, _ in first.values()]
         else:
             rows = _monte_carlo(args, problem, results, plants, options, out, manifest)
-        runs = [_json_run(row, len(plants) > 1) for row in rows]
+        runs = [_json_run(row, args.ee_tol, args.phi_tol, len(plants) > 1) for row in rows]
         summary = _summary(rows, args.ee_tol, args.phi_tol)
-        data = {"problem": problem.to_dict(), "plant": perturbation.to_dict(),
-                "plants": {label: p.to_dict() for label, p in plants},
-                "execution": options.to_dict(), "summary": summary, "runs": runs,
-                "run_details": rows,
-                "replans": {inverse: [r.to_dict() for r in pair[1].replans]
-                            for inverse, (_, pair, _) in first.items()}}
+        data = finite_or_none({
+            "problem": problem.to_dict(), "plant": perturbation.to_dict(),
+            "plants": {label: p.to_dict() for label, p in plants},
+            "execution": options.to_dict(), "summary": summary, "runs": runs,
+            "run_details": rows,
+            "replans": {inverse: [r.to_dict() for r in pair[1].replans]
+                        for inverse, (_, pair, _) in first.items()}})
         manifest.add(write_json(out / "execution.json", data))
     if args.json:
-        json.dump({"runs": runs}, sys.stdout, indent=2)
+        json.dump({"runs": finite_or_none(runs)}, sys.stdout, indent=2, allow_nan=False)
         sys.stdout.write("\n")
     else:
         print(_report(summary, args))
         print(f"wrote {out}/execution.json, execute_*.png" + (
             ", execute_journal.csv, execute_runs.csv" if args.runs > 1 else ""))
+    for line in _finding_lines(runs):
+        print(f"gljmpa: {line}", file=sys.stderr)
     ok = all(s["closed_within"] >= args.required for s in summary.values())
     if not ok:
         print(f"gljmpa: fewer than {args.required:.0%} of the replanned runs end within "
               f"{args.ee_tol:g} m and {args.phi_tol:g} rad of the target", file=sys.stderr)
     return 0 if ok else 1
+
+
+#: Runs whose findings are printed one by one (the rest are counted).
+LISTED_RUNS = 10
+
+
+def _finding_lines(runs: list[dict]) -> list[str]:
+    """What the runs saw, for stderr: a line per run that missed its tolerance or saw a
+    finding (the first LISTED_RUNS), then the count of each cause over all."""
+    noted = [r for r in runs if r["findings"] or not r["closed_loop"]["within"]]
+    lines = []
+    for r in noted[:LISTED_RUNS]:
+        plant = f" {r['plant']}" if "plant" in r else ""
+        c = r["closed_loop"]
+        verdict = ("within the tolerances" if c["within"] else
+                   "missed the tolerances" + ("" if c["ee_error"] is None else
+                                              f" ({c['ee_error']:.2g} m, "
+                                              f"{c['phi_error']:.2g} rad)"))
+        lines.append(f"{r['inverse']} seed {r['seed']}{plant} replanned {verdict}: " + "; ".join(
+            f"{f['cause']}: {f['detail']}" for f in r["findings"]))
+    if len(noted) > LISTED_RUNS:
+        counts: dict[str, int] = {}
+        for r in noted:
+            for f in r["findings"]:
+                counts[f["cause"]] = counts.get(f["cause"], 0) + 1
+        lines.append(f"... and {len(noted) - LISTED_RUNS} more; over all {len(runs)} runs: "
+                     + ", ".join(f"{n} {cause}" for cause, n in counts.items()))
+    return lines
 
 
 def _first_seed(problem, results, perturbation, seed, options, out: Path, manifest,
@@ -208,7 +287,8 @@ def _first_seed(problem, results, perturbation, seed, options, out: Path, manife
             print(f"executing {result.inverse} on plant seed {seed} (open loop, then "
                   "replanned) ...", file=sys.stderr, flush=True)
         pair = run_pair(problem, result.lam, result.inverse, perturbation, seed, options)
-        done[result.inverse] = (row_of(result.inverse, seed, *pair), pair, result.lam)
+        done[result.inverse] = (row_of(result.inverse, seed, *pair,
+                                       angle_noise=perturbation.angle_noise), pair, result.lam)
     runs = {inverse: pair for inverse, (_, pair, _) in done.items()}
     manifest.add(save_figure(error_figure(runs), out / "execute_errors.png"))
     manifest.add(_save_series(out / "execute_series.npz", runs))
@@ -218,7 +298,9 @@ def _first_seed(problem, results, perturbation, seed, options, out: Path, manife
 def _save_series(path: Path, runs: dict) -> Path:
     """The first seed's time series, per inverse and loop: ``<inverse>_<open|closed>_<name>``
     for t, y (the plant's output), y_ref (the plan in charge), errors (end effector, base
-    orientation to y_d), torque and angular_momentum (the plant's, about its centre of mass)."""
+    orientation to y_d), commanded_torque (the controller's), applied_torque (MuJoCo's
+    actuator_force: the commanded one clipped to the torque limit) and angular_momentum (the
+    plant's, about its centre of mass)."""
     from gljmpa.planner.atomic import atomic_write
 
     arrays = {}
@@ -226,7 +308,8 @@ def _save_series(path: Path, runs: dict) -> Path:
         for run in pair:
             kind = "closed" if run.closed_loop else "open"
             for name, value in (("t", run.t), ("y", run.y), ("y_ref", run.y_ref),
-                                ("errors", run.t_errors), ("torque", run.torque),
+                                ("errors", run.t_errors), ("commanded_torque", run.torque),
+                                ("applied_torque", run.applied_torque),
                                 ("angular_momentum", run.angular_momentum)):
                 arrays[f"{inverse}_{kind}_{name}"] = np.asarray(value, dtype=float)
 
@@ -300,14 +383,23 @@ def _monte_carlo(args, problem, results, plants, options, out: Path, manifest) -
     return typed
 
 
+#: Journal columns that hold numbers (an empty cell: None), integers, and JSON.
+_FLOATS = ("open_ee_error", "open_phi_error", "closed_ee_error", "closed_phi_error",
+           "replan_seconds_median", "payload_mass", "torque_limit", "plan_peak_feedforward",
+           "open_saturated_seconds", "closed_saturated_seconds", "open_peak_torque",
+           "closed_peak_torque", "closed_peak_applied", "max_switch_step", "angle_noise")
+_INTEGERS = ("seed", "replans", "rejected", "sweeps")
+_JSON = ("plant_momentum", "rejected_reasons", "identification")
+
+
 def _typed(row: dict) -> dict:
     out = dict(row)
-    for name in ("open_ee_error", "open_phi_error", "closed_ee_error", "closed_phi_error",
-                 "replan_seconds_median", "payload_mass"):
-        out[name] = float(row[name])
-    for name in ("seed", "replans", "rejected", "sweeps"):
+    for name in _FLOATS:
+        out[name] = float(row[name]) if row[name] != "" else None
+    for name in _INTEGERS:
         out[name] = int(row[name])
-    out["plant_momentum"] = json.loads(row["plant_momentum"])
+    for name in _JSON:
+        out[name] = json.loads(row[name]) if row[name] != "" else None
     return out
 
 
@@ -317,33 +409,61 @@ def _group(row: dict) -> str:
         f"{row['inverse']} ({row['plant']})")
 
 
-def _json_run(row: dict, with_plant: bool = False) -> dict:
+def _json_run(row: dict, ee_tol: float, phi_tol: float, with_plant: bool = False) -> dict:
+    from gljmpa.validation.diagnosis import findings, within
+
     extra = {"plant": row["plant"]} if with_plant else {}
+    fit = row["identification"]
     return {"inverse": row["inverse"], "seed": int(row["seed"]), **extra,
-            "open_loop": {"ee_error": row["open_ee_error"], "phi_error": row["open_phi_error"]},
+            "status": row["run_status"],
+            "open_loop": {"ee_error": row["open_ee_error"], "phi_error": row["open_phi_error"],
+                          "saturated_seconds": row["open_saturated_seconds"],
+                          "peak_torque": row["open_peak_torque"]},
             "closed_loop": {"ee_error": row["closed_ee_error"],
                             "phi_error": row["closed_phi_error"], "replans": row["replans"],
                             "replan_seconds_median": row["replan_seconds_median"],
-                            "sweeps": row["sweeps"]}}
+                            "sweeps": row["sweeps"], "within": within(row, ee_tol, phi_tol),
+                            "saturated_seconds": row["closed_saturated_seconds"],
+                            "peak_torque": row["closed_peak_torque"],
+                            "peak_applied_torque": row["closed_peak_applied"],
+                            "rejected_replans": row["rejected_reasons"] or {},
+                            "max_switch_step": row["max_switch_step"],
+                            "identification": None if not fit else {
+                                key: fit[key] for key in ("residual", "relative", "noise",
+                                                          "ratio", "moved", "moved_max")}},
+            "torque_limit": row["torque_limit"],
+            "findings": findings(row, ee_tol, phi_tol)}
 
 
 def _summary(rows: list[dict], ee_tol: float, phi_tol: float) -> dict:
+    """Per group: the runs, the fraction within both tolerances, the statistics of the finite
+    errors (a diverged run has none; ``diverged`` counts them), what was seen how often."""
+    from gljmpa.validation.diagnosis import findings, within
+
     out = {}
     for group in dict.fromkeys(_group(r) for r in rows):
         mine = [r for r in rows if _group(r) == group]
-        within = [r["closed_ee_error"] <= ee_tol and r["closed_phi_error"] <= phi_tol
-                  for r in mine]
 
         def stats(key: str) -> dict:
-            v = np.array([r[key] for r in mine], dtype=float)
+            v = np.array([r[key] for r in mine if r[key] is not None], dtype=float)
+            if v.size == 0:
+                return {"median": None, "p95": None, "max": None}
             return {"median": float(np.median(v)), "p95": float(np.percentile(v, 95)),
                     "max": float(np.max(v))}
 
-        out[group] = {"runs": len(mine), "closed_within": float(np.mean(within)),
-                        **{key: stats(key) for key in (
-                            "open_ee_error", "open_phi_error", "closed_ee_error",
-                            "closed_phi_error", "replan_seconds_median")},
-                        "rejected_replans": int(sum(r["rejected"] for r in mine))}
+        seen: dict[str, int] = {}
+        for r in mine:
+            for cause in dict.fromkeys(f["cause"] for f in findings(r, ee_tol, phi_tol)):
+                seen[cause] = seen.get(cause, 0) + 1
+        out[group] = {"runs": len(mine),
+                      "closed_within": float(np.mean([within(r, ee_tol, phi_tol)
+                                                      for r in mine])),
+                      **{key: stats(key) for key in (
+                          "open_ee_error", "open_phi_error", "closed_ee_error",
+                          "closed_phi_error", "replan_seconds_median")},
+                      "rejected_replans": int(sum(r["rejected"] for r in mine)),
+                      "diverged": sum(r["run_status"] != "ok" for r in mine),
+                      "runs_with": seen}
     return out
 
 
@@ -358,6 +478,8 @@ def _report(summary: dict, args) -> str:
              "|---|---|---|---|---|---|---|"]
     for inverse, s in summary.items():
         def cell(key, scale=1.0):
+            if s[key]["median"] is None:
+                return "–"
             return f"{s[key]['median'] * scale:.3g} ({s[key]['p95'] * scale:.3g})"
         lines.append(f"| {inverse} | {cell('open_ee_error')} | "
                      f"{cell('open_phi_error')} | {cell('closed_ee_error')} | "
