@@ -348,3 +348,34 @@ def test_absurd_magnitudes_are_refused_with_the_range(name):
     with pytest.raises(ValueError, match=rf"{name} must lie in .*{UPPER_BOUNDS[name]:g}\]"):
         Perturbation(**{name: UPPER_BOUNDS[name] * 10})
     Perturbation(**{name: UPPER_BOUNDS[name]})  # the bound itself is allowed
+
+
+def test_the_learnt_law_is_set_aside_when_it_does_not_fit(paper):
+    """Samples made from model (17) itself (closed form: φ' = (a3 − G θ1' − H θ2') / F) with
+    rate noise σ: the learnt law's fit ratio is 1 (the residual is the noise's, χ = 1 ± (2N)^-½)
+    and the learnt model is used. The same with a3 drained at 2 %/s (drag, which (17) lacks):
+    χ beyond FIT_RATIO, and the nominal model serves instead."""
+    problem, _ = paper
+    system = problem.system
+    I, B, C, D = np.asarray(system.params, dtype=float)[:4]
+    B, C, D = 1.2 * B, 1.3 * C, 1.1 * D  # the plant's, not the nominal ones
+
+    def learner(drain: float, sigma: float) -> MomentumIdentifier:
+        rng = np.random.default_rng(4)
+        out = MomentumIdentifier(system, rate_noise=sigma)
+        for t in np.arange(5000) * 0.004:
+            th1, th2 = 0.5 * math.sin(0.3 * t), 1.0 + 0.8 * math.sin(0.5 * t)
+            r1, r2 = 0.15 * math.cos(0.3 * t), 0.4 * math.cos(0.5 * t)
+            c = math.cos(th2)
+            a3 = 0.022 * (1.0 - drain * t)
+            phi_r = (a3 - (B + C + 2 * D * c) * r1 - (C + D * c) * r2) / (I + B + C + 2 * D * c)
+            out.add(np.array([0.0, th1, th2]),
+                    np.array([phi_r, r1, r2]) + rng.normal(scale=sigma, size=3))
+        return out
+
+    fits = learner(0.0, 1e-4)
+    assert fits.fit()["ratio"] == pytest.approx(1.0, abs=0.05)
+    assert fits.learnt_system() is not system
+    drained = learner(0.02, 1e-4)
+    assert drained.fit()["ratio"] > FIT_RATIO
+    assert drained.learnt_system() is system

@@ -25,12 +25,10 @@ from __future__ import annotations
 
 import math
 
+from .identification import FIT_RATIO
+
 __all__ = ["FIT_RATIO", "NOISE_SIGMAS", "findings", "within"]
 
-#: χ above which the learnt law does not explain the motion. With N ≈ 2·10⁴ samples (1 kHz over
-#: 20 s) a residual that is only noise gives χ = 1 ± (2N)^-½ ≈ 1 ± 0.005, and the first-order
-#: variance is good to a few per cent at σ ≤ 1e-3; twice is no noise.
-FIT_RATIO = 2.0
 #: σ of the measured base angle times this reaching the tolerance: noise-limited.
 NOISE_SIGMAS = 3.0
 
@@ -79,7 +77,9 @@ def findings(row: dict, ee_tol: float, phi_tol: float) -> list[dict]:
                     f"{_g(fit['ratio'])}× what the measurement noise explains "
                     f"({_g(fit['relative'])} of a3), its coefficients moved up to "
                     f"{fit['moved_max']:.0%} from nominal: an effect the model lacks (base "
-                    f"drag, a payload off the link's axis); replans converge on a wrong model"})
+                    f"drag, a payload off the link's axis), so the replans, converged or not, "
+                    f"planned on a model that is not the plant's (the learnt one is set aside "
+                    f"while it does not fit)"})
     sigma = row.get("angle_noise") or 0.0
     if NOISE_SIGMAS * sigma >= phi_tol:
         out.append({"cause": "noise", "detail":

@@ -29,7 +29,8 @@ to first order, the variance
 well above it when the plant does something (17) has no term for: base drag, which takes
 momentum away, a payload off the link's axis, which adds a sin θ2 term. (A floor of
 (1e-5 |a3|)² per sample stands for the simulation's own error when there is no noise: the
-closed loop on issue 14's plant without noise leaves 6e-7 |a3|.)
+closed loop on issue 14's plant without noise leaves 6e-7 |a3|.) A learnt law with χ above
+:data:`FIT_RATIO` is not used: the nominal model serves while it does not fit.
 
 Only a model whose reduced form is (17) can be learnt this way (``supports``); other robots are
 replanned with the nominal model.
@@ -42,7 +43,12 @@ import math
 
 import numpy as np
 
-__all__ = ["MomentumIdentifier", "supports"]
+__all__ = ["FIT_RATIO", "MomentumIdentifier", "supports"]
+
+#: χ above which the learnt law does not explain the motion, and is not used. With N ≈ 2·10⁴
+#: samples (1 kHz over 20 s) a residual that is only noise gives χ = 1 ± (2N)^-½ ≈ 1 ± 0.005,
+#: and the first-order variance is good to a few per cent at σ ≤ 1e-3; twice is no noise.
+FIT_RATIO = 2.0
 
 
 def supports(system) -> bool:
@@ -145,7 +151,12 @@ class MomentumIdentifier:
 
     def learnt_system(self, trust: float = 0.01):
         """The nominal system with the learnt parameters, once a3 is known to ``trust``
-        (relative standard error, :meth:`relative_error`); until then the nominal system."""
+        (relative standard error, :meth:`relative_error`) and the law fits the samples (fit
+        ratio at most :data:`FIT_RATIO`); until then, or when it does not fit, the nominal
+        system."""
         if not self.relative_error() <= trust:
+            return self.system
+        fit = self.fit()
+        if fit is None or not fit["ratio"] <= FIT_RATIO:  # (17) does not explain the motion
             return self.system
         return dataclasses.replace(self.system, params=self.coefficients())
