@@ -261,8 +261,14 @@ def _finding_lines(runs: list[dict]) -> list[str]:
                    "missed the tolerances" + ("" if c["ee_error"] is None else
                                               f" ({c['ee_error']:.2g} m, "
                                               f"{c['phi_error']:.2g} rad)"))
-        lines.append(f"{r['inverse']} seed {r['seed']}{plant} replanned {verdict}: " + "; ".join(
-            f"{f['cause']}: {f['detail']}" for f in r["findings"]))
+        said = [f"{f['cause']}: {f['detail']}" for f in r["findings"]]
+        fit = c["identification"]
+        causes = {f["cause"] for f in r["findings"]}
+        if fit and fit["ratio"] is not None and not c["within"] and "model fit" not in causes:
+            said.append(f"the learnt law fits (residual {fit['ratio']:.3g}× the noise's), its "
+                        f"coefficients moved up to {fit['moved_max']:.0%} from nominal")
+        lines.append(f"{r['inverse']} seed {r['seed']}{plant} replanned {verdict}: "
+                     + "; ".join(said))
     if len(noted) > LISTED_RUNS:
         counts: dict[str, int] = {}
         for r in noted:

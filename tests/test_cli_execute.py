@@ -161,3 +161,22 @@ def test_execute_help_states_its_own_default_inverses(capsys):
         main(["execute", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert "(default: GLJI_AB, JP)" in text and "(default: all)" not in text
+
+
+def test_a_run_that_misses_says_why(tmp_path, capsys):
+    """Issue 24: a 0.05 N m limit, below what the plan itself needs: exit 1, and the run says,
+    on stderr and in its JSON, that it saturated and that its replans were rejected."""
+    code = main(["execute", "--inverse", "JP", "--torque-limit", "0.05", "--out", str(tmp_path),
+                 "--quiet", "--json"])
+    captured = capsys.readouterr()
+    assert code == 1
+    run, = strict_json(captured.out)["runs"]
+    assert not run["closed_loop"]["within"] and run["torque_limit"] == 0.05
+    assert run["closed_loop"]["saturated_seconds"] > 0
+    assert run["closed_loop"]["peak_applied_torque"] <= 0.05 * (1 + 1e-12)
+    assert run["closed_loop"]["peak_torque"] > 0.05
+    assert run["closed_loop"]["rejected_replans"]["over the torque limit"] >= 1
+    causes = {f["cause"] for f in run["findings"]}
+    assert {"saturation", "plan over the limit", "rejected replans"} <= causes
+    assert "JP seed 0 replanned missed the tolerances" in captured.err
+    assert "saturation: replanned: the commanded torque exceeded the limit 0.05 N m" in captured.err
