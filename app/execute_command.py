@@ -11,8 +11,12 @@ combination of the values given is a plant, run with every seed, and each run's 
 names its values. Outputs: ``execution.json`` (every run, and the first seed's replans),
 ``execute_errors.png`` and ``execute_series.npz`` (errors and signals against time, the first
 seed), and with several runs ``execute_journal.csv``, ``execute_runs.csv`` and
-``execute_final_errors.png``. The exit status is 0 when every closed-loop run ends within
-``--ee-tol`` and ``--phi-tol`` of the target in at least ``--required`` of the runs.
+``execute_final_errors.png``. Every run says what it saw (saturation, rejected replans, the
+learnt model's fit, noise, a diverged simulation: :mod:`gljmpa.validation.diagnosis`) on
+stderr and as ``findings`` in its JSON. A Monte Carlo's cost is estimated before it starts
+(:data:`PAIR_SECONDS`); above :data:`CONFIRM_SECONDS` it needs ``--yes``. The exit status is 0
+when the closed-loop runs end within ``--ee-tol`` and ``--phi-tol`` of the target in at least
+``--required`` of the runs.
 """
 
 from __future__ import annotations
