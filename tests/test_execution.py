@@ -5,6 +5,8 @@ tail basis continues a plan exactly, and with no perturbation replanning changes
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
 
 import mujoco
@@ -17,10 +19,18 @@ from gljmpa.planner.basis import TailBasis
 from gljmpa.planner.sweep import run_sweep
 from gljmpa.planner.tableau import DOP853
 from gljmpa.validation.base_state import joint_dofs, joint_qpos, qpos_of_states
+from gljmpa.validation.diagnosis import FIT_RATIO, findings, within
 from gljmpa.validation.execution import ExecuteOptions, execute
+from gljmpa.validation.execution_task import row_of
 from gljmpa.validation.identification import MomentumIdentifier
 from gljmpa.validation.momentum import initial_velocities
-from gljmpa.validation.plant import NOMINAL, TARGET_PLANT, Perturbation, build_plant
+from gljmpa.validation.plant import (
+    NOMINAL,
+    TARGET_PLANT,
+    UPPER_BOUNDS,
+    Perturbation,
+    build_plant,
+)
 from gljmpa.validation.replanning import replan
 
 
@@ -94,6 +104,49 @@ def test_the_plant_is_what_its_perturbation_says(paper):
     again = build_plant(robot, pert, np.random.default_rng(3), target=problem.y_d,
                         timestep=0.001).model
     np.testing.assert_array_equal(again.body_mass, plant.body_mass)  # seeded: reproduced
+
+
+def test_the_compiled_payload_is_a_sphere_at_the_end_effector(paper):
+    """Issue 24: the payload's centre of mass is AT the end-effector site in MuJoCo's compiled
+    plant (its ``body_ipos``, ``xipos``, ``subtree_com``), and the inertia it adds about joint 2
+    (MuJoCo's mass matrix, ``mj_fullM``) is a solid sphere's, 2/5 m r², plus m d² (parallel
+    axes), d the site's distance from joint 2's axis; m = payload × the carrying link's mass."""
+    problem, _ = paper
+    robot = problem.system.model
+    pert = Perturbation(payload=0.3, payload_radius=0.05)
+    nominal = robot.mujoco_model(target=problem.y_d)
+    plant = build_plant(robot, pert, np.random.default_rng(0), target=problem.y_d,
+                        timestep=0.001).model
+    carrier = int(nominal.site(robot.ee_site).bodyid[0])
+    m, r = 0.3 * nominal.body_mass[carrier], 0.05
+    body = int(plant.body("gljmpa_payload").id)
+    assert plant.body_mass[body] == pytest.approx(m, rel=1e-12)
+    np.testing.assert_allclose(plant.body_ipos[body], 0.0, atol=1e-15)
+    np.testing.assert_allclose(plant.body_inertia[body], 0.4 * m * r ** 2, rtol=1e-12)
+    joint2 = robot.arm_joints[-1]
+    dof_p, dof_n = int(plant.joint(joint2).dofadr[0]), int(nominal.joint(joint2).dofadr[0])
+    data_p, data_n = mujoco.MjData(plant), mujoco.MjData(nominal)
+    for x in (problem.x0, problem.x0 + np.array([0.3, -0.7, 1.1])):
+        data_p.qpos[:] = qpos_of_states(plant, robot, x[None])[0]
+        data_n.qpos[:] = qpos_of_states(nominal, robot, x[None])[0]
+        mujoco.mj_forward(plant, data_p)
+        mujoco.mj_forward(nominal, data_n)
+        site = data_n.site_xpos[nominal.site(robot.ee_site).id]
+        np.testing.assert_allclose(data_p.xipos[body], site, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(data_p.subtree_com[body], site, rtol=0, atol=1e-12)
+        link = data_n.xipos[carrier] * nominal.body_mass[carrier]
+        np.testing.assert_allclose(data_p.subtree_com[carrier],
+                                   (link + m * site) / (nominal.body_mass[carrier] + m),
+                                   rtol=0, atol=1e-12)
+        jid = int(nominal.joint(joint2).id)
+        axis, anchor = data_n.xaxis[jid], data_n.xanchor[jid]
+        arm = site - anchor
+        d2 = arm @ arm - (arm @ axis) ** 2
+        M_p, M_n = np.zeros((plant.nv, plant.nv)), np.zeros((nominal.nv, nominal.nv))
+        mujoco.mj_fullM(plant, data_p, M_p)
+        mujoco.mj_fullM(nominal, data_n, M_n)
+        assert M_p[dof_p, dof_p] - M_n[dof_n, dof_n] == pytest.approx(
+            0.4 * m * r ** 2 + m * d2, rel=1e-9)
 
 
 def test_the_plant_keeps_the_momentum_it_was_given(paper):
@@ -190,3 +243,139 @@ def test_a_failed_replan_is_recorded_and_the_plan_kept(paper):
                                 np.array([np.nan, 0.1, 0.2]), (0.02,), lam, "JP")
     assert tail is None and not record.accepted and record.status.startswith("failed:")
     np.testing.assert_array_equal(kept, lam)
+
+
+def test_saturation_is_reported_and_the_applied_torque_is_the_limit(paper):
+    """Issue 24: with a torque limit the stiff servo asks for more than the motors give. The run
+    says for how long and how much; the applied torque is MuJoCo's own (``actuator_force``),
+    never beyond the limit and equal to the commanded torque clipped to it (a motor's law);
+    with no limit nothing is saturated and the applied torque is the commanded one."""
+    problem, lams = paper
+    limit = 0.15
+    limited = execute(problem, lams["GLJI_AB"], "GLJI_AB",
+                      dataclasses.replace(TARGET_PLANT, torque_limit=limit), 1, closed_loop=False)
+    s = limited.saturation
+    assert s["limit"] == limit and s["seconds"] > 0 and s["peak_commanded"] > limit
+    assert np.abs(limited.applied_torque).max() <= limit * (1 + 1e-12)
+    assert s["peak_applied"] <= limit * (1 + 1e-12)
+    np.testing.assert_allclose(limited.applied_torque, np.clip(limited.torque, -limit, limit),
+                               rtol=1e-12, atol=1e-15)
+    free = execute(problem, lams["GLJI_AB"], "GLJI_AB", TARGET_PLANT, 1, closed_loop=False)
+    assert free.saturation["limit"] is None and free.saturation["seconds"] == 0
+    np.testing.assert_allclose(free.applied_torque, free.torque, rtol=1e-12, atol=1e-15)
+    assert not [f for f in findings(row_of("GLJI_AB", 1, free, free), 1e-3, 1e-3)
+                if f["cause"] == "saturation"]
+    causes = [f["cause"] for f in findings(row_of("GLJI_AB", 1, limited, limited), 1e-3, 1e-3)]
+    assert "saturation" in causes
+
+
+def test_a_replan_whose_feedforward_exceeds_the_limit_is_not_applied(paper):
+    """The plan's feedforward peaks near 0.1 N m; with a 0.05 N m limit a replan that needs
+    more is rejected ('over the torque limit') and the plan in charge stays; one that is applied
+    needs no more than the limit."""
+    problem, lams = paper
+    limit = 0.05
+    run = execute(problem, lams["GLJI_AB"], "GLJI_AB",
+                  dataclasses.replace(TARGET_PLANT, torque_limit=limit), 1, closed_loop=True)
+    assert run.saturation["plan_peak_feedforward"] > limit
+    over = [r for r in run.replans if r.status == "over the torque limit"]
+    assert over and all(not r.accepted and r.peak_feedforward > limit for r in over)
+    assert all(r.peak_feedforward <= limit for r in run.replans if r.accepted)
+    row = row_of("GLJI_AB", 1, run, run)
+    assert row["rejected_reasons"]["over the torque limit"] == len(over)
+    causes = {f["cause"] for f in findings(row, 1e-3, 1e-3)}
+    assert {"saturation", "plan over the limit", "rejected replans"} <= causes
+
+
+def test_the_torque_step_at_a_replan_is_bounded_by_the_blend(paper):
+    """docs/conventions.md §15: at a replan the command moves by (Δt_c / T_b) D, D the step
+    switching at once would make (recorded), plus its own change between control periods
+    (at most twice the open loop's largest on the same plant). Noise-free plant, so the steps
+    are the controller's alone; every control period recorded."""
+    problem, lams = paper
+    pert = dataclasses.replace(TARGET_PLANT, angle_noise=0.0, rate_noise=0.0)
+    options = ExecuteOptions(record_interval=0.001)
+    open_run = execute(problem, lams["GLJI_AB"], "GLJI_AB", pert, 1, options, closed_loop=False)
+    own = np.abs(np.diff(open_run.torque, axis=0)).max()
+    run = execute(problem, lams["GLJI_AB"], "GLJI_AB", pert, 1, options, closed_loop=True)
+    share = options.control_period / options.blend_time
+    steps = np.abs(np.diff(run.torque, axis=0)).max(axis=1)  # steps[k - 1]: into t_k
+    checked = 0
+    for r in run.replans:
+        k = round(r.t / options.control_period)
+        if k == 0 or not r.accepted:
+            continue
+        assert steps[k - 1] <= share * r.switch_step + 2 * own
+        checked += 1
+    assert checked >= 10
+    # the bound bites: switching at once would have stepped far more
+    assert max(r.switch_step for r in run.replans) > 10 * (share * max(
+        r.switch_step for r in run.replans) + 2 * own)
+
+
+def test_drag_shows_as_a_poor_fit_of_the_learnt_law(paper):
+    """Base angular drag takes momentum away, which model (17) has no term for: the learnt law
+    leaves a residual far beyond what the measurement noise explains, and the run says so; on
+    issue 14's plant (no drag) the residual is the noise's (χ about 1)."""
+    problem, lams = paper
+    drag = execute(problem, lams["JP"], "JP",
+                   dataclasses.replace(TARGET_PLANT, base_angular_drag=3e-3), 1, closed_loop=True)
+    assert drag.identification["ratio"] > 10 * FIT_RATIO
+    row = row_of("JP", 1, drag, drag, angle_noise=TARGET_PLANT.angle_noise)
+    assert "model fit" in {f["cause"] for f in findings(row, 1e-3, 1e-3)}
+    if not within(row, 1e-3, 1e-3):
+        assert findings(row, 1e-3, 1e-3)
+    plain = execute(problem, lams["JP"], "JP", TARGET_PLANT, 1, closed_loop=True)
+    assert plain.identification["ratio"] < FIT_RATIO
+    assert plain.identification["noise"] > 0
+
+
+def test_a_plant_that_blows_up_is_reported_diverged_not_nan(paper):
+    """Viscous friction 1e3 N m s/rad on the paper's arm is beyond what RK4 at 1 ms integrates:
+    the run stops with status 'diverged', and its row carries None, never NaN."""
+    problem, lams = paper
+    run = execute(problem, lams["JP"], "JP", dataclasses.replace(NOMINAL, viscous=1e3), 0,
+                  closed_loop=False)
+    assert run.status == "diverged" and "diverged" in run.message
+    row = row_of("JP", 0, run, run)
+    assert row["run_status"] == "diverged" and row["open_ee_error"] is None
+    json.dumps(row, allow_nan=False)
+    assert findings(row, 1e-3, 1e-3)[0]["cause"] == "diverged"
+
+
+@pytest.mark.parametrize("name", sorted(UPPER_BOUNDS))
+def test_absurd_magnitudes_are_refused_with_the_range(name):
+    with pytest.raises(ValueError, match=rf"{name} must lie in .*{UPPER_BOUNDS[name]:g}\]"):
+        Perturbation(**{name: UPPER_BOUNDS[name] * 10})
+    Perturbation(**{name: UPPER_BOUNDS[name]})  # the bound itself is allowed
+
+
+def test_the_learnt_law_is_set_aside_when_it_does_not_fit(paper):
+    """Samples made from model (17) itself (closed form: φ' = (a3 − G θ1' − H θ2') / F) with
+    rate noise σ: the learnt law's fit ratio is 1 (the residual is the noise's, χ = 1 ± (2N)^-½)
+    and the learnt model is used. The same with a3 drained at 2 %/s (drag, which (17) lacks):
+    χ beyond FIT_RATIO, and the nominal model serves instead."""
+    problem, _ = paper
+    system = problem.system
+    I, B, C, D = np.asarray(system.params, dtype=float)[:4]
+    B, C, D = 1.2 * B, 1.3 * C, 1.1 * D  # the plant's, not the nominal ones
+
+    def learner(drain: float, sigma: float) -> MomentumIdentifier:
+        rng = np.random.default_rng(4)
+        out = MomentumIdentifier(system, rate_noise=sigma)
+        for t in np.arange(5000) * 0.004:
+            th1, th2 = 0.5 * math.sin(0.3 * t), 1.0 + 0.8 * math.sin(0.5 * t)
+            r1, r2 = 0.15 * math.cos(0.3 * t), 0.4 * math.cos(0.5 * t)
+            c = math.cos(th2)
+            a3 = 0.022 * (1.0 - drain * t)
+            phi_r = (a3 - (B + C + 2 * D * c) * r1 - (C + D * c) * r2) / (I + B + C + 2 * D * c)
+            out.add(np.array([0.0, th1, th2]),
+                    np.array([phi_r, r1, r2]) + rng.normal(scale=sigma, size=3))
+        return out
+
+    fits = learner(0.0, 1e-4)
+    assert fits.fit()["ratio"] == pytest.approx(1.0, abs=0.05)
+    assert fits.learnt_system() is not system
+    drained = learner(0.02, 1e-4)
+    assert drained.fit()["ratio"] > FIT_RATIO
+    assert drained.learnt_system() is system
