@@ -350,11 +350,10 @@ def test_absurd_magnitudes_are_refused_with_the_range(name):
     Perturbation(**{name: UPPER_BOUNDS[name]})  # the bound itself is allowed
 
 
-def test_the_learnt_law_is_set_aside_when_it_does_not_fit(paper):
+def test_the_fit_ratio_tells_noise_from_an_effect_the_model_lacks(paper):
     """Samples made from model (17) itself (closed form: φ' = (a3 − G θ1' − H θ2') / F) with
-    rate noise σ: the learnt law's fit ratio is 1 (the residual is the noise's, χ = 1 ± (2N)^-½)
-    and the learnt model is used. The same with a3 drained at 2 %/s (drag, which (17) lacks):
-    χ beyond FIT_RATIO, and the nominal model serves instead."""
+    rate noise σ: the learnt law's fit ratio is 1 (the residual is the noise's, χ = 1 ± (2N)^-½).
+    The same with a3 drained at 2 %/s (drag, which (17) lacks): χ beyond FIT_RATIO."""
     problem, _ = paper
     system = problem.system
     I, B, C, D = np.asarray(system.params, dtype=float)[:4]
@@ -376,6 +375,4 @@ def test_the_learnt_law_is_set_aside_when_it_does_not_fit(paper):
     fits = learner(0.0, 1e-4)
     assert fits.fit()["ratio"] == pytest.approx(1.0, abs=0.05)
     assert fits.learnt_system() is not system
-    drained = learner(0.02, 1e-4)
-    assert drained.fit()["ratio"] > FIT_RATIO
-    assert drained.learnt_system() is system
+    assert learner(0.02, 1e-4).fit()["ratio"] > FIT_RATIO

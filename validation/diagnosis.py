@@ -78,8 +78,7 @@ def findings(row: dict, ee_tol: float, phi_tol: float) -> list[dict]:
                     f"({_g(fit['relative'])} of a3), its coefficients moved up to "
                     f"{fit['moved_max']:.0%} from nominal: an effect the model lacks (base "
                     f"drag, a payload off the link's axis), so the replans, converged or not, "
-                    f"planned on a model that is not the plant's (the learnt one is set aside "
-                    f"while it does not fit)"})
+                    f"planned on a model that is not the plant's"})
     sigma = row.get("angle_noise") or 0.0
     if NOISE_SIGMAS * sigma >= phi_tol:
         out.append({"cause": "noise", "detail":

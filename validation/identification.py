@@ -29,8 +29,8 @@ to first order, the variance
 well above it when the plant does something (17) has no term for: base drag, which takes
 momentum away, a payload off the link's axis, which adds a sin θ2 term. (A floor of
 (1e-5 |a3|)² per sample stands for the simulation's own error when there is no noise: the
-closed loop on issue 14's plant without noise leaves 6e-7 |a3|.) A learnt law with χ above
-:data:`FIT_RATIO` is not used: the nominal model serves while it does not fit.
+closed loop on issue 14's plant without noise leaves 6e-7 |a3|.) χ above :data:`FIT_RATIO`
+is reported (:mod:`gljmpa.validation.diagnosis`); the law is still used.
 
 Only a model whose reduced form is (17) can be learnt this way (``supports``); other robots are
 replanned with the nominal model.
@@ -45,7 +45,7 @@ import numpy as np
 
 __all__ = ["FIT_RATIO", "MomentumIdentifier", "supports"]
 
-#: χ above which the learnt law does not explain the motion, and is not used. With N ≈ 2·10⁴
+#: χ above which the learnt law does not explain the motion. With N ≈ 2·10⁴
 #: samples (1 kHz over 20 s) a residual that is only noise gives χ = 1 ± (2N)^-½ ≈ 1 ± 0.005,
 #: and the first-order variance is good to a few per cent at σ ≤ 1e-3; twice is no noise.
 FIT_RATIO = 2.0
@@ -151,12 +151,10 @@ class MomentumIdentifier:
 
     def learnt_system(self, trust: float = 0.01):
         """The nominal system with the learnt parameters, once a3 is known to ``trust``
-        (relative standard error, :meth:`relative_error`) and the law fits the samples (fit
-        ratio at most :data:`FIT_RATIO`); until then, or when it does not fit, the nominal
-        system."""
+        (relative standard error, :meth:`relative_error`); until then the nominal system.
+        A law that does not fit (:meth:`fit`) is still used: setting it aside for the nominal
+        model was tried and ended further off (base drag 0.5 N s/m, seed 1: 2e-2 and 8e-2 rad
+        against 1.9e-3 and 1.3e-3), the learnt law being the nearer of the two."""
         if not self.relative_error() <= trust:
-            return self.system
-        fit = self.fit()
-        if fit is None or not fit["ratio"] <= FIT_RATIO:  # (17) does not explain the motion
             return self.system
         return dataclasses.replace(self.system, params=self.coefficients())
