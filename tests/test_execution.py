@@ -376,3 +376,13 @@ def test_the_fit_ratio_tells_noise_from_an_effect_the_model_lacks(paper):
     assert fits.fit()["ratio"] == pytest.approx(1.0, abs=0.05)
     assert fits.learnt_system() is not system
     assert learner(0.02, 1e-4).fit()["ratio"] > FIT_RATIO
+
+
+def test_a_miss_without_learning_names_the_nominal_model():
+    """A row that missed, with nothing learnt and nothing else seen, is not 'unexplained'."""
+    row = {"run_status": "ok", "closed_ee_error": 3e-4, "closed_phi_error": 0.09,
+           "torque_limit": None, "identification": None, "rejected_reasons": {},
+           "angle_noise": 1e-4}
+    assert [f["cause"] for f in findings(row, 1e-3, 1e-3)] == ["nominal model"]
+    row["closed_phi_error"] = 1e-4
+    assert findings(row, 1e-3, 1e-3) == []

@@ -15,6 +15,8 @@ turns them into findings, ``{"cause": …, "detail": …}``:
   (:meth:`~gljmpa.validation.identification.MomentumIdentifier.fit`): the plant does something
   model (17) has no term for (drag, a payload off the link's axis), and replans that
   "converged" did so on a wrong model.
+- ``nominal model``: a miss with nothing learnt (``--no-identify``, or a robot whose reduced
+  model is not (17)): the replans planned on the nominal model.
 - ``noise``: :data:`NOISE_SIGMAS` σ of the measured base angle reach the tolerance: the last
   replan starts from a state measured about that far off, and nothing after it corrects that.
 
@@ -79,13 +81,19 @@ def findings(row: dict, ee_tol: float, phi_tol: float) -> list[dict]:
                     f"{fit['moved_max']:.0%} from nominal: an effect the model lacks (base "
                     f"drag, a payload off the link's axis), so the replans, converged or not, "
                     f"planned on a model that is not the plant's"})
+    missed = not within(row, ee_tol, phi_tol)
+    if missed and not fit and row.get("run_status", "ok") == "ok":
+        out.append({"cause": "nominal model", "detail":
+                    "no momentum law was learnt (--no-identify, or a robot whose reduced model "
+                    "is not (17)): the replans planned on the nominal model, which is not the "
+                    "plant"})
     sigma = row.get("angle_noise") or 0.0
     if NOISE_SIGMAS * sigma >= phi_tol:
         out.append({"cause": "noise", "detail":
                     f"the measured angles' noise σ = {_g(sigma)} rad: {NOISE_SIGMAS:g} σ reach "
                     f"the tolerance {_g(phi_tol)} rad, and the last replan starts from a state "
                     f"measured so"})
-    if not within(row, ee_tol, phi_tol) and not out:
+    if missed and not out:
         out.append({"cause": "unexplained", "detail":
                     "missed the tolerance with none of the causes checked (saturation, rejected "
                     "replans, the learnt model's fit, noise)"})
