@@ -32,7 +32,6 @@ import numpy as np
 
 from gljmpa.planner import strict_json
 from gljmpa.planner.atomic import write_json
-from gljmpa.validation.diagnosis import finite_or_none
 
 from .arguments import add_output_arguments, add_problem_arguments, finite, options_from_args
 
@@ -226,13 +225,13 @@ def run(args: argparse.Namespace) -> int:
             rows = _monte_carlo(args, problem, results, plants, options, out, manifest)
         runs = [_json_run(row, args.ee_tol, args.phi_tol, len(plants) > 1) for row in rows]
         summary = _summary(rows, args.ee_tol, args.phi_tol)
-        data = finite_or_none({
-            "problem": problem.to_dict(), "plant": perturbation.to_dict(),
-            "plants": {label: p.to_dict() for label, p in plants},
-            "execution": options.to_dict(), "summary": summary, "runs": runs,
-            "run_details": rows,
-            "replans": {inverse: [r.to_dict() for r in pair[1].replans]
-                        for inverse, (_, pair, _) in first.items()}})
+        # write_json writes strict JSON: a non-finite value null, named under non_finite
+        data = {"problem": problem.to_dict(), "plant": perturbation.to_dict(),
+                "plants": {label: p.to_dict() for label, p in plants},
+                "execution": options.to_dict(), "summary": summary, "runs": runs,
+                "run_details": rows,
+                "replans": {inverse: [r.to_dict() for r in pair[1].replans]
+                            for inverse, (_, pair, _) in first.items()}}
         manifest.add(write_json(out / "execution.json", data))
     if args.json:
         strict_json.dump({"runs": runs}, sys.stdout, indent=2)
