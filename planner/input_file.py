@@ -93,10 +93,7 @@ def read_input(path: str | os.PathLike, kind: str, *, limit: int | None = None,
     except OSError as exc:
         raise InputFileError(kind, path, f"cannot be read ({exc.strerror})") from None
     try:
-        opened = os.fstat(fd)  # what was opened, should the path have changed meanwhile
-        what = _not_regular(opened.st_mode)
-        if what is not None:
-            raise InputFileError(kind, path, f"{what}, not a regular file")
+        opened = check_regular(fd, path, kind)  # should the path have changed meanwhile
         if opened.st_size > limit:
             raise InputFileError(kind, path, _too_large(opened.st_size, kind, limit) + hint)
         chunks, size = [], 0
@@ -115,11 +112,14 @@ def read_input(path: str | os.PathLike, kind: str, *, limit: int | None = None,
         os.close(fd)
 
 
-def check_regular(fd: int, path, kind: str) -> None:
-    """InputFileError unless the open descriptor ``fd`` is a regular file."""
-    what = _not_regular(os.fstat(fd).st_mode)
+def check_regular(fd: int, path, kind: str) -> os.stat_result:
+    """The status of the open descriptor ``fd`` (of ``path``); InputFileError unless it is a
+    regular file."""
+    opened = os.fstat(fd)
+    what = _not_regular(opened.st_mode)
     if what is not None:
         raise InputFileError(kind, path, f"{what}, not a regular file")
+    return opened
 
 
 def _too_large(size: int | None, kind: str, limit: int) -> str:
