@@ -75,6 +75,17 @@ def sweep(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, alpha, with_sen
     """One fixed-step RK pass of x, Z, W, ℓ, E and (``grads``) the length gradients
     (gljmpa.planner.sweep). ``q_zero``, ``s_zero``: the constant Q, S are zero (skipped).
     ``phis``: :func:`basis_table` for this N, or an empty (0, nb) array to compute P_b here."""
+    return sweep_recorded(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, alpha,
+                          with_sens, record, xs, np.empty((0, n, s)), eps, grads, q_zero,
+                          s_zero, phis)
+
+
+@numba.njit(cache=CACHE, nogil=True)
+def sweep_recorded(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, alpha, with_sens,
+                   record, xs, Zs, eps, grads, q_zero, s_zero, phis):
+    """:func:`sweep`, recording Z(t_k) into ``Zs`` (N + 1, n, s) as well as x(t_k) into ``xs``
+    when ``record`` and ``Zs`` is not empty (the constraints' samples,
+    gljmpa.planner.constraints)."""
     stages = b.size
     x = x0.copy()
     Z = np.zeros((n, s))
@@ -87,8 +98,8 @@ def sweep(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, alpha, with_sen
             np.empty(nb), np.empty(m), np.zeros((nm, nm)), np.empty((nm, s)), np.empty((n, s)),
             np.empty((s, m)), np.empty(n), np.empty((n, m)), np.empty((n, n)))
     length, energy, smooth, kinetic = _sweep_loop(
-        p, basis_params, lam, T, N, a, b, c, wkind, omega, alpha, with_sens, record, xs, eps,
-        grads, q_zero, s_zero, phis, x, Z, W, smooth_grad, kinetic_grad, adm, ws, *work)
+        p, basis_params, lam, T, N, a, b, c, wkind, omega, alpha, with_sens, record, xs, Zs,
+        eps, grads, q_zero, s_zero, phis, x, Z, W, smooth_grad, kinetic_grad, adm, ws, *work)
     return x, Z, W, length, energy, adm, smooth, smooth_grad, kinetic, kinetic_grad
 
 
@@ -100,7 +111,7 @@ def sweep(p, basis_params, lam, x0, T, N, a, b, c, wkind, omega, alpha, with_sen
 # flags of a later caller.
 @numba.njit(cache=CACHE, nogil=True, _nrt=not LEAN)
 def _sweep_loop(p, basis_params, lam, T, N, a, b, c, wkind, omega, alpha, with_sens, record, xs,
-                eps, grads, q_zero, s_zero, phis, x, Z, W, smooth_grad, kinetic_grad, adm, ws,
+                Zs, eps, grads, q_zero, s_zero, phis, x, Z, W, smooth_grad, kinetic_grad, adm, ws,
                 kx, kZ, xi, Zi, phi, u, Om, OY, QZ, SZ, fx, gx, A):
     """The sweep's RK loop over preallocated buffers (x, Z, W, the gradients and ``adm``
     updated in place); returns (ℓ, E, smoothed ℓ, kinetic)."""
@@ -116,9 +127,14 @@ def _sweep_loop(p, basis_params, lam, T, N, a, b, c, wkind, omega, alpha, with_s
                 Om[q, j] = omega[q, j]
     # Z_i's rows read whatever A is: all with a Q, S or Ω function (else only through A)
     every_row = wkind == 2 or (wkind == 0 and not (q_zero and s_zero))
+    record_z = record and with_sens and Zs.shape[0] > 0
     if record:
         for q in range(n):
             xs[0, q] = x[q]
+    if record_z:
+        for q in range(n):
+            for col in range(s):
+                Zs[0, q, col] = Z[q, col]
     for step in range(N):
         t = step * h
         for i in range(stages):
@@ -299,6 +315,10 @@ def _sweep_loop(p, basis_params, lam, T, N, a, b, c, wkind, omega, alpha, with_s
         if record:
             for q in range(n):
                 xs[step + 1, q] = x[q]
+        if record_z:
+            for q in range(n):
+                for col in range(s):
+                    Zs[step + 1, q, col] = Z[q, col]
     for r1 in range(s):
         for r2 in range(r1):
             W[r1, r2] = W[r2, r1]

@@ -48,6 +48,7 @@ class SweepResult:
     energy : float         control energy ∫‖u‖² dt
     steps : int            number of fixed steps N
     xs : (N + 1, n) array or None   states at t_k = k T / N when recorded
+    Zs : (N + 1, n, s) array or None   sensitivities Z(t_k) when recorded too
     smooth_length : float  ∫ √(‖x'‖² + ε²) dt, the length smoothed near zero speed (ε ≥ 0)
     length_grad : (s,) array   ∂ smooth_length/∂λ = ∫ (x'/√(‖x'‖² + ε²))ᵀ (A Z + B P) dt
     kinetic : float        ∫ ‖x'‖² dt
@@ -68,6 +69,7 @@ class SweepResult:
     length_grad: np.ndarray | None = None
     kinetic: float = math.nan
     kinetic_grad: np.ndarray | None = None
+    Zs: np.ndarray | None = None
 
 
 def zero_blocks(omega: np.ndarray, n: int) -> tuple[bool, bool]:
@@ -77,13 +79,15 @@ def zero_blocks(omega: np.ndarray, n: int) -> tuple[bool, bool]:
 
 def run_sweep(problem, weights: LagrangianWeights | None, lam: np.ndarray, *, steps: int,
               tableau: Tableau, sensitivities: bool = True, record: bool = False,
-              smoothing: float = 0.0, gradients: bool = False) -> SweepResult:
+              smoothing: float = 0.0, gradients: bool = False,
+              record_sensitivities: bool = False) -> SweepResult:
     """Integrate the sweep for ``problem`` (a :class:`~gljmpa.planner.problem.PlanningProblem`)
     at λ.
 
     ``weights`` None skips W (returned as zeros). ``smoothing`` is the ε of the smoothed length
     ∫ √(‖x'‖² + ε²) dt (≥ 0); ``gradients`` computes ``length_grad`` and ``kinetic_grad``
-    (zeros otherwise; the optimizer needs them, the iteration does not).
+    (zeros otherwise; the optimizer needs them, the iteration does not). ``record`` keeps
+    x(t_k), and with ``record_sensitivities`` Z(t_k) too (the constraints' samples).
 
     Raises
     ------
@@ -95,6 +99,8 @@ def run_sweep(problem, weights: LagrangianWeights | None, lam: np.ndarray, *, st
     basis = problem.basis
     lam = np.array(lam, dtype=float)  # a writable copy: read-only arrays are another numba type
     xs = np.empty((steps + 1 if record else 1, system.n))
+    keep_z = record and record_sensitivities and sensitivities
+    Zs = np.empty((steps + 1 if keep_z else 0, system.n, system.m * basis.size))
     kind = WeightKind.NONE if weights is None else weights.kind
     omega = (weights.omega if kind == WeightKind.CONSTANT
              else np.zeros((system.n + system.m,) * 2))
@@ -102,17 +108,18 @@ def run_sweep(problem, weights: LagrangianWeights | None, lam: np.ndarray, *, st
     if not (math.isfinite(smoothing) and smoothing >= 0.0):
         raise ValueError(f"smoothing must be finite and >= 0, got {smoothing!r}")
     (x_T, Z_T, W, length, energy, adm, smooth, smooth_grad, kinetic,
-     kinetic_grad) = kernels_for(system, basis, weights).sweep(
+     kinetic_grad) = kernels_for(system, basis, weights).sweep_recorded(
         system.params, basis.kernel_params, lam, problem.x0, problem.T, int(steps),
         tableau.a, tableau.b, tableau.c, int(kind), omega, alpha, sensitivities, record, xs,
-        float(smoothing), bool(gradients), *zero_blocks(omega, system.n),
+        Zs, float(smoothing), bool(gradients), *zero_blocks(omega, system.n),
         np.empty((0, basis.size)))
     if sensitivities and kind == WeightKind.FUNCTION:
         _raise_if_inadmissible(weights, adm)
     return SweepResult(x_T=x_T, Z_T=Z_T, W=W, length=float(length), energy=float(energy),
                        steps=int(steps), xs=xs if record else None,
                        smooth_length=float(smooth), length_grad=smooth_grad,
-                       kinetic=float(kinetic), kinetic_grad=kinetic_grad)
+                       kinetic=float(kinetic), kinetic_grad=kinetic_grad,
+                       Zs=Zs if keep_z else None)
 
 
 def _raise_if_inadmissible(weights: LagrangianWeights, adm: np.ndarray) -> None:
