@@ -1,0 +1,246 @@
+"""Inequality constraints along a plan, and the penalty GLJMPA descends to meet them.
+
+A plan is admissible when, at every sample t_k = k T / N of its sweep (docs/conventions.md §16),
+
+    lo_i ≤ x_i(t_k) ≤ hi_i        state bounds (a robot's joint ranges)
+    |u_j(t_k)| ≤ r_j              input bounds (a robot's joint-rate limits)
+    d_p(x(t_k)) ≥ D               distances (a robot's clearance between geom pairs)
+
+Every row has a margin μ, admissible when μ ≥ 0, in its unit ν: a state bound
+μ = min(x_i − lo_i, hi_i − x_i) (ν = 1 in x's unit, rad for a joint); an input bound
+μ = 1 − |u_j|/r_j (ν = 1); a distance μ = d_p − D (ν = max(D, 1 cm)). The plan aims at the
+margin 2δ (δ per kind: :data:`SAFETY`) and is accepted once every μ ≥ δ, so the samples between
+those of the sweep, checked later on a fine grid, keep μ ≥ 0. The penalty of λ is
+
+    V(λ) = (1/T) Σ_k w_k Σ_rows (max(0, 2δ − μ_k)/ν)²                                     (P)
+    ∂V/∂λ = −(2/T) Σ_k w_k Σ_rows max(0, 2δ − μ_k) ∂μ_k/∂λ / ν²
+
+with trapezoid weights w_k, and the margins' gradients exact from the sweep: a state bound's
+±Z(t_k)[i] (Z = ∂x/∂λ, recorded by the sweep), an input bound's ∓ sign(u_j) P_b(t_k)/r_j in
+block j, a distance's (∂d/∂x) Z(t_k) from the robot's geometry (the witness points' kinematic
+Jacobians). V is zero exactly on the tightened admissible set and C¹, so its descent on the
+solution set {λ : e(λ) = 0} (:mod:`gljmpa.planner.descent`: the constraints as a task in the
+null space of the main task, Ratajczak & Tchoń's prioritarian scheme) reaches V = 0 when the
+solution set meets that set, and stalls with V > 0, naming the row it cannot meet, when it
+does not.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+#: δ of each kind: the margin a plan keeps beyond the limit at the sweep's samples (it aims
+#: at 2δ). State bounds [x's unit], input bounds [fraction of the limit], distances [m].
+SAFETY = {"state": 0.01, "input": 0.02, "distance_fraction": 0.1, "distance_min": 0.002}
+#: Fewest steps of a constrained sweep on [0, T] (the samples of the constraints).
+MIN_SAMPLES = 256
+#: Instants of the final check of a plan (x(t) recorded by a sweep with this many steps).
+CHECK_SAMPLES = 2000
+#: Distances are computed (and their gradients) only for pairs closer than D + this × ν.
+DISTANCE_BAND = 4.0
+
+
+class DistanceFunction(Protocol):
+    """A robot's geometry: the distances between its geom pairs along sampled states."""
+
+    names: tuple[str, ...]  # one per pair
+
+    def distances(self, xs: np.ndarray, Zs: np.ndarray | None, band: float
+                  ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+        """(d (K, P), ∂d/∂λ (K, P, s) or None without Zs, witness (K, P) bool) for states
+        xs (K, n) and sensitivities Zs (K, n, s); a pair farther than ``band`` may be given
+        d = band and a zero gradient."""
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """The inequality constraints of a plan (module docstring); names are for the verdicts.
+
+    state_index, state_lo, state_hi : (a,) arrays   lo ≤ x[index] ≤ hi
+    input_index, input_limit : (b,) arrays          |u[index]| ≤ limit
+    distance : DistanceFunction or None             d_p(x) ≥ clearance, every pair
+    clearance : float                               D [m], ≥ 0
+    """
+
+    state_index: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    state_lo: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    state_hi: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    state_names: tuple[str, ...] = ()
+    input_index: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    input_limit: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    input_names: tuple[str, ...] = ()
+    distance: DistanceFunction | None = None
+    clearance: float = 0.0
+
+    def __post_init__(self) -> None:
+        lo, hi = np.asarray(self.state_lo, float), np.asarray(self.state_hi, float)
+        if lo.shape != hi.shape or not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))
+                                        and np.all(lo < hi)):
+            raise ValueError("state bounds must be finite with lo < hi")
+        limit = np.asarray(self.input_limit, float)
+        if not (np.all(np.isfinite(limit)) and np.all(limit > 0)):
+            raise ValueError("input limits must be finite and > 0")
+        if not (math.isfinite(self.clearance) and self.clearance >= 0):
+            raise ValueError(f"the clearance must be finite and >= 0, got {self.clearance!r}")
+
+    @property
+    def empty(self) -> bool:
+        return not (len(self.state_index) or len(self.input_index) or self.distance)
+
+    @property
+    def distance_unit(self) -> float:
+        """ν of a distance row [m]."""
+        return max(self.clearance, 0.01)
+
+    def safety(self, kind: str) -> float:
+        """δ of ``kind`` ("state", "input", "distance") in the margin's unit."""
+        if kind == "distance":
+            return max(SAFETY["distance_fraction"] * self.clearance, SAFETY["distance_min"])
+        return SAFETY[kind]
+
+
+@dataclass(frozen=True)
+class ConstraintValues:
+    """The constraints at the samples of one sweep.
+
+    t : (K,) array             the sample times
+    state, inputs, distance : (K, rows) arrays   the margins μ (module docstring)
+    penalty : float            V of (P)
+    gradient : (s,) array or None   ∂V/∂λ
+    """
+
+    t: np.ndarray
+    state: np.ndarray
+    inputs: np.ndarray
+    distance: np.ndarray
+    penalty: float
+    gradient: np.ndarray | None
+    constraints: Constraints
+
+    def tight(self) -> bool:
+        """Every margin ≥ its δ (the plan keeps its safety margin at every sample)."""
+        c = self.constraints
+        return all(values.size == 0 or float(values.min()) >= c.safety(kind)
+                   for kind, values in self._kinds())
+
+    def admissible(self) -> bool:
+        """Every margin ≥ 0."""
+        return all(values.size == 0 or float(values.min()) >= 0.0 for _, values in self._kinds())
+
+    def _kinds(self):
+        return (("state", self.state), ("input", self.inputs), ("distance", self.distance))
+
+    def worst(self) -> tuple[str, str, float, float] | None:
+        """(kind, row name, margin, time) of the row whose margin falls furthest below its δ,
+        relative to ν; None without rows."""
+        c = self.constraints
+        best = None
+        for kind, values, names in (("state", self.state, c.state_names),
+                                    ("input", self.inputs, c.input_names),
+                                    ("distance", self.distance,
+                                     c.distance.names if c.distance else ())):
+            if values.size == 0:
+                continue
+            unit = c.distance_unit if kind == "distance" else 1.0
+            k, row = np.unravel_index(int(np.argmin(values)), values.shape)
+            score = (float(values[k, row]) - c.safety(kind)) / unit
+            if best is None or score < best[0]:
+                best = (score, kind, names[row], float(values[k, row]), float(self.t[k]))
+        return None if best is None else best[1:]
+
+    def summary(self) -> dict:
+        """The figures a plan reports: the smallest state margin [x's unit], the largest
+        |u|/limit, the smallest distance [m] (None where there are no such rows)."""
+        c = self.constraints
+        return {
+            "joint_margin": float(self.state.min()) if self.state.size else None,
+            "max_rate_ratio": float(1.0 - self.inputs.min()) if self.inputs.size else None,
+            "min_clearance": (float(self.distance.min()) + c.clearance
+                              if self.distance.size else None),
+        }
+
+    def violations(self) -> list[str]:
+        """One line per kind whose margin is negative somewhere, naming the worst row."""
+        c = self.constraints
+        out = []
+        for kind, values, names, what in (
+                ("state", self.state, c.state_names, "joint range"),
+                ("input", self.inputs, c.input_names, "rate limit"),
+                ("distance", self.distance, c.distance.names if c.distance else (),
+                 "clearance")):
+            if values.size == 0 or float(values.min()) >= 0.0:
+                continue
+            k, row = np.unravel_index(int(np.argmin(values)), values.shape)
+            margin = float(values[k, row])
+            amount = (f"{-margin:.3g} beyond the limit" if kind == "state" else
+                      f"{1.0 - margin:.3g} × the limit" if kind == "input" else
+                      f"{margin + c.clearance:.3g} m against {c.clearance:g} m")
+            out.append(f"{what} {names[row]}: {amount} at t = {self.t[k]:.4g} s")
+        return out
+
+
+def trapezoid_weights(K: int, T: float) -> np.ndarray:
+    """w_k of (P): the trapezoid rule on K uniform samples of [0, T]."""
+    w = np.full(K, T / (K - 1))
+    w[[0, -1]] *= 0.5
+    return w
+
+
+def evaluate_constraints(constraints: Constraints, problem, lam: np.ndarray, xs: np.ndarray,
+                         Zs: np.ndarray | None) -> ConstraintValues:
+    """The margins, V and (with ``Zs``) ∂V/∂λ of (P) at the K samples xs (K, n) of a sweep at
+    λ on [0, T] (uniform, both ends included)."""
+    c = constraints
+    K, T = xs.shape[0], problem.T
+    t = np.linspace(0.0, T, K)
+    w = trapezoid_weights(K, T) / T
+    s = lam.size
+    gradient = np.zeros(s) if Zs is not None else None
+    penalty = 0.0
+    # state bounds: μ = min(x − lo, hi − x), ∂μ/∂λ = ±Z[i]
+    if len(c.state_index):
+        x = xs[:, c.state_index]
+        below, above = x - c.state_lo, c.state_hi - x
+        state = np.minimum(below, above)
+        short = np.maximum(0.0, 2.0 * c.safety("state") - state)
+        penalty += float(w @ np.sum(short**2, axis=1))
+        if gradient is not None and np.any(short > 0):
+            sign = np.where(below <= above, 1.0, -1.0)  # ∂μ/∂x_i
+            coef = -2.0 * w[:, None] * short * sign  # (K, a)
+            gradient += np.einsum("ka,kas->s", coef, Zs[:, c.state_index, :])
+    else:
+        state = np.zeros((K, 0))
+    # input bounds: μ = 1 − |u_j|/r_j, u = P λ, ∂μ/∂λ = −sign(u_j) P_b(t)/r_j in block j
+    if len(c.input_index):
+        basis = problem.basis
+        m = problem.system.m
+        phi = basis.evaluate(t)  # (K, nb)
+        u = phi @ np.asarray(lam, float).reshape(m, basis.size).T  # (K, m)
+        ratio = np.abs(u[:, c.input_index]) / c.input_limit
+        inputs = 1.0 - ratio
+        short = np.maximum(0.0, 2.0 * c.safety("input") - inputs)
+        penalty += float(w @ np.sum(short**2, axis=1))
+        if gradient is not None and np.any(short > 0):
+            coef = 2.0 * w[:, None] * short * np.sign(u[:, c.input_index]) / c.input_limit
+            grad_blocks = gradient.reshape(m, basis.size)
+            for row, j in enumerate(c.input_index):
+                grad_blocks[j] += coef[:, row] @ phi
+    else:
+        inputs = np.zeros((K, 0))
+    # distances: μ = d − D, ∂μ/∂λ = (∂d/∂x) Z from the robot's geometry
+    if c.distance is not None:
+        unit = c.distance_unit
+        d, dd, _ = c.distance.distances(xs, Zs, c.clearance + DISTANCE_BAND * unit)
+        distance = d - c.clearance
+        short = np.maximum(0.0, 2.0 * c.safety("distance") - distance) / unit
+        penalty += float(w @ np.sum(short**2, axis=1))
+        if gradient is not None and dd is not None and np.any(short > 0):
+            gradient += np.einsum("kp,kps->s", -2.0 * w[:, None] * short / unit, dd)
+    else:
+        distance = np.zeros((K, 0))
+    return ConstraintValues(t=t, state=state, inputs=inputs, distance=distance,
+                            penalty=penalty, gradient=gradient, constraints=c)
