@@ -11,6 +11,12 @@
     gamma = 0.5              # the iteration's step γ (13) by default (the paper's: 0.02)
     timestep = 0.00025       # the MuJoCo replay's time step by default (1e-3); plans keep it
 
+    [limits]                 # what the MJCF cannot say (gljmpa.models.limits); all optional
+    rate = 0.5236            # |θ'| ≤ rate [rad/s]: one number for every arm joint, or a table
+    clearance = 0.05         # the distance the collision pairs keep [m]
+    torque = 0.02            # |τ| ≤ torque [N m] (else the actuators' force ranges × gear)
+    joint_range = { j1 = [-1.5708, 1.5708] }   # [rad] (else the MJCF's limited ranges)
+
 Every key is optional; an option given on the command line wins. Without a target there is
 nothing to plan. The initial guess is the paper's pattern for every input, u_i = 0.04 sin ωt.
 """
@@ -31,7 +37,10 @@ from .mjcf_robot import MJCFRobot
 
 #: Shipped robots by name (``--model NAME``): their MJCF files in this folder.
 SHIPPED = {"src": "src_robot.xml", "ssrms": "ssrms_robot.xml"}
-_KEYS = {"name", "ee_site", "momentum", "x0", "target", "horizon", "gamma", "timestep"}
+_KEYS = {"name", "ee_site", "momentum", "x0", "target", "horizon", "gamma", "timestep",
+         "limits"}
+#: Keys of an example's ``[limits]`` table.
+LIMIT_KEYS = {"rate", "clearance", "torque", "joint_range"}
 
 
 def model_path(model: str) -> Path:
@@ -66,7 +75,39 @@ def read_example(path: Path) -> dict:
     for key in ("name", "ee_site"):
         if key in data and not isinstance(data[key], str):
             raise ValueError(f"{example}: {key} must be a string")
+    if "limits" in data:
+        data["limits"] = _limits(data["limits"], f"{example}: [limits]")
     return data
+
+
+def _limits(table, what: str) -> dict:
+    """The ``[limits]`` table's shape (its values are checked against the robot by
+    :func:`gljmpa.models.limits.with_overrides`)."""
+    if not isinstance(table, dict):
+        raise ValueError(f"{what} must be a table")
+    unknown = set(table) - LIMIT_KEYS
+    if unknown:
+        raise ValueError(f"{what}: unknown key(s) {', '.join(sorted(unknown))}; known: "
+                         f"{', '.join(sorted(LIMIT_KEYS))}")
+    out = {}
+    for key in ("rate", "torque"):
+        if key in table:
+            value = table[key]
+            out[key] = ({str(k): _number(v, f"{what} {key}.{k}") for k, v in value.items()}
+                        if isinstance(value, dict) else _number(value, f"{what} {key}"))
+    if "clearance" in table:
+        out["clearance"] = _number(table["clearance"], f"{what} clearance")
+    if "joint_range" in table:
+        ranges = table["joint_range"]
+        if not isinstance(ranges, dict):
+            raise ValueError(f"{what} joint_range must be a table of joint = [lo, hi]")
+        out["joint_range"] = {}
+        for k, v in ranges.items():
+            pair = _numbers(v, f"{what} joint_range.{k}")
+            if len(pair) != 2:
+                raise ValueError(f"{what} joint_range.{k} must be two numbers [lo, hi]")
+            out["joint_range"][str(k)] = tuple(pair)
+    return out
 
 
 def _is_number(value) -> bool:

@@ -32,7 +32,7 @@
   -->
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
   <option timestep="0.001" integrator="RK4" gravity="0 0 0">
-    <flag contact="disable" gravity="disable"/>
+    <flag gravity="disable"/>
   </option>
   <visual>
     <global offwidth="1920" offheight="1080" fovy="40"/>
@@ -40,8 +40,12 @@
     <map znear="0.01" zfar="200"/>
   </visual>
   <default>
-    <geom contype="0" conaffinity="0"/>
-    <joint type="hinge" armature="0" damping="0" frictionloss="0" limited="false"/>
+    <!-- Every geom collides (MuJoCo's filter leaves out parent and child links). gljmpa plans
+         with them (clearance from the example's [limits]) and replays with contacts on. -->
+    <geom contype="1" conaffinity="1"/>
+    <!-- The SSRMS's joint range, ±270° (±4.712389 rad), on every arm joint. -->
+    <joint type="hinge" armature="0" damping="0" frictionloss="0" limited="true"
+           range="-4.71238898038469 4.71238898038469"/>
     <default class="joint_link">
       <geom type="capsule" size="0.14" rgba="0.35 0.55 0.85 1"/>
     </default>
