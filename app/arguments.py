@@ -80,7 +80,7 @@ def add_problem_arguments(parser: argparse.ArgumentParser, *, descent: bool = Tr
     ``descent`` adds those of the null-space descent and the end branch."""
     g = parser.add_argument_group("problem (defaults: the paper's experiment, Sec. V)")
     g.add_argument("--model", metavar="FILE.xml|NAME", default=None,
-                   help="a free-floating robot's MJCF (or a shipped robot's name: src, ssrms), its "
+                   help="a free-floating robot's MJCF (or a shipped robot: src, ssrms, spot), its "
                         "reduced model derived by gljmpa; with no other option its example "
                         "problem (FILE.example.toml beside it). Default: the SRC's hand-derived "
                         "model (17) and the paper's problem")

@@ -30,8 +30,9 @@ from gljmpa.planner.problem import MAX_COEFFICIENTS, PlanningProblem
 from .mjcf_robot import MJCFRobot
 
 #: Shipped robots by name (``--model NAME``): their MJCF files in this folder.
-SHIPPED = {"src": "src_robot.xml", "ssrms": "ssrms_robot.xml"}
-_KEYS = {"name", "ee_site", "momentum", "x0", "target", "horizon", "gamma", "timestep"}
+SHIPPED = {"src": "src_robot.xml", "ssrms": "ssrms_robot.xml", "spot": "spot_robot.xml"}
+_KEYS = {"name", "ee_site", "momentum", "x0", "target", "horizon", "gamma", "timestep",
+         "limits"}
 
 
 def model_path(model: str) -> Path:
