@@ -36,7 +36,7 @@ from gljmpa.planner.problem import MAX_COEFFICIENTS, PlanningProblem
 from .mjcf_robot import MJCFRobot
 
 #: Shipped robots by name (``--model NAME``): their MJCF files in this folder.
-SHIPPED = {"src": "src_robot.xml", "ssrms": "ssrms_robot.xml"}
+SHIPPED = {"src": "src_robot.xml", "ssrms": "ssrms_robot.xml", "spot": "spot_robot.xml"}
 _KEYS = {"name", "ee_site", "momentum", "x0", "target", "horizon", "gamma", "timestep",
          "limits"}
 #: Keys of an example's ``[limits]`` table.
