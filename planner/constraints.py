@@ -75,6 +75,7 @@ class Constraints:
     input_names: tuple[str, ...] = ()
     distance: DistanceFunction | None = None
     clearance: float = 0.0
+    source: dict | None = field(default=None, compare=False)  # what a plan file stores
 
     def __post_init__(self) -> None:
         lo, hi = np.asarray(self.state_lo, float), np.asarray(self.state_hi, float)
@@ -120,6 +121,8 @@ class ConstraintValues:
     penalty: float
     gradient: np.ndarray | None
     constraints: Constraints
+    residual: np.ndarray | None = None  # r of V = Σ r² over the rows short of 2δ
+    residual_jacobian: np.ndarray | None = None  # ∂r/∂λ (rows, s)
 
     def tight(self) -> bool:
         """Every margin ≥ its δ (the plan keeps its safety margin at every sample)."""
@@ -191,9 +194,10 @@ def trapezoid_weights(K: int, T: float) -> np.ndarray:
 
 
 def evaluate_constraints(constraints: Constraints, problem, lam: np.ndarray, xs: np.ndarray,
-                         Zs: np.ndarray | None) -> ConstraintValues:
+                         Zs: np.ndarray | None, *, rows: bool = False) -> ConstraintValues:
     """The margins, V and (with ``Zs``) ∂V/∂λ of (P) at the K samples xs (K, n) of a sweep at
-    λ on [0, T] (uniform, both ends included)."""
+    λ on [0, T] (uniform, both ends included). With ``rows`` (and ``Zs``) also V's residuals
+    r = √w_k max(0, 2δ − μ)/ν, V = Σ r², and their Jacobian ∂r/∂λ (for a Gauss–Newton step)."""
     c = constraints
     K, T = xs.shape[0], problem.T
     t = np.linspace(0.0, T, K)
@@ -201,6 +205,7 @@ def evaluate_constraints(constraints: Constraints, problem, lam: np.ndarray, xs:
     s = lam.size
     gradient = np.zeros(s) if Zs is not None else None
     penalty = 0.0
+    res, jac = [], []  # V's residual rows and their Jacobians (``rows``)
     # state bounds: μ = min(x − lo, hi − x), ∂μ/∂λ = ±Z[i]
     if len(c.state_index):
         x = xs[:, c.state_index]
@@ -212,6 +217,10 @@ def evaluate_constraints(constraints: Constraints, problem, lam: np.ndarray, xs:
             sign = np.where(below <= above, 1.0, -1.0)  # ∂μ/∂x_i
             coef = -2.0 * w[:, None] * short * sign  # (K, a)
             gradient += np.einsum("ka,kas->s", coef, Zs[:, c.state_index, :])
+            if rows:
+                k, a = np.nonzero(short > 0)
+                res.append(np.sqrt(w[k]) * short[k, a])
+                jac.append(-(np.sqrt(w[k]) * sign[k, a])[:, None] * Zs[k, c.state_index[a], :])
     else:
         state = np.zeros((K, 0))
     # input bounds: μ = 1 − |u_j|/r_j, u = P λ, ∂μ/∂λ = −sign(u_j) P_b(t)/r_j in block j
@@ -229,6 +238,13 @@ def evaluate_constraints(constraints: Constraints, problem, lam: np.ndarray, xs:
             grad_blocks = gradient.reshape(m, basis.size)
             for row, j in enumerate(c.input_index):
                 grad_blocks[j] += coef[:, row] @ phi
+            if rows:
+                k, b = np.nonzero(short > 0)
+                res.append(np.sqrt(w[k]) * short[k, b])
+                block = np.zeros((k.size, m, basis.size))
+                scale = np.sqrt(w[k]) * np.sign(u[k, c.input_index[b]]) / c.input_limit[b]
+                block[np.arange(k.size), c.input_index[b], :] = scale[:, None] * phi[k]
+                jac.append(block.reshape(k.size, -1))
     else:
         inputs = np.zeros((K, 0))
     # distances: μ = d − D, ∂μ/∂λ = (∂d/∂x) Z from the robot's geometry
@@ -240,7 +256,16 @@ def evaluate_constraints(constraints: Constraints, problem, lam: np.ndarray, xs:
         penalty += float(w @ np.sum(short**2, axis=1))
         if gradient is not None and dd is not None and np.any(short > 0):
             gradient += np.einsum("kp,kps->s", -2.0 * w[:, None] * short / unit, dd)
+            if rows:
+                k, q = np.nonzero(short > 0)
+                res.append(np.sqrt(w[k]) * short[k, q])
+                jac.append(-(np.sqrt(w[k]) / unit)[:, None] * dd[k, q, :])
     else:
         distance = np.zeros((K, 0))
+    residual = residual_jacobian = None
+    if rows and gradient is not None:
+        residual = np.concatenate(res) if res else np.zeros(0)
+        residual_jacobian = np.concatenate(jac) if jac else np.zeros((0, s))
     return ConstraintValues(t=t, state=state, inputs=inputs, distance=distance,
-                            penalty=penalty, gradient=gradient, constraints=c)
+                            penalty=penalty, gradient=gradient, constraints=c,
+                            residual=residual, residual_jacobian=residual_jacobian)

@@ -74,8 +74,19 @@ MAX_BACKTRACKS = 40
 MAX_CORRECTIONS = 8
 
 
+class Penalty:
+    """ρ V of a constrained descent: ``values(ev)`` gives the constraints at an iterate
+    (:class:`~gljmpa.planner.constraints.ConstraintValues`, V and ∂V/∂λ); ``done(values)``
+    ends the descent early, converged (the constraints met)."""
+
+    def __init__(self, values, rho: float, done=None):
+        self.values, self.rho, self.done = values, float(rho), done
+
+
 class _Point:
-    """An iterate with its objective and projected gradient."""
+    """An iterate with its objective and projected gradient (and its constraints' values)."""
+
+    constraints = None
 
     def __init__(self, ev: Evaluation, value: float, gradient: np.ndarray,
                  projected: ProjectedGradient):
@@ -89,9 +100,11 @@ class _Point:
 class _Descent:
     """The state of one descent: its sweeps, its objective and the counters."""
 
-    def __init__(self, problem, options: PlanOptions, grid: SweepGrid):
+    def __init__(self, problem, options: PlanOptions, grid: SweepGrid, *,
+                 penalty: Penalty | None = None):
         self.options, self.grid = options, grid
         self.objective = options.objective
+        self.penalty = penalty
         self.gram = gram_matrix(problem)
         self.corrections = self.backtracks = 0
 
@@ -101,16 +114,27 @@ class _Descent:
         return self._at(self.grid.evaluate(lam, where), where)
 
     def _at(self, ev: Evaluation, where: str) -> _Point:
-        value, gradient = objective_and_gradient(self.objective, ev.lam, ev.sweep, self.gram)
+        if self.objective is not None:
+            value, gradient = objective_and_gradient(self.objective, ev.lam, ev.sweep,
+                                                     self.gram)
+        else:
+            value, gradient = 0.0, np.zeros(ev.lam.size)
+        values = None
+        if self.penalty is not None:  # F + ρ V, V the constraints' penalty (P)
+            values = self.penalty.values(ev)
+            value = value + self.penalty.rho * values.penalty
+            gradient = gradient + self.penalty.rho * values.gradient
         if not (math.isfinite(value) and np.all(np.isfinite(gradient))):
-            raise PlanStop(Status.DIVERGED, f"the {self.objective} or its gradient is not "
-                           f"finite {where}")
+            raise PlanStop(Status.DIVERGED, f"the {self.objective or 'penalty'} or its "
+                           f"gradient is not finite {where}")
         try:
             projected = projected_gradient(ev.J, ev.sweep.W, gradient,
                                            self.options.singular_tol)
         except SingularStepError as exc:
             raise PlanStop(Status.SINGULAR, f"{where}: {exc}") from None
-        return _Point(ev, value, gradient, projected)
+        point = _Point(ev, value, gradient, projected)
+        point.constraints = values
+        return point
 
     def restore(self, lam: np.ndarray) -> _Point | None:
         """Newton steps λ ← λ − J# e (13, γ = 1) from λ until ‖e‖ ≤ tol; None when that fails
@@ -200,34 +224,45 @@ def with_descent(problem, weights: LagrangianWeights, plain: PlanResult, options
 
 
 def descend(problem, weights: LagrangianWeights, plain: PlanResult, options: PlanOptions, *,
-            progress: ProgressCallback | None, started: float) -> PlanResult:
-    """Minimise ``options.objective`` on the solution set from the converged ``plain`` plan
-    (module docstring); returns the plan with its objective, projected gradient and
-    :class:`DescentInfo`, the history going on from ``plain``'s."""
+            progress: ProgressCallback | None, started: float,
+            penalty: Penalty | None = None, steps: int | None = None,
+            history: HistoryRecorder | None = None) -> PlanResult:
+    """Minimise ``options.objective`` (None: nothing but the penalty), plus ρ V with a
+    ``penalty``, on the solution set from the converged ``plain`` plan (module docstring);
+    returns the plan with its objective, projected gradient and :class:`DescentInfo`, the
+    history going on from ``plain``'s (or ``history``). With a penalty the sweeps record their
+    samples, with at least ``steps`` steps, and ``penalty.done`` may end the descent."""
     objective = options.objective
     if objective == "length":
         smoothing = (options.smoothing if options.smoothing is not None else
                      _default_smoothing(problem, options))
     else:
         smoothing = 0.0
-    grid = SweepGrid(problem, weights, options, plain.lam, steps=plain.steps,
+    grid = SweepGrid(problem, weights, options, plain.lam, steps=max(plain.steps, steps or 0),
                      smoothing=smoothing)
+    grid.record = penalty is not None
     grid.sweeps = plain.sweeps
-    history = HistoryRecorder.continuing(plain.history, progress)
-    descent = _Descent(problem, options, grid)
+    history = history or HistoryRecorder.continuing(plain.history, progress)
+    descent = _Descent(problem, options, grid, penalty=penalty)
     first_sweep = grid.sweeps
+    what = objective or "constraints' penalty"
     try:
         here = descent.point(plain.lam, "at the plain solution")
     except PlanStop as stop:
-        raise ValueError(f"the {objective} cannot be computed at the plain solution: "
+        raise ValueError(f"the {what} cannot be computed at the plain solution: "
                          f"{stop.detail}") from None
     history.projected = [here.projected.norm]  # the plain solution, the descent's first iterate
-    start_value = reported_value(objective, here.lam, here.ev.sweep, descent.gram)
+    start_value = (reported_value(objective, here.lam, here.ev.sweep, descent.gram)
+                   if objective else here.value)
     start_g = here.projected.norm
     B = here.ev.sweep.W.copy()  # the metric of the inverse, then its curvature-updated form
     accuracy, iterations = math.inf, 0
     while True:
         g_norm = here.projected.norm
+        if penalty is not None and penalty.done is not None and penalty.done(here.constraints):
+            status = Status.CONVERGED
+            detail = f"the constraints are met after {iterations} descent steps"
+            break
         if g_norm <= options.objective_tol:
             if grid.automatic and not grid.at_floor:  # the end must be on an accurate grid
                 try:
@@ -249,7 +284,7 @@ def descend(problem, weights: LagrangianWeights, plain: PlanResult, options: Pla
             break
         new = descent.line_search(here, B)
         if new is None:
-            status, detail = Status.STALLED, (f"no decrease of the {objective} along the "
+            status, detail = Status.STALLED, (f"no decrease of the {what} along the "
                                               f"projected gradient (‖g‖ = {g_norm:.3g}) after "
                                               f"{MAX_BACKTRACKS} halvings of the step")
             break
@@ -267,15 +302,18 @@ def descend(problem, weights: LagrangianWeights, plain: PlanResult, options: Pla
             except PlanStop as stop:
                 status, detail = Status.STALLED, stop.detail
                 break
-    info = DescentInfo(objective=objective, smoothing=float(smoothing), status=status,
+    descent.last = here
+    info = DescentInfo(objective=objective or "penalty", smoothing=float(smoothing),
+                       status=status,
                        detail=detail, iterations=iterations, corrections=descent.corrections,
                        backtracks=descent.backtracks, sweeps=grid.sweeps - first_sweep,
                        start_value=start_value,
                        start_projected_gradient=float(start_g))
     message_detail = f"{_plain_detail(plain)}; descent: {detail}"
-    return plan_result(grid, history, here.ev, status, message_detail, accuracy, options,
-                       method=plain.method, started=started, flow=plain.flow, descent=info,
-                       projected=here.projected.norm)
+    result = plan_result(grid, history, here.ev, status, message_detail, accuracy, options,
+                         method=plain.method, started=started, flow=plain.flow, descent=info,
+                         projected=here.projected.norm)
+    return result if penalty is None else (result, here.constraints)
 
 
 def _default_smoothing(problem, options: PlanOptions) -> float:

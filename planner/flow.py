@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .descent import with_descent
+from .constrained import with_constraints
 from .evaluation import Evaluation
 from .glji import SingularStepError, glji_step
 from .grid import SweepGrid
@@ -122,7 +122,8 @@ def plan_flow(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI
                     rtol=flow.rtol, path_sweeps=path.sweeps, polish_iterations=polish)
     plain = plan_result(grid, history, last, status, detail, accuracy, options, method="flow",
                         started=started, flow=info)
-    return with_descent(problem, weights, plain, options, progress=progress, started=started)
+    return with_constraints(problem, weights, plain, options, progress=progress,
+                            started=started)
 
 
 def _step(ev: Evaluation, error: np.ndarray, options: PlanOptions, where: str) -> np.ndarray:

@@ -79,15 +79,19 @@ class SweepGrid:
             self.steps = options.steps
         self._checked_at, self._checked_iteration, self._travelled = lam0.copy(), 0, 0.0
 
-    def sweep(self, lam: np.ndarray, steps: int | None = None) -> SweepResult:
+    #: the iterates' sweeps record x(t_k) and Z(t_k) (the constraints' samples)
+    record = False
+
+    def sweep(self, lam: np.ndarray, steps: int | None = None, *, record: bool = False
+              ) -> SweepResult:
         self.sweeps += 1
         return run_sweep(self.problem, self.weights, lam, steps=steps or self.steps,
                          tableau=self.tableau, smoothing=self.smoothing,
-                         gradients=self.gradients)
+                         gradients=self.gradients, record=record, record_sensitivities=record)
 
     def evaluate(self, lam: np.ndarray, where: str) -> Evaluation:
         """e and J at λ from one sweep; :class:`PlanStop` (diverged) when not finite."""
-        ev = evaluation(self.problem, lam, self.sweep(lam))
+        ev = evaluation(self.problem, lam, self.sweep(lam, record=self.record))
         if ev is None:
             raise PlanStop(Status.DIVERGED, f"non-finite sweep {where}")
         return ev

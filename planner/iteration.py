@@ -13,7 +13,8 @@ import time
 import numpy as np
 
 from .compiled_iteration import compiles, plan_compiled
-from .descent import with_descent
+from .constrained import null_space_step, with_constraints
+from .constraints import evaluate_constraints
 from .glji import SingularStepError, glji_step
 from .grid import SweepGrid
 from .history import HistoryRecorder, ProgressCallback
@@ -63,11 +64,12 @@ def plan(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI_AB",
     options = options or PlanOptions()
     weights = resolve_weights(inverse, problem.system.n, problem.system.m)
     lam = problem.initial_guess(lambda0)
-    if options.loop == "compiled" and compiles(weights):
+    if options.loop == "compiled" and compiles(weights) and problem.constraints is None:
         plain = plan_compiled(problem, weights, options, lam, progress, started)
     else:
         plain = _plan_python(problem, weights, options, lam, progress, started)
-    return with_descent(problem, weights, plain, options, progress=progress, started=started)
+    return with_constraints(problem, weights, plain, options, progress=progress,
+                            started=started)
 
 
 def _plan_python(problem: PlanningProblem, weights: LagrangianWeights, options: PlanOptions,
@@ -75,6 +77,9 @@ def _plan_python(problem: PlanningProblem, weights: LagrangianWeights, options: 
                  ) -> PlanResult:
     """(13) step by step, the reference of the compiled loop."""
     grid = SweepGrid(problem, weights, options, lam)
+    constraints = problem.constraints if problem.constraints and \
+        not problem.constraints.empty else None
+    grid.record = constraints is not None  # the constraints' samples, for (N) below
     history = HistoryRecorder(progress)
     last, accuracy, iteration = None, math.inf, 0
     while True:
@@ -109,6 +114,10 @@ def _plan_python(problem: PlanningProblem, weights: LagrangianWeights, options: 
             status, detail = Status.SINGULAR, f"at iteration {iteration}: {exc}"
             break
         lam = lam + step.delta  # (13): λ ← λ − γ W⁻¹ Jᵀ M⁻¹ e
+        if constraints is not None:  # the constraints' task in the null space of J: (N)
+            values = evaluate_constraints(constraints, problem, ev.lam, ev.sweep.xs,
+                                          ev.sweep.Zs, rows=True)
+            lam = lam + null_space_step(ev.J, ev.sweep.W, values)
         history.step(norm2(step.delta))
         grid.moved(history.step_norms[-1])
         iteration += 1

@@ -11,6 +11,7 @@ import numpy as np
 from .evaluation import Evaluation
 from .grid import REFINE_FACTOR, SweepGrid
 from .history import HistoryRecorder
+from .names import OBJECTIVES
 from .objectives import gram_matrix, reported_value
 from .options import PlanOptions
 from .result import STATUS_MESSAGE, DescentInfo, FlowInfo, PlanResult, Status, Trajectory
@@ -59,7 +60,8 @@ def plan_result(grid: SweepGrid, history: HistoryRecorder, last: Evaluation, sta
     trajectory, fine = sample_trajectory(grid.problem, grid.weights, last.lam, grid.steps,
                                          grid.tableau, options.samples)
     grid.sweeps += 1
-    objective = descent.objective if descent is not None else None
+    objective = (descent.objective if descent is not None and descent.objective in OBJECTIVES
+                 else None)  # a descent of the constraints' penalty alone reports no objective
     value = (None if objective is None else
              reported_value(objective, last.lam, fine, gram_matrix(grid.problem)))
     return PlanResult(

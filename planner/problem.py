@@ -8,6 +8,7 @@ import numpy as np
 
 from .basis import FourierBasis
 from .checks import finite_vector
+from .constraints import Constraints
 from .names import MAX_COEFFICIENTS
 from .system import ControlAffineSystem
 
@@ -31,6 +32,8 @@ class PlanningProblem:
     lambda0 : (s,) array_like     initial guess λ0 (default: zeros), s = m · basis.size
     name : str                    a short name for reports
     max_coefficients : int        the largest s accepted (default :data:`MAX_COEFFICIENTS`)
+    constraints : Constraints, optional   inequality constraints the plan must meet along
+                                  [0, T] (:mod:`gljmpa.planner.constraints`); None: none
 
     Raises
     ------
@@ -47,6 +50,7 @@ class PlanningProblem:
     lambda0: np.ndarray | None = None
     name: str = "problem"
     max_coefficients: int = MAX_COEFFICIENTS
+    constraints: Constraints | None = None
     s: int = field(init=False)
 
     def __post_init__(self) -> None:
@@ -103,4 +107,6 @@ class PlanningProblem:
             "T": self.T,
             "basis": self.basis.to_dict(),
             "lambda0": self.lambda0.tolist(),
+            **({"constraints": self.constraints.source} if self.constraints is not None
+               and self.constraints.source is not None else {}),
         }

@@ -18,6 +18,7 @@ class Status(enum.Enum):
     PATH_BUDGET = "path_budget"
     STALLED = "stalled"
     OTHER_BRANCH = "other_branch"
+    INFEASIBLE = "infeasible"
 
 
 STATUS_MESSAGE = {
@@ -33,6 +34,8 @@ STATUS_MESSAGE = {
     Status.OTHER_BRANCH: "not in the requested branch: no start's plan converged to an end "
                          "state in the inverse-kinematics branch asked for; the plan kept "
                          "ends in another",
+    Status.INFEASIBLE: "infeasible: no plan on the solution set that the descent reached "
+                       "meets the constraints; the plan kept violates the one named",
 }
 
 
@@ -168,6 +171,9 @@ class PlanResult:
                              branches (set by the caller that knows them, e.g. --end-branch)
     start : str or None      which initial guess the plan came from, where several were tried
     tried : tuple or None    what became of each start then (``multistart.Tried``)
+    constraints : dict or None   the plan's constraints, where the problem has some
+                             (:mod:`gljmpa.planner.constrained`): its figures, violations,
+                             and how the constrained descent went
     """
 
     inverse: str
@@ -194,6 +200,7 @@ class PlanResult:
     branch: str | None = None
     start: str | None = None
     tried: tuple | None = None
+    constraints: dict | None = None
 
     @property
     def converged(self) -> bool:
@@ -230,6 +237,7 @@ class PlanResult:
                 "path_sweeps": self.flow.path_sweeps,
                 "polish_iterations": self.flow.polish_iterations} if self.flow else {}),
             **({"start": self.start} if self.start is not None else {}),
+            **({"constraints": self.constraints} if self.constraints is not None else {}),
             **({"starts": [t.to_dict() for t in self.tried]} if self.tried else {}),
             **({"descent": {**{k: v for k, v in dataclasses.asdict(self.descent).items()
                                if k != "objective"}, "status": self.descent.status.value}}

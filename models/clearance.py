@@ -1,0 +1,138 @@
+"""Distances between a robot's collision geoms along reduced states, with exact gradients.
+
+MuJoCo computes the geometry: for a reduced state x the robot is posed in MuJoCo (its base's
+position from the fixed centre of mass, below), ``mj_geomDistance`` gives each pair's signed
+distance d and witness points p1, p2 (on geoms 1 and 2), and ``mj_jac`` their Jacobians J1, J2
+(∂p/∂q' in MuJoCo's velocity coordinates). With n̂ = sign(d) (p2 − p1)/‖p2 − p1‖ the unit
+normal that separates the pair (for a penetration the witnesses are swapped, hence the sign),
+
+    ∂d/∂x = n̂ᵀ (J2 − J1) V(x),      ∂d/∂λ = ∂d/∂x Z(t)                                   (D)
+
+V(x) (nv × n) maps ẋ to MuJoCo's q': an arm joint's rate is θ'; a planar base's φ' is its
+hinge's; a spatial base's angular velocity in its own frame is ω = 2 (w q̇_v − q̇_w v − v × q̇_v)
+for q = (w, v) (the vector part of 2 q̄ ⊗ q̇); the base's translation keeps the robot's centre
+of mass c fixed (zero linear momentum): J_c,base v_base + J_c,rest q'_rest = 0, J_c from
+``mj_jacSubtreeCom``. Where the robot is: at t = 0 its base sits at the MJCF's position (qpos0),
+which fixes c; a static geom of the world (an obstacle) then has a place relative to the robot.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .spec_names import name_of  # noqa: F401  (re-exported for error messages)
+
+
+class Clearance:
+    """The :class:`~gljmpa.planner.constraints.DistanceFunction` of ``robot``'s geom
+    ``pairs`` in its compiled MuJoCo model ``mj_model``, the robot starting at ``x0``."""
+
+    def __init__(self, robot, mj_model, pairs, x0: np.ndarray):
+        import mujoco
+
+        from gljmpa.validation.base_state import joint_dofs, joint_qpos, qpos_of_states
+
+        self._mujoco = mujoco
+        self.robot, self.model = robot, mj_model
+        self.data = mujoco.MjData(mj_model)
+        self.pairs = np.array(pairs, dtype=int).reshape(-1, 2)
+        self.bodies = mj_model.geom_bodyid[self.pairs]
+        self.names = tuple(f"{self._body(b1)}/{self._body(b2)}" for b1, b2 in self.bodies)
+        self._qpos_of_states = qpos_of_states
+        self.spatial = robot.spatial
+        base = list(robot.base_joints)
+        self.arm_dofs = joint_dofs(mj_model, robot.arm_joints)
+        if self.spatial:
+            self.lin_qpos = joint_qpos(mj_model, base)[:3]
+            dofs = joint_dofs(mj_model, base)
+            self.lin_dofs, self.ang_dofs = dofs[:3], dofs[3:6]
+        else:
+            self.lin_qpos = joint_qpos(mj_model, base[:2])
+            self.lin_dofs, self.ang_dofs = joint_dofs(mj_model, base[:2]), \
+                joint_dofs(mj_model, base[2:])
+        self.root = int(mj_model.body(robot.base_body).id)
+        self.rbound = mj_model.geom_rbound[self.pairs]
+        # the centre of mass c at x0, the base at its MJCF position (module docstring)
+        self.com_rows = slice(0, 3 if self.spatial else 2)
+        self.base0 = mj_model.qpos0[self.lin_qpos].copy()
+        self._pose(np.asarray(x0, dtype=float), shift=False)
+        self.c0 = self.data.subtree_com[self.root, self.com_rows].copy() if len(
+            self.lin_qpos) else None
+
+    def _body(self, b: int) -> str:
+        name = self.model.body(int(b)).name
+        return name or f"#{int(b)}"
+
+    def _pose(self, x: np.ndarray, *, shift: bool = True) -> None:
+        """Pose the robot at x: qpos from x, the base at qpos0's position, then (``shift``)
+        moved so that the centre of mass is c0; kinematics and CoM current."""
+        mj, m, d = self._mujoco, self.model, self.data
+        d.qpos[:] = self._qpos_of_states(m, self.robot, x)[0]
+        d.qpos[self.lin_qpos] = self.base0
+        mj.mj_kinematics(m, d)
+        mj.mj_comPos(m, d)
+        if shift:
+            c = d.subtree_com[self.root, self.com_rows]
+            d.qpos[self.lin_qpos] = self.base0 + (self.c0 - c)
+            mj.mj_kinematics(m, d)
+            mj.mj_comPos(m, d)
+
+    def velocity_map(self, x: np.ndarray) -> np.ndarray:
+        """V(x) (nv × n) of (D): q' = V ẋ, at the pose set by :meth:`_pose`."""
+        mj, m, d = self._mujoco, self.model, self.data
+        n = x.size
+        V = np.zeros((m.nv, n))
+        o = 4 if self.spatial else 1
+        V[self.arm_dofs, np.arange(o, n)] = 1.0
+        if self.spatial:
+            q = x[:4] / np.linalg.norm(x[:4])
+            w, v = q[0], q[1:]
+            skew = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+            V[np.ix_(self.ang_dofs, [0])] = -2.0 * v[:, None]  # ω = 2(w q̇_v − q̇_w v − v × q̇_v)
+            V[np.ix_(self.ang_dofs, [1, 2, 3])] = 2.0 * (w * np.eye(3) - skew)
+        else:
+            V[self.ang_dofs[0], 0] = 1.0
+        jac = np.zeros((3, m.nv))
+        mj.mj_jacSubtreeCom(m, d, jac, self.root)
+        Jc = jac[self.com_rows]
+        # J_c,base v_base = −J_c,rest q'_rest: the base's translation keeps c fixed
+        rest = np.setdiff1d(np.arange(m.nv), self.lin_dofs)
+        V[self.lin_dofs] = -np.linalg.solve(Jc[:, self.lin_dofs], Jc[:, rest] @ V[rest])
+        return V
+
+    def distances(self, xs: np.ndarray, Zs: np.ndarray | None, band: float):
+        """(d (K, P), ∂d/∂λ (K, P, s) or None, computed (K, P) bool): pairs whose bounding
+        spheres are farther apart than ``band`` get d = band and no gradient."""
+        mj, m, d = self._mujoco, self.model, self.data
+        K, P = xs.shape[0], len(self.pairs)
+        dist = np.full((K, P), float(band))
+        near = np.zeros((K, P), dtype=bool)
+        grad = np.zeros((K, P, Zs.shape[2])) if Zs is not None else None
+        fromto = np.zeros(6)
+        jac1, jac2 = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+        g1, g2 = self.pairs[:, 0], self.pairs[:, 1]
+        for k in range(K):
+            x = xs[k]
+            self._pose(x)
+            centres = np.linalg.norm(d.geom_xpos[g1] - d.geom_xpos[g2], axis=1)
+            candidates = np.flatnonzero(centres - self.rbound[:, 0] - self.rbound[:, 1] < band)
+            V = None
+            for p in candidates:
+                value = mj.mj_geomDistance(m, d, int(g1[p]), int(g2[p]), float(band), fromto)
+                if value >= band:
+                    continue
+                dist[k, p], near[k, p] = value, True
+                if grad is None:
+                    continue
+                p1, p2 = fromto[:3].copy(), fromto[3:].copy()
+                gap = p2 - p1
+                length = float(np.linalg.norm(gap))
+                if length == 0.0:
+                    continue  # touching at a point: no direction (a zero gradient)
+                normal = (1.0 if value >= 0.0 else -1.0) * gap / length
+                mj.mj_jac(m, d, jac1, None, p1, int(self.bodies[p, 0]))
+                mj.mj_jac(m, d, jac2, None, p2, int(self.bodies[p, 1]))
+                if V is None:
+                    V = self.velocity_map(x)
+                grad[k, p] = (normal @ (jac2 - jac1)) @ V @ Zs[k]  # (D)
+        return dist, grad, near

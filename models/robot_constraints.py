@@ -1,0 +1,83 @@
+"""A robot problem's constraints: its limits (:mod:`gljmpa.models.limits`) as the planner's
+:class:`~gljmpa.planner.constraints.Constraints`, and back to data for plan files."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from gljmpa.planner.constraints import Constraints
+
+from .clearance import Clearance
+from .limits import (
+    CONSTRAINT_MODES,
+    RobotLimits,
+    input_bounds,
+    limits_of,
+    state_bounds,
+    with_overrides,
+)
+
+
+def robot_limits(problem, *, mode: str = "auto", joint_range=None, rate=None, torque=None,
+                 clearance=None, example: dict | None = None) -> RobotLimits | None:
+    """The limits of ``problem``'s robot: what its MuJoCo model declares, then the example's
+    ``[limits]`` (``example``), then the arguments; None for ``mode`` "none" or a system that
+    is not a robot. ValueError naming the first bad value."""
+    if mode not in CONSTRAINT_MODES:
+        raise ValueError(f"unknown constraints mode {mode!r}; choose one of "
+                         f"{', '.join(CONSTRAINT_MODES)}")
+    robot = problem.system.model
+    if mode == "none" or robot is None:
+        return None
+    mj_model = robot.mujoco_model(target=problem.y_d)
+    limits = limits_of(robot, mj_model)
+    example = example or {}
+    limits = with_overrides(limits, robot, mj_model, joint_range=example.get("joint_range"),
+                            rate=example.get("rate"), torque=example.get("torque"),
+                            clearance=example.get("clearance"))
+    return with_overrides(limits, robot, mj_model, joint_range=joint_range, rate=rate,
+                          torque=torque, clearance=clearance)
+
+
+def limits_from_dict(problem, data: dict) -> RobotLimits:
+    """The :class:`RobotLimits` of a plan file (``RobotLimits.to_dict``), checked against the
+    problem's robot as a user's values are."""
+    robot = problem.system.model
+    mj_model = robot.mujoco_model(target=problem.y_d)
+    if not isinstance(data, dict):
+        raise ValueError("a plan's constraints.limits must be a JSON object")
+    base = limits_of(robot, mj_model)
+    base = replace(base, joint_range={}, rate={}, torque={})
+    limits = with_overrides(base, robot, mj_model,
+                            joint_range={k: tuple(v) for k, v in
+                                         data.get("joint_range", {}).items()},
+                            rate=data.get("rate") or None, clearance=data.get("clearance"))
+    torque = {}
+    for k, v in (data.get("torque") or {}).items():
+        ref = next(r for r in robot.arm_joints if str(r) == k or mj_model.joint(r).name == k)
+        torque[ref] = (float(v[0]), float(v[1]))
+    return replace(limits, torque=torque)
+
+
+def constraints_of(problem, limits: RobotLimits | None) -> Constraints | None:
+    """The planner's constraints of ``limits`` for ``problem`` (None when there is nothing to
+    impose): joint ranges as state bounds on x's joint coordinates, rate limits as input
+    bounds on u = θ', and, with a clearance, the distances of the collision pairs."""
+    if limits is None or limits.empty:
+        return None
+    robot = problem.system.model
+    mj_model = robot.mujoco_model(target=problem.y_d)
+    index, lo, hi = state_bounds(robot, limits)
+    names = problem.system.state_labels
+    u_index, u_limit = input_bounds(robot, limits)
+    distance = None
+    if limits.clearance is not None and limits.pairs:
+        distance = Clearance(robot, mj_model, limits.pairs, np.asarray(problem.x0, dtype=float))
+    return Constraints(state_index=index, state_lo=lo, state_hi=hi,
+                       state_names=tuple(str(names[i]) for i in index),
+                       input_index=u_index, input_limit=u_limit,
+                       input_names=tuple(str(problem.system.input_labels[j]) for j in u_index),
+                       distance=distance,
+                       clearance=float(limits.clearance or 0.0))

@@ -1,0 +1,206 @@
+"""GLJMPA with inequality constraints: the main task first, the constraints in its null space.
+
+The choice (docs/conventions.md §16) is Ratajczak & Tchoń's prioritarian scheme: the output task
+e(λ) = 0 has priority, and the constraints are a second task solved in its null space. Once the
+iteration (13) (or the flow's limit) has reached ‖e‖ ≤ tol:
+
+1. **Meet the constraints.** If some sample's margin is below its δ, the penalty V of (P)
+   (:mod:`gljmpa.planner.constraints`) is descended on the solution set by the null-space
+   descent (:mod:`gljmpa.planner.descent`: d = (I − J# J) B⁻¹ ∇V, restored to ‖e‖ ≤ tol after
+   every step), until every margin is ≥ δ. A descent that stalls with V > 0 has found no
+   admissible plan on the part of the solution set it can reach: the plan is
+   ``infeasible``, and the verdict names the row furthest from its limit.
+2. **With an objective** F (``options.objective``), F + ρ V is descended from there; ρ starts
+   at |F| / δ² (a margin δ short costs as much as F) and grows tenfold until the minimum keeps
+   every margin ≥ δ (at most :data:`PENALTY_ROUNDS` rounds; else the admissible plan of step 1
+   is kept, ``stalled``).
+3. **Check on a fine grid.** The plan's states at :data:`~gljmpa.planner.constraints.CHECK_SAMPLES`
+   + 1 instants must keep every margin ≥ 0; if not, the samples of steps 1 and 2 are doubled
+   and both are run again from the plan.
+
+The constraints' samples are the states at the steps of the sweep, with at least
+:data:`~gljmpa.planner.constraints.MIN_SAMPLES` steps on [0, T]. The figures (``constraints`` of
+the result) are those of the fine grid. Without constraints (``problem.constraints`` None) the
+plan is that of :func:`~gljmpa.planner.descent.with_descent`, bit for bit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .constraints import CHECK_SAMPLES, MIN_SAMPLES, ConstraintValues, evaluate_constraints
+from .descent import Penalty, descend, with_descent
+from .history import ProgressCallback
+from .options import PlanOptions
+from .result import STATUS_MESSAGE, PlanResult, Status
+from .sweep import run_sweep
+from .tableau import get_tableau
+from .weights import LagrangianWeights
+
+#: Rounds of F + ρ V, ρ tenfold each, before the objective gives way to the constraints.
+PENALTY_ROUNDS = 4
+#: Doublings of the constraints' samples when the fine grid finds a violation between them.
+REFINEMENTS = 3
+
+
+#: Levenberg damping of the in-iteration constraint step, relative to ‖A‖² (below).
+DAMPING = 1e-3
+
+
+def null_space_step(J: np.ndarray, W: np.ndarray, values: ConstraintValues) -> np.ndarray:
+    """The constraints' step within the iteration (13), in the null space of the main task:
+
+        δ = argmin ‖r + R δ‖² + μ ‖δ‖²_W  subject to  J δ = 0                            (N)
+
+    r, R = ∂r/∂λ the residuals of V (:func:`evaluate_constraints` with ``rows``). With
+    W = L Lᵀ and J L⁻ᵀ = U Σ Vᵀ, the null space is δ = L⁻ᵀ N z (N the right singular vectors
+    past rank r), A = R L⁻ᵀ N, z = −(Aᵀ A + μ I)⁻¹ Aᵀ r, μ = DAMPING · ‖A‖²₂. Zero when no
+    row is short of its margin."""
+    r, R = values.residual, values.residual_jacobian
+    s = J.shape[1]
+    if r is None or r.size == 0:
+        return np.zeros(s)
+    L = np.linalg.cholesky(W)
+    Linv_T = np.linalg.inv(L).T  # L⁻ᵀ
+    _, _, Vt = np.linalg.svd(J @ Linv_T)
+    N = Vt[J.shape[0]:].T  # orthonormal basis of the null space of J L⁻ᵀ
+    A = R @ Linv_T @ N
+    if not A.size:
+        return np.zeros(s)
+    mu = DAMPING * float(np.linalg.norm(A, 2)) ** 2
+    z = -np.linalg.solve(A.T @ A + mu * np.eye(A.shape[1]), A.T @ r)
+    return Linv_T @ (N @ z)
+
+
+def fine_check(problem, lam: np.ndarray, options: PlanOptions) -> ConstraintValues:
+    """The constraints at CHECK_SAMPLES + 1 instants of the plan λ (no gradients)."""
+    sw = run_sweep(problem, None, lam, steps=CHECK_SAMPLES,
+                   tableau=get_tableau(options.integrator), sensitivities=False, record=True)
+    return evaluate_constraints(problem.constraints, problem, lam, sw.xs, None)
+
+
+def report(values: ConstraintValues, *, status: str, detail: str) -> dict:
+    """The ``constraints`` entry of a result: the fine grid's figures and what became of the
+    constrained descent."""
+    c = values.constraints
+    return {**values.summary(), "clearance": c.clearance if c.distance else None,
+            "admissible": values.admissible(), "violations": values.violations(),
+            "instants": int(values.t.size), "status": status, "detail": detail,
+            "limits": c.source}
+
+
+def with_constraints(problem, weights: LagrangianWeights, plain: PlanResult,
+                     options: PlanOptions, *, progress: ProgressCallback | None,
+                     started: float) -> PlanResult:
+    """``plain`` carried on to meet ``problem.constraints`` (module docstring), then its
+    objective; without constraints, :func:`with_descent`."""
+    c = problem.constraints
+    if c is None or c.empty:
+        return with_descent(problem, weights, plain, options, progress=progress,
+                            started=started)
+    if not plain.converged:
+        values = fine_check(problem, plain.lam, options)
+        return dataclasses.replace(plain, constraints=report(
+            values, status="not_planned", detail="the plan did not converge"))
+
+    def values_at(ev) -> ConstraintValues:
+        return evaluate_constraints(c, problem, ev.lam, ev.sweep.xs, ev.sweep.Zs)
+
+    steps = max(plain.steps, MIN_SAMPLES)
+    result, detail = plain, "the plain plan meets them"
+    for _ in range(REFINEMENTS + 1):
+        result, values, detail, ok = _meet(problem, weights, result, options, values_at,
+                                           steps, progress, started, detail)
+        if not ok:
+            return result
+        fine = fine_check(problem, result.lam, options)
+        if fine.admissible() or steps >= CHECK_SAMPLES:
+            break
+        steps *= 2  # a violation between the samples: sample twice as finely
+        detail = f"refined to {steps} samples"
+    if not fine.admissible():
+        return _verdict(result, fine, Status.INFEASIBLE, detail + "; the fine grid finds a "
+                        "violation between the samples")
+    return dataclasses.replace(result, constraints=report(fine, status="met", detail=detail))
+
+
+def _meet(problem, weights, result, options, values_at, steps, progress, started, detail):
+    """Steps 1 and 2 of the module docstring from ``result``: (result, its values, detail,
+    whether to go on)."""
+    feasibility = dataclasses.replace(options, objective=None)
+    first = _values(problem, result.lam, steps, options)
+    if not first.tight():
+        found, values = descend(problem, weights, result, feasibility, progress=progress,
+                                started=started, steps=steps,
+                                penalty=Penalty(values_at, 1.0, done=ConstraintValues.tight))
+        if not values.tight():
+            fine = fine_check(problem, found.lam, options)
+            return _verdict(found, fine, Status.INFEASIBLE, _cannot(values)), values, "", False
+        result = found  # converged: the descent ends as soon as the margins are met
+        detail = (f"met by the descent of their penalty in {found.descent.iterations} steps "
+                  f"({found.descent.sweeps} sweeps)")
+    else:
+        values = first
+    if options.objective is None:
+        return result, values, detail, True
+    objective = problem_objective_value(result)
+    rho = max(abs(objective), 1e-12) / min(_deltas(problem.constraints)) ** 2
+    for round_ in range(PENALTY_ROUNDS):
+        candidate, cvalues = descend(problem, weights, result, options, progress=progress,
+                                     started=started, steps=steps,
+                                     penalty=Penalty(values_at, rho))
+        if cvalues.tight() and candidate.descent is not None:
+            return candidate, cvalues, detail + f"; the {options.objective} with the penalty " \
+                f"(ρ = {rho:.3g}, round {round_ + 1})", True
+        rho *= 10.0
+    stalled = dataclasses.replace(result, status=Status.STALLED,
+                                  message=f"{STATUS_MESSAGE[Status.STALLED]} (the "
+                                          f"{options.objective} could not be decreased while "
+                                          f"keeping the constraints' margins in "
+                                          f"{PENALTY_ROUNDS} rounds of the penalty)")
+    return stalled, values, detail, True
+
+
+def problem_objective_value(result: PlanResult) -> float:
+    """The objective's scale for ρ: its value where known, else the plan's length."""
+    return result.objective_value if result.objective_value is not None else result.length
+
+
+def _deltas(c) -> list[float]:
+    """δ/ν of each kind the constraints have."""
+    out = []
+    if len(c.state_index):
+        out.append(c.safety("state"))
+    if len(c.input_index):
+        out.append(c.safety("input"))
+    if c.distance is not None:
+        out.append(c.safety("distance") / c.distance_unit)
+    return out
+
+
+def _values(problem, lam, steps, options) -> ConstraintValues:
+    sw = run_sweep(problem, None, lam, steps=steps, tableau=get_tableau(options.integrator),
+                   sensitivities=False, record=True)
+    return evaluate_constraints(problem.constraints, problem, lam, sw.xs, None)
+
+
+def _cannot(values: ConstraintValues) -> str:
+    """The verdict of a stalled descent: the row furthest below its margin."""
+    worst = values.worst()
+    kind, name, margin, t = worst
+    what = {"state": "joint range", "input": "rate limit", "distance": "clearance"}[kind]
+    c = values.constraints
+    amount = (f"{-margin:.3g} beyond it" if kind == "state" and margin < 0 else
+              f"{1 - margin:.3g} × the limit" if kind == "input" else
+              f"{margin + c.clearance:.3g} m against {c.clearance:g} m" if kind == "distance"
+              else f"{margin:.3g} inside it, short of the {c.safety(kind):g} margin")
+    return f"the {what} {name} cannot be met: {amount} at t = {t:.4g} s"
+
+
+def _verdict(result: PlanResult, fine: ConstraintValues, status: Status, detail: str
+             ) -> PlanResult:
+    return dataclasses.replace(result, status=status,
+                               message=f"{STATUS_MESSAGE[status]} ({detail})",
+                               constraints=report(fine, status=status.value, detail=detail))
