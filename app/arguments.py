@@ -7,7 +7,7 @@ import math
 import re
 
 from gljmpa.models import paper_values as paper
-from gljmpa.models.names import WINDINGS, check_windings
+from gljmpa.models.names import CONSTRAINT_MODES, WINDINGS, check_windings
 from gljmpa.planner.names import INTEGRATORS, MAX_COEFFICIENTS, OBJECTIVES, TABLE_I
 from gljmpa.planner.options import PlanOptions
 
@@ -125,9 +125,92 @@ def add_problem_arguments(parser: argparse.ArgumentParser, *, descent: bool = Tr
                    help="cap of the sweep's step count (default %(default)s)")
     a.add_argument("--workers", type=int, default=None,
                    help="inverses planned in parallel threads (default: one per core)")
+    add_constraint_arguments(parser)
     if descent:
         add_descent_arguments(parser)
     parser.set_defaults(check=check_problem_arguments)
+
+
+def joint_range(value: str) -> tuple[str, float, float]:
+    """``--joint-range NAME=LO:HI`` in degrees: (name, lo, hi) in radians, lo < hi."""
+    name, sep, bounds = value.partition("=")
+    lo_text, sep2, hi_text = bounds.partition(":")
+    if not (name and sep and sep2):
+        raise argparse.ArgumentTypeError(f"expected NAME=LO:HI (degrees), got {value!r}")
+    lo, hi = finite(lo_text), finite(hi_text)
+    if not lo < hi:
+        raise argparse.ArgumentTypeError(f"the range of joint {name!r} is empty: "
+                                         f"{lo:g} >= {hi:g}")
+    return name, math.radians(lo), math.radians(hi)
+
+
+def rate_limit(value: str) -> tuple[str | None, float]:
+    """``--rate-limit R`` (every arm joint) or ``NAME=R`` [rad/s], R > 0."""
+    name, sep, number = value.rpartition("=")
+    rate = positive(number)
+    return (name if sep else None), rate
+
+
+def add_constraint_arguments(parser: argparse.ArgumentParser) -> None:
+    """What a plan must respect (gljmpa.models.limits; docs/conventions.md §16)."""
+    c = parser.add_argument_group("constraints (joint ranges, joint rates, clearance)")
+    c.add_argument("--constraints", choices=CONSTRAINT_MODES, default="none",
+                   help="auto: impose what the robot's MJCF and its example's [limits] declare "
+                        "(joint ranges, rate limits, the clearance of the collision pairs); "
+                        "none: ignore them (default, today's plans bit for bit)")
+    c.add_argument("--joint-range", type=joint_range, action="append", default=None,
+                   metavar="NAME=LO:HI", help="with --constraints auto: limit an arm joint to "
+                                               "[LO, HI] degrees (repeatable)")
+    c.add_argument("--rate-limit", type=rate_limit, action="append", default=None,
+                   metavar="[NAME=]R", help="with --constraints auto: |joint rate| <= R "
+                                            "[rad/s], every arm joint or the one named")
+    c.add_argument("--clearance", type=positive_or_zero, default=None, metavar="D",
+                   help="with --constraints auto: the distance [m] every collision pair "
+                        "keeps (default: the example's)")
+
+
+def positive_or_zero(value: str) -> float:
+    """A finite number >= 0."""
+    number = finite(value)
+    if number < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return number
+
+
+def constrained(args: argparse.Namespace, problem):
+    """``problem`` with the constraints the options ask for (``--constraints auto``): the
+    robot's declared limits, its example's ``[limits]``, then the command line's; ValueError
+    naming a bad value, before any planning."""
+    mode = getattr(args, "constraints", "none")
+    given = any(getattr(args, k, None) is not None for k in
+                ("joint_range", "rate_limit", "clearance"))
+    if mode == "none":
+        if given:
+            raise ValueError("--joint-range, --rate-limit and --clearance need "
+                             "--constraints auto")
+        return problem
+    import dataclasses
+
+    from gljmpa.models.robot_constraints import constraints_of, robot_limits
+
+    if problem.system.model is None:
+        raise ValueError("--constraints auto needs a robot (the SRC or --model)")
+    ranges = {name: (lo, hi) for name, lo, hi in (args.joint_range or [])}
+    rates = dict(args.rate_limit or [])
+    rate = rates.pop(None, None)
+    if rate is not None and rates:
+        raise ValueError("give --rate-limit either once for every joint or per joint by name")
+    limits = robot_limits(problem, mode=mode, joint_range=ranges or None,
+                          rate=rate if rate is not None else (rates or None),
+                          clearance=args.clearance,
+                          example=example_value(args, "limits") if getattr(
+                              args, "model", None) else None)
+    constraints = constraints_of(problem, limits)
+    if constraints is None:
+        return problem
+    constraints = dataclasses.replace(constraints, source={"mode": mode,
+                                                           "limits": limits.to_dict()})
+    return dataclasses.replace(problem, constraints=constraints)
 
 
 def add_descent_arguments(parser: argparse.ArgumentParser) -> None:
@@ -179,7 +262,7 @@ def problem_from_args(args: argparse.Namespace):
                                max_coefficients=args.max_coefficients)
         fit_inverses(args, problem.system)
         _check_sizes(args, problem)
-        return _checked_end_branch(args, problem)
+        return constrained(args, _checked_end_branch(args, problem))
     from gljmpa.models import paper_problem
 
     problem = paper_problem(a3=args.a3, T=paper.T if args.horizon is None else args.horizon,
@@ -188,7 +271,7 @@ def problem_from_args(args: argparse.Namespace):
                             harmonics=args.harmonics, orthonormal=args.orthonormal,
                             max_coefficients=args.max_coefficients)
     _check_sizes(args, problem)
-    return _checked_end_branch(args, problem)
+    return constrained(args, _checked_end_branch(args, problem))
 
 
 def check_problem_arguments(args: argparse.Namespace) -> None:

@@ -79,9 +79,33 @@ def problem_line(problem) -> str:
 
 
 def plan_report(problem, options, results: list[PlanResult]) -> str:
-    """The problem in one line, then the results table."""
+    """The problem in one line, then the results table (and the constraints' figures)."""
     return (f"{problem_line(problem)}, {method_line(results, options.gamma)}\n"
-            + results_table(results))
+            + results_table(results) + constraints_lines(results))
+
+
+def _figure(value, unit: str, digits: str = ".4g") -> str:
+    return "-" if value is None else f"{value:{digits}}{unit}"
+
+
+def constraints_lines(results: list[PlanResult]) -> str:
+    """Per plan with constraints: the smallest joint margin, the largest |rate|/limit, the
+    smallest clearance (on the check's instants), and each violation or the verdict."""
+    lines = []
+    for r in results:
+        c = r.constraints
+        if c is None:
+            continue
+        verdict = "all met" if c["admissible"] else "VIOLATED"
+        lines.append(f"{r.inverse}: constraints {verdict} on {c['instants']} instants: joint "
+                     f"margin {_figure(c['joint_margin'], ' rad')}, |rate|/limit "
+                     f"{_figure(c['max_rate_ratio'], '')}, clearance "
+                     f"{_figure(c['min_clearance'], ' m')}"
+                     + (f" (required {c['clearance']:g} m)" if c["clearance"] else ""))
+        lines += [f"  violated: {v}" for v in c["violations"]]
+        if c["status"] not in ("met",):
+            lines.append(f"  {c['status']}: {c['detail']}")
+    return "".join("\n" + line for line in lines)
 
 
 def validation_table(metrics: list[dict]) -> str:

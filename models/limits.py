@@ -24,8 +24,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-#: ``--constraints``: ``auto`` imposes what the robot declares; ``none`` ignores it all.
-CONSTRAINT_MODES = ("auto", "none")
+from .names import CONSTRAINT_MODES  # noqa: F401  (the modes, importable without MuJoCo)
+
 #: Largest clearance that may be asked [m] (a bigger one is a typo: no arm reaches through it).
 MAX_CLEARANCE = 100.0
 

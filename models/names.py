@@ -17,3 +17,6 @@ def check_windings(windings) -> int:
         raise ValueError(f"windings must be a whole number of turns from 0 to {MAX_WINDINGS}, "
                          f"got {windings!r}")
     return int(windings)
+
+#: ``--constraints``: ``auto`` imposes what the robot declares; ``none`` ignores it all.
+CONSTRAINT_MODES = ("auto", "none")

@@ -223,9 +223,14 @@ def problem_from_dict(data) -> PlanningProblem:
     model = model_from_dict(described)
     try:
         basis = data["basis"]
-        return model.problem(x0=data["x0"], y_d=data["y_d"], T=float(data["T"]),
-                             harmonics=int(basis["harmonics"]),
-                             orthonormal=bool(basis["orthonormal"]),
-                             lambda0=data["lambda0"], name=str(data.get("name", "problem")))
+        problem = model.problem(x0=data["x0"], y_d=data["y_d"], T=float(data["T"]),
+                                harmonics=int(basis["harmonics"]),
+                                orthonormal=bool(basis["orthonormal"]),
+                                lambda0=data["lambda0"], name=str(data.get("name", "problem")))
     except (KeyError, TypeError) as exc:
         raise ValueError(f"incomplete problem description: missing or malformed {exc}") from None
+    if data.get("constraints") is None:
+        return problem
+    from .robot_constraints import constrained_from_dict
+
+    return constrained_from_dict(problem, data["constraints"])

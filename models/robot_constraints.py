@@ -81,3 +81,22 @@ def constraints_of(problem, limits: RobotLimits | None) -> Constraints | None:
                        input_names=tuple(str(problem.system.input_labels[j]) for j in u_index),
                        distance=distance,
                        clearance=float(limits.clearance or 0.0))
+
+
+def constrained_from_dict(problem, data) -> object:
+    """``problem`` with the constraints a plan file stores (``{"mode", "limits"}``, the
+    ``source`` of its :class:`Constraints`)."""
+    import dataclasses
+
+    if not isinstance(data, dict) or data.get("mode") not in CONSTRAINT_MODES:
+        raise ValueError("a plan's constraints must be a JSON object with a mode "
+                         f"({', '.join(CONSTRAINT_MODES)}) and limits")
+    if data["mode"] == "none":
+        return problem
+    limits = limits_from_dict(problem, data.get("limits", {}))
+    constraints = constraints_of(problem, limits)
+    if constraints is None:
+        return problem
+    constraints = dataclasses.replace(constraints, source={"mode": data["mode"],
+                                                           "limits": limits.to_dict()})
+    return dataclasses.replace(problem, constraints=constraints)
