@@ -1,4 +1,5 @@
-"""Text and JSON reports: the planning table, the validation table, the JSON summary."""
+"""Text and JSON reports: the planning table, the validation and constraints tables, the JSON
+summary."""
 
 from __future__ import annotations
 
@@ -95,6 +96,41 @@ def validation_table(metrics: list[dict]) -> str:
                  "angular_momentum_drift", "linear_momentum_drift")),
              f"{m['wall_time']:.2f}") for m in metrics]
     return text_table(_VALIDATION_COLUMNS, rows, left=2)
+
+
+_CONSTRAINT_COLUMNS = ("plan", "min clearance [m]", "between", "at t [s]", "joint margin [rad]",
+                       "|rate|/limit", "|tau|/limit", "asked/limit", "contact steps",
+                       "first contact [s]")
+
+
+def audit_shown(audit: dict) -> bool:
+    """Whether a replay's constraints' audit has anything to show (a limit, or a contact)."""
+    keys = ("min_clearance", "joint_margin", "max_rate_ratio", "max_torque_ratio",
+            "max_commanded_torque_ratio")
+    contacts = audit.get("contacts") or {}
+    return any(audit.get(k) is not None for k in keys) or bool(contacts.get("steps"))
+
+
+def constraint_table(metrics: list[dict]) -> str:
+    """Per replay, its constraints' audit (``metrics[i]["constraints"]``): the minimum
+    clearance, its pair and time; the smallest joint-limit margin; the largest rate and torque
+    (applied, asked) over their limits; the steps with contacts and the first one ("-": no
+    such limit)."""
+    def number(value, spec: str) -> str:
+        return "-" if value is None else format(value, spec)
+
+    rows = []
+    for m in metrics:
+        a = m["constraints"]
+        contacts = a.get("contacts") or {}
+        rows.append((m.get("label", m["inverse"]), number(a["min_clearance"], ".4f"),
+                     "-" if a["min_clearance_pair"] is None else "/".join(a["min_clearance_pair"]),
+                     number(a["min_clearance_time"], ".2f"), number(a["joint_margin"], ".4f"),
+                     number(a["max_rate_ratio"], ".3f"), number(a["max_torque_ratio"], ".3f"),
+                     number(a["max_commanded_torque_ratio"], ".3f"),
+                     str(contacts.get("steps", "-")),
+                     number(contacts.get("first_time"), ".2f")))
+    return text_table(_CONSTRAINT_COLUMNS, rows, right=lambda i, cell: i not in (0, 2))
 
 
 def wrote_line(folder, files: list[str]) -> str:

@@ -6,12 +6,19 @@ the planner against the target its file names, so a plan that stopped early, or 
 edited, is marked ``not converged``. The exit status is 0 only when every plan converged and
 every replay ends within ``--target-tol`` of the target; ``--no-require-converged`` replays and
 reports unconverged plans without failing on them.
+
+Every replay is also audited against the robot's limits (:mod:`gljmpa.validation.
+constraint_audit`, from MuJoCo's own queries; the limits: the MJCF's, with the plan file's
+``constraints.limits`` or else the ``--model`` example's ``[limits]``); a violation fails the
+run (exit 1, each named), unless the replay (``--constraints none``) or the plan (its file's
+``constraints.mode``) was made without constraints.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import sys
 from collections import Counter
 from dataclasses import dataclass
@@ -32,7 +39,14 @@ from .arguments import (
 from .figure_sets import submit_validation_figures
 from .figure_workers import FigureWriter
 from .outputs import RunManifest, prepare_output_folder
-from .report import counted, plan_report, validation_table, wrote_line
+from .report import (
+    audit_shown,
+    constraint_table,
+    counted,
+    plan_report,
+    validation_table,
+    wrote_line,
+)
 
 if TYPE_CHECKING:
     import numpy as np
@@ -49,6 +63,7 @@ class PlanToReplay:
     status: str
     error: float
     source: str | None  # the plan file, if it came from one
+    constraints: dict | None = None  # the plan file's "constraints" (mode, limits), if any
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -77,6 +92,10 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
                    help="fast: arm torques computed along the plan, rollout in C, in threads "
                         "(default); exact: computed torque with PD at every RK4 stage, in a "
                         "Python callback (slow; --kp, --kd apply)")
+    g.add_argument("--constraints", choices=("auto", "none"), default="auto", dest="constraints",
+                   help="auto: the replay keeps the MJCF's contacts, joint limits and actuator "
+                        "force limits, and a violation of the robot's limits fails the run "
+                        "(default); none: all off, nothing checked (the unconstrained replay)")
     g.add_argument("--torque-limit", type=finite, default=None,
                    help="refuse a plan that needs more than this arm torque [N m] "
                         "(default: no limit)")
@@ -110,7 +129,8 @@ def replay_options_from_args(args: argparse.Namespace, plans=None):
     return ReplayOptions(timestep=ReplayOptions.timestep if timestep is None else timestep,
                          integrator=args.mj_integrator, a1=args.a1,
                          a2=args.a2, kp=args.kp, kd=args.kd, max_steps=args.max_replay_steps,
-                         mode=args.replay_mode, torque_limit=args.torque_limit)
+                         mode=args.replay_mode, torque_limit=args.torque_limit,
+                         constraints=args.constraints)
 
 
 def _labels(inverses: list[str]) -> list[str]:
@@ -121,6 +141,22 @@ def _labels(inverses: list[str]) -> list[str]:
         seen[name] += 1
         out.append(name if seen[name] == 1 else f"{name}-{seen[name]}")
     return out
+
+
+def plan_constraints(path, max_mib: float) -> dict | None:
+    """The ``constraints`` a plan file's JSON carries (its summary's, else its problem's): the
+    mode and the limits it was planned with; None in a file that has none."""
+    from gljmpa.planner.io import load_plan
+
+    data = load_plan(path, max_mib=max_mib)
+    found = data["summary"].get("constraints", data["problem"].get("constraints"))
+    if found is None:
+        return None
+    if not isinstance(found, dict) or not isinstance(found.get("limits", {}), dict) or (
+            found.get("mode", "auto") not in ("auto", "none")):
+        raise ValueError(f"plan file {str(path)!r}: its constraints must be an object with "
+                         "a mode 'auto' or 'none' and the limits as an object")
+    return found
 
 
 def plans_from_files(args: argparse.Namespace) -> list[PlanToReplay]:
@@ -135,8 +171,62 @@ def plans_from_files(args: argparse.Namespace) -> list[PlanToReplay]:
         check = plan(problem, "JP", PlanOptions(max_iter=0, tol=args.tol), lambda0=lam)
         plans.append(PlanToReplay(problem, lam, inverse, label,
                                   "converged" if check.converged else "not converged",
-                                  check.error_norm, str(path)))
+                                  check.error_norm, str(path),
+                                  plan_constraints(path, args.max_archive_mib)))
     return plans
+
+
+def _joint_refs(robot, mj_model) -> dict:
+    """Every name an arm joint goes by in a limits table (its reference, its MuJoCo name)."""
+    refs = {str(ref): ref for ref in robot.arm_joints}
+    refs.update({mj_model.joint(ref).name: ref for ref in robot.arm_joints
+                 if mj_model.joint(ref).name})
+    return refs
+
+
+def robot_limits(args: argparse.Namespace, problem, options, constraints: dict | None):
+    """(the replay's MuJoCo model of ``problem``'s robot, the limits its replay is audited
+    against): the MJCF's (:func:`gljmpa.models.limits.limits_of`) with the plan file's
+    ``constraints.limits`` if it has them, else the ``--model`` example's ``[limits]``
+    (ValueError naming a bad value, before any replay)."""
+    from dataclasses import replace
+
+    from gljmpa.models.limits import limits_of, with_overrides
+    from gljmpa.validation.replay import robot_of
+
+    from .arguments import example_value
+
+    robot = robot_of(problem)
+    mj_model = robot.mujoco_model(target=problem.y_d, timestep=options.timestep,
+                                  integrator=options.integrator)
+    limits = limits_of(robot, mj_model)
+    table = None if constraints is None else constraints.get("limits")
+    if table is None:
+        return mj_model, with_overrides(limits, robot, mj_model,
+                                        **(example_value(args, "limits") or {}))
+    known = ("joint_range", "rate", "torque", "clearance", "pairs")
+    unknown = sorted(set(table) - set(known))
+    if unknown:
+        raise ValueError(f"the plan's constraints.limits has unknown key(s) "
+                         f"{', '.join(unknown)}; known: {', '.join(known)}")
+    torque = table.get("torque") or {}
+    if not isinstance(torque, dict):
+        raise ValueError("the plan's constraints.limits torque must map joints to [lo, hi]")
+    limits = with_overrides(limits, robot, mj_model, joint_range=table.get("joint_range"),
+                            rate=table.get("rate") or None, clearance=table.get("clearance"))
+    refs, bounds = _joint_refs(robot, mj_model), dict(limits.torque)
+    for name, pair in torque.items():
+        if name not in refs:
+            raise ValueError(f"the plan's constraints.limits limits the torque of {name!r}, "
+                             f"not an arm joint of the robot")
+        numbers = isinstance(pair, list | tuple) and len(pair) == 2 and all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+            for v in pair)
+        if not (numbers and pair[0] < pair[1]):
+            raise ValueError(f"the plan's torque limit of joint {name!r} must be two finite "
+                             f"numbers lo < hi [N m], got {pair!r}")
+        bounds[refs[name]] = (float(pair[0]), float(pair[1]))
+    return mj_model, replace(limits, torque=bounds)
 
 
 def planned(args: argparse.Namespace, problem, plan_options, manifest: RunManifest, *,
@@ -207,19 +297,24 @@ def _run(args: argparse.Namespace, options, figures: FigureWriter | None) -> int
         problem, plan_options = problem_from_args(args), options_from_args(args)
     for T in [p.problem.T for p in plans] if plans else [problem.T]:
         options.steps_for(T)  # a time step that does not fit the horizon fails here too
+    # the limits each replay is audited against, checked before any work
+    audited = ([robot_limits(args, p.problem, options, p.constraints) for p in plans] if plans
+               else [robot_limits(args, problem, options, None)])
     out = prepare_output_folder(args.out)
     with RunManifest(out, "simulate") as manifest:
         if plans is None:
             plans = planned(args, problem, plan_options, manifest, show_progress=show,
                             figures=figures)
+            audited = audited * len(plans)
         replays = replay_all(plans, options, out, manifest, show=show)
         metrics = [{**rp.metrics(), "label": p.label, "inverse": p.inverse,
-                    "plan_status": p.status, "plan_error": p.error, "plan_file": p.source}
-                   for p, rp in zip(plans, replays, strict=True)]
+                    "plan_status": p.status, "plan_error": p.error, "plan_file": p.source,
+                    "constraints": audit_replay(p, rp, mj_model, limits, options)}
+                   for p, rp, (mj_model, limits) in zip(plans, replays, audited, strict=True)]
         data = {"problem": plans[0].problem.to_dict(), "replay": {
             "mode": options.mode, "timestep": options.timestep,
             "integrator": options.integrator, "a1": options.a1, "a2": options.a2,
-            "kp": options.kp, "kd": options.kd},
+            "kp": options.kp, "kd": options.kd, "constraints": options.constraints},
             "target_tol": args.target_tol, "results": metrics}
         manifest.add(write_json(out / "validation.json", data))
         if figures is not None:
@@ -241,6 +336,11 @@ def _run(args: argparse.Namespace, options, figures: FigureWriter | None) -> int
         print(f"MuJoCo replay ({options.mode}): {options.integrator}, time step "
               f"{options.timestep:g} s, {momentum}")
         print(validation_table(metrics))
+        audits = [m["constraints"] for m in metrics]
+        if any(audit_shown(a) for a in audits):
+            print(f"Constraints in MuJoCo (contacts, joint and force limits "
+                  f"{'on' if options.constraints == 'auto' else 'off'}):")
+            print(constraint_table(metrics))
         print(wrote_line(out, manifest.files))
     if missed:
         print(f"gljmpa: the replays of {', '.join(missed)} end farther than --target-tol "
@@ -248,4 +348,24 @@ def _run(args: argparse.Namespace, options, figures: FigureWriter | None) -> int
     if unconverged and args.require_converged:
         print(f"gljmpa: not converged: {', '.join(unconverged)} (--no-require-converged "
               "replays such plans without failing)", file=sys.stderr)
-    return 1 if missed or (unconverged and args.require_converged) else 0
+    violated = False
+    for m in metrics:
+        audit = m["constraints"]
+        note = "" if audit["enforced"] else f" (not enforced: {audit['unenforced_because']})"
+        for line in audit["violations"]:
+            print(f"gljmpa: {m['label']}: {line}{note}", file=sys.stderr)
+        violated = violated or (audit["enforced"] and bool(audit["violations"]))
+    return 1 if missed or violated or (unconverged and args.require_converged) else 0
+
+
+def audit_replay(plan: PlanToReplay, replay, mj_model, limits, options) -> dict:
+    """The constraints' audit of one replay (:func:`~gljmpa.validation.constraint_audit.
+    audit_constraints`), with whether its violations fail the run: not when the replay or the
+    plan was made without constraints (``--constraints none``, the plan file's mode)."""
+    from gljmpa.validation.constraint_audit import audit_constraints
+
+    audit = audit_constraints(mj_model, plan.problem.system.model, replay, limits)
+    because = ("the replay's --constraints none" if options.constraints == "none" else
+               "the plan was made with --constraints none"
+               if (plan.constraints or {}).get("mode", "auto") == "none" else None)
+    return {**audit, "enforced": because is None, "unenforced_because": because}

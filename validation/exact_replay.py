@@ -3,7 +3,9 @@
 MuJoCo's control callback evaluates :class:`~gljmpa.validation.controller.ComputedTorque` from
 the measured state at each of RK4's four stages, so the torque is the one of its own time and
 state. It runs Python inside MuJoCo's loop: slow (about 2.5 s for the paper's 20 s at 1 ms), but
-independent of the fast mode's precomputed torques and hold, which it checks.
+independent of the fast mode's precomputed torques and hold, which it checks. The model keeps
+the MJCF's constraints as ``options.constraints`` says (:mod:`.replay_constraints`): MuJoCo
+clips the motor's torque at its own force and control limits.
 """
 
 from __future__ import annotations
@@ -14,10 +16,12 @@ import mujoco
 import numpy as np
 
 from gljmpa.models.robot import RobotModel
+from gljmpa.models.spec_names import compile_additions
 
 from .base_state import (
     assumed_momentum,
     ee_part,
+    joint_dofs,
     joint_qpos,
     orientation_size,
     position_size,
@@ -26,6 +30,7 @@ from .base_state import (
 from .controller import ComputedTorque
 from .momentum import initial_velocities, momentum_vectors
 from .reference import ReferenceMotion, reference_motion
+from .replay_constraints import add_contact_sensor, apply_constraints
 from .replay_result import Replay
 
 
@@ -43,7 +48,11 @@ def exact_replay(problem, lam: np.ndarray, options, robot, name: str, progress=N
     h = options.timestep
     steps = options.steps_for(problem.T)
     every = round(options.record_interval / h)
-    model = robot.mujoco_model(target=problem.y_d, timestep=h, integrator=options.integrator)
+    spec = robot.mjcf_spec(target=problem.y_d, timestep=h, integrator=options.integrator)
+    apply_constraints(spec, robot, options.constraints)
+    contacts = add_contact_sensor(spec)
+    model = compile_additions(spec, f"the exact replay's MuJoCo model of {robot.system.name}")
+    contacts = int(model.sensor(contacts).adr[0])
     reference: ReferenceMotion = reference_motion(problem, lam, h / 2)  # RK4 stages at h/2
     data = mujoco.MjData(model)
     qpos0 = qpos_of_states(model, robot, reference.x[:1])[0]
@@ -53,12 +62,15 @@ def exact_replay(problem, lam: np.ndarray, options, robot, name: str, progress=N
     data.qvel[:] = qvel0
     data.time = 0.0
     order = joint_qpos(model, (*robot.base_joints, *robot.arm_joints))
+    arm_dofs = joint_dofs(model, robot.arm_joints)
     controller = ComputedTorque(model, robot, reference, options.kp, options.kd)
     actuators = controller.actuators
     count = steps // every + 1
     rec = {"t": np.empty(count), "qpos": np.empty((count, order.size)),
            "ee": np.empty((count, width)), "tau": np.empty((count, actuators.size)),
-           "p": np.empty((count, width)), "L": np.empty((count, 3) if spatial else count)}
+           "p": np.empty((count, width)), "L": np.empty((count, 3) if spatial else count),
+           "qvel": np.empty((count, arm_dofs.size)), "applied": np.empty((count, arm_dofs.size))}
+    ncon = np.empty(steps + 1)  # contacts at each step's start (sensors: its first stage)
     plan_idx = np.empty(count, dtype=int)
 
     def record(j: int) -> None:
@@ -67,6 +79,8 @@ def exact_replay(problem, lam: np.ndarray, options, robot, name: str, progress=N
         rec["qpos"][j] = data.qpos[order]
         rec["ee"][j] = _ee_in_base_frame(model, data, robot)
         rec["tau"][j] = data.ctrl[actuators]
+        rec["qvel"][j] = data.qvel[arm_dofs]
+        rec["applied"][j] = data.qfrc_actuator[arm_dofs]
         rec["p"][j] = p[:width]
         rec["L"][j] = L if spatial else L[2]
         plan_idx[j] = reference.index(data.time)
@@ -77,11 +91,13 @@ def exact_replay(problem, lam: np.ndarray, options, robot, name: str, progress=N
     try:
         record(0)
         for j in range(1, count):
-            for _ in range(every):
+            for k in range((j - 1) * every, j * every):
                 mujoco.mj_step(model, data)
+                ncon[k] = data.sensordata[contacts]
             record(j)
             if progress is not None:
                 progress(j / (count - 1))
+        ncon[steps] = data.sensordata[contacts]  # record's mj_forward, at T
     finally:
         mujoco.set_mjcb_control(previous)
     if not (np.all(np.isfinite(rec["qpos"])) and np.all(np.isfinite(rec["L"]))):
@@ -92,4 +108,6 @@ def exact_replay(problem, lam: np.ndarray, options, robot, name: str, progress=N
         ee_base=rec["ee"], torque=rec["tau"], linear_momentum=rec["p"],
         angular_momentum=rec["L"], plan_x=reference.x[plan_idx],
         plan_ee=ee_part(spatial, reference.y[plan_idx]), wall_time=time.perf_counter() - started,
-        target=problem.y_d.copy(), spatial=spatial)
+        target=problem.y_d.copy(), spatial=spatial, qvel=rec["qvel"],
+        applied_torque=rec["applied"], commanded_torque=rec["tau"].copy(),
+        ncon=np.rint(ncon).astype(int))

@@ -28,7 +28,11 @@ evaluates at every RK4 stage from that stage's state; its reference part H (k_p 
 θ'_d(t)), a known function of time, is added to τ(t) before the hold.
 
 Recording uses MuJoCo's sensors: the momenta of the world body's subtree (the whole robot)
-and the end effector in the base's frame, at every ``record_interval``.
+and the end effector in the base's frame, at every ``record_interval``; for the constraints'
+audit also the arm joints' rates (the state), the torque MuJoCo applies at each arm joint
+(``jointactuatorfrc``, after the force limits) and the one the actuators ask (the sum of their
+``actuatorfrc`` times their moments), and the contacts at every step
+(:mod:`gljmpa.validation.replay_constraints`).
 """
 
 from __future__ import annotations
@@ -48,6 +52,7 @@ from .controller import actuator_indices
 from .feedforward import arm_torques
 from .momentum import initial_velocities
 from .reference import ReferenceMotion, reference_motion
+from .replay_constraints import add_contact_sensor, apply_constraints
 
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 #: Stems of the names of the ramps and the feedback's tendons and actuators (made unique).
@@ -67,12 +72,16 @@ class FastModel:
     tendons: np.ndarray  # wrap_prm address of each feedback tendon (its coefficients unset)
     ramp_act: np.ndarray  # their activation indices
     sensors: dict  # name → (address, dimension) in sensordata
+    applied: np.ndarray  # sensordata address of each arm joint's applied torque
+    forces: np.ndarray  # sensordata address of each motor's, ramp's and feedback's force
 
 
-def fast_model(robot, target: np.ndarray, timestep: float, integrator: str) -> FastModel:
+def fast_model(robot, target: np.ndarray, timestep: float, integrator: str,
+               constraints: str = "auto") -> FastModel:
     """The robot's MJCF, edited with MjSpec: ramp actuators, the feedback's tendons and their
     actuators (coefficients and gains set by :func:`prepare`) and recording sensors added, each
-    named uniquely among the MJCF's own names (:mod:`gljmpa.models.spec_names`).
+    named uniquely among the MJCF's own names (:mod:`gljmpa.models.spec_names`); the MJCF's
+    constraints kept or dropped as ``constraints`` says (:mod:`.replay_constraints`).
 
     Raises
     ------
@@ -80,6 +89,7 @@ def fast_model(robot, target: np.ndarray, timestep: float, integrator: str) -> F
         MuJoCo rejects the edited model (gljmpa's fault: the robot's MJCF compiled).
     """
     spec = robot.mjcf_spec(target=target, timestep=timestep, integrator=integrator)
+    apply_constraints(spec, robot, constraints, joint_level=True)
     joints = [name_of(spec, "joint", ref) for ref in robot.arm_joints]  # mjcf_spec named them
     ramp_names, pd_names, tendon_names = [], [], []
     for joint in joints:
@@ -115,8 +125,24 @@ def fast_model(robot, target: np.ndarray, timestep: float, integrator: str) -> F
         if refname is not None:
             sensor.reftype, sensor.refname = mujoco.mjtObj.mjOBJ_XBODY, refname  # the body frame
         sensor_names[name] = sensor.name
+    sensor_names["contacts"] = add_contact_sensor(spec)
+    applied = []
+    for joint in joints:
+        sensor = spec.add_sensor(name=unique_name(spec, "sensor", f"gljmpa_applied_{joint}"))
+        sensor.type, sensor.objtype = mujoco.mjtSensor.mjSENS_JOINTACTFRC, mujoco.mjtObj.mjOBJ_JOINT
+        sensor.objname = joint
+        applied.append(sensor.name)
     model = compile_additions(spec, f"the fast replay's MuJoCo model of {robot.system.name}")
     motors = actuator_indices(model, robot.arm_joints)
+    forces = []  # one actuatorfrc sensor per motor, ramp and feedback actuator (in that order)
+    for a in [*(int(m) for m in motors), *ramp_names, *pd_names]:
+        name = name_of(spec, "actuator", a)  # a user's unnamed motor gets a name
+        sensor = spec.add_sensor(name=unique_name(spec, "sensor", f"gljmpa_force_{name}"))
+        sensor.type, sensor.objtype = (mujoco.mjtSensor.mjSENS_ACTUATORFRC,
+                                       mujoco.mjtObj.mjOBJ_ACTUATOR)
+        sensor.objname = name
+        forces.append(sensor.name)
+    model = compile_additions(spec, f"the fast replay's MuJoCo model of {robot.system.name}")
     ramps = np.array([int(model.actuator(name).id) for name in ramp_names])
     feedback = np.array([int(model.actuator(name).id) for name in pd_names])
     tendons = np.array([int(model.tendon_adr[model.tendon(name).id]) for name in tendon_names])
@@ -124,7 +150,9 @@ def fast_model(robot, target: np.ndarray, timestep: float, integrator: str) -> F
                for name, full in sensor_names.items()}
     return FastModel(model=model, motors=motors, ramps=ramps, feedback=feedback, tendons=tendons,
                      ramp_act=np.array([int(model.actuator_actadr[a]) for a in ramps]),
-                     sensors=sensors)
+                     sensors=sensors,
+                     applied=np.array([int(model.sensor(n).adr[0]) for n in applied]),
+                     forces=np.array([int(model.sensor(n).adr[0]) for n in forces]))
 
 
 #: The spline of the torques is refined until it reproduces them between its nodes to this
@@ -176,6 +204,8 @@ class Prepared:
     torque: np.ndarray  # the feedforward torques at the reference's nodes, (K, n)
     order: np.ndarray  # qpos indices of the base and arm joints, in the Replay's order
     spatial: bool  # the base is a free joint
+    arm_dofs: np.ndarray  # qvel indices of the arm joints
+    moments: np.ndarray  # (n_motors + n_ramps + n_feedback, n_arm): each force's torques
 
 
 def prepare(problem, lam: np.ndarray, options, robot) -> Prepared:
@@ -188,7 +218,7 @@ def prepare(problem, lam: np.ndarray, options, robot) -> Prepared:
     """
     h = options.timestep
     steps = options.steps_for(problem.T)
-    fast = fast_model(robot, problem.y_d, h, options.integrator)
+    fast = fast_model(robot, problem.y_d, h, options.integrator, options.constraints)
     model = fast.model
     reference = reference_motion(problem, lam, options.record_interval)
     momentum = options.linear_momentum, robot.angular_momentum_vector  # (p, L)
@@ -220,8 +250,14 @@ def prepare(problem, lam: np.ndarray, options, robot) -> Prepared:
     state0 = np.empty(mujoco.mj_stateSize(model, _STATE))
     mujoco.mj_getState(model, data, state0, _STATE)
     order = joint_qpos(model, (*robot.base_joints, *robot.arm_joints))
+    # the torque at arm joint j of a unit force of each actuator: a motor's gear, a ramp's 1,
+    # feedback tendon l's coefficient c_l[j]
+    n = H.shape[0]
+    moments = np.vstack([np.diag(model.actuator_gear[fast.motors, 0]), np.eye(n),
+                         directions.T])
     return Prepared(fast=fast, state0=state0, control=control, reference=reference,
-                    torque=torque, order=order, spatial=robot.spatial)
+                    torque=torque, order=order, spatial=robot.spatial,
+                    arm_dofs=joint_dofs(model, robot.arm_joints), moments=moments)
 
 
 def arm_inertia(model, robot, qpos0: np.ndarray, data=None) -> np.ndarray:
@@ -279,6 +315,9 @@ def _recordings(p: Prepared, states: np.ndarray, sensordata: np.ndarray) -> dict
     nodes = np.arange(ref.t.size) * every
     qpos_all = np.vstack([p.state0[1:1 + model.nq][None], states[:, 1:1 + model.nq]])
     qpos_all = qpos_all[:, p.order]
+    qvel_start = 1 + model.nq  # the state: time, qpos, qvel, …
+    qvel = np.vstack([p.state0[None, qvel_start:qvel_start + model.nv],
+                      states[nodes[1:] - 1, qvel_start:qvel_start + model.nv]])[:, p.arm_dofs]
     adr = {name: slice(a, a + d) for name, (a, d) in p.fast.sensors.items()}
     total = float(model.body_subtreemass[0])
     readings = sensordata[nodes]
@@ -287,4 +326,7 @@ def _recordings(p: Prepared, states: np.ndarray, sensordata: np.ndarray) -> dict
             "linear_momentum": readings[:, adr["linvel"]][:, kept] * total,
             "angular_momentum": readings[:, adr["angmom"]][:, slice(0, 3) if p.spatial else 2],
             "ee_base": readings[:, adr["ee"]][:, kept], "torque": p.torque,
+            "qvel": qvel, "applied_torque": readings[:, p.fast.applied],
+            "commanded_torque": readings[:, p.fast.forces] @ p.moments,
+            "ncon": np.rint(sensordata[:, adr["contacts"]][:, 0]).astype(int),
             "finite": bool(np.all(np.isfinite(states)))}

@@ -5,7 +5,9 @@ solved so that the linear momentum is (a1, a2) (a spatial robot's (a1, a2, 0)) a
 momentum about the centre of mass is the robot's (planar: a3; spatial: L). The arm joints are
 driven by internal torques only; the base moves by physics alone. Recorded at a fixed rate:
 time, base pose, joint angles, end effector in the base frame, joint torques, linear and angular
-momentum (MuJoCo's own). Planar and spatial (free-joint) bases alike:
+momentum (MuJoCo's own), and what the MJCF's constraints saw (joint rates, applied and
+commanded torques, contacts: ``ReplayOptions.constraints``,
+:mod:`gljmpa.validation.replay_constraints`). Planar and spatial (free-joint) bases alike:
 :mod:`gljmpa.validation.base_state` says where each keeps its state.
 
 Two modes drive the arm: ``fast`` (the default, :mod:`gljmpa.validation.fast_replay`) computes
@@ -103,5 +105,7 @@ def replay_many(jobs, options: ReplayOptions | None = None, *, threads: int | No
             qpos=rec["qpos"], ee_base=rec["ee_base"], torque=rec["torque"],
             linear_momentum=rec["linear_momentum"], angular_momentum=rec["angular_momentum"],
             plan_x=p.reference.x, plan_ee=ee_part(robot.spatial, p.reference.y),
-            wall_time=wall, target=problem.y_d.copy(), spatial=robot.spatial))
+            wall_time=wall, target=problem.y_d.copy(), spatial=robot.spatial,
+            qvel=rec["qvel"], applied_torque=rec["applied_torque"],
+            commanded_torque=rec["commanded_torque"], ncon=rec["ncon"]))
     return out

@@ -11,6 +11,9 @@ from gljmpa.models.names import INTEGRATORS
 
 #: How a replay drives the arm (module docstring).
 MODES = ("fast", "exact")
+#: What a replay's model keeps of the MJCF's constraints (:mod:`.replay_constraints`); the
+#: same words as ``gljmpa.models.limits.CONSTRAINT_MODES`` (not imported: no numerics here).
+CONSTRAINTS = ("auto", "none")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -27,11 +30,15 @@ class ReplayOptions:
     max_steps: int = 10_000_000  # MuJoCo steps a replay may take at most (memory, time)
     mode: str = "fast"  # "fast": torques precomputed, rollout in C; "exact": callback per stage
     torque_limit: float | None = None  # refuse plans needing more than this torque [N m]
+    constraints: str = "auto"  # "auto": contacts, joint and force limits on; "none": off
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ValueError(f"unknown replay mode {self.mode!r}; choose one of "
                              f"{', '.join(MODES)}")
+        if self.constraints not in CONSTRAINTS:
+            raise ValueError(f"unknown constraints mode {self.constraints!r}; choose one of "
+                             f"{', '.join(CONSTRAINTS)}")
         if self.torque_limit is not None and not (
                 isinstance(self.torque_limit, int | float) and math.isfinite(self.torque_limit)
                 and self.torque_limit > 0):

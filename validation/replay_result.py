@@ -28,6 +28,12 @@ class Replay:
     component (planar) or (K, 3) (spatial). The planner's values on the same grid: ``plan_x``
     (K, n) and ``plan_ee`` (K, 2 | 3). ``target`` (r,) is the problem's y_d. ``a3`` is the
     angular momentum the plan assumes: a number (planar, the paper's a3) or L (3,).
+
+    What MuJoCo's constraints saw (None when not recorded): ``qvel`` (K, n_arm) the arm joints'
+    rates; ``applied_torque`` (K, n_arm) the actuators' torque at each arm joint after
+    MuJoCo's force limits (``qfrc_actuator``), ``commanded_torque`` (K, n_arm) before them;
+    ``ncon`` (N + 1,) the contacts MuJoCo's collision pipeline found at each step's start,
+    t = k · timestep.
     """
 
     inverse: str
@@ -44,6 +50,10 @@ class Replay:
     wall_time: float
     target: np.ndarray | None = None
     spatial: bool = False
+    qvel: np.ndarray | None = None
+    applied_torque: np.ndarray | None = None
+    commanded_torque: np.ndarray | None = None
+    ncon: np.ndarray | None = None
 
     @property
     def x(self) -> np.ndarray:
