@@ -127,18 +127,20 @@ def test_a_coarse_recording_is_interpolated_to_the_instants():
     robot = make_robot()
     model = compiled(robot)
     limits = limits_of(robot, model)
+    def motion(t):
+        return np.column_stack([0.1 * t, 1.25 * t, 0 * t]), 0.5 * t, 0.5 + 0.4 * t
+
     coarse = np.linspace(0.0, 2.0, 101)
-    B = np.column_stack([0.3 * coarse, -0.2 * coarse, 0 * coarse])
+    B, phi, theta1 = motion(coarse)
     audit = audit_constraints(model, robot, prescribed(
-        robot, coarse, poses(False, coarse, B, 0.8 * coarse, 1.55 * coarse, coarse)), limits,
-        instants=2001)
+        robot, coarse, poses(False, coarse, B, phi, theta1, coarse)), limits, instants=2001)
     fine = np.linspace(0.0, 2.0, 2001)
-    expected = closed_form_distances(np.column_stack([0.3 * fine, -0.2 * fine, 0 * fine]),
-                                     0.8 * fine, 1.55 * fine)
+    expected = closed_form_distances(*motion(fine))
+    k, pair = np.unravel_index(np.argmin(expected), expected.shape)
+    assert pair == 1 and k % 20  # the rock and the hand, between two recorded instants
     assert audit["clearance_instants"] == 2001
-    assert audit["min_clearance"] == pytest.approx(expected.min(), abs=1e-9)
-    assert audit["min_clearance_time"] == pytest.approx(fine[np.argmin(expected.min(axis=1))],
-                                                        abs=1e-12)
+    assert audit["min_clearance"] == pytest.approx(expected[k, pair], abs=1e-9)
+    assert audit["min_clearance_time"] == pytest.approx(fine[k], abs=1e-12)
 
 
 def test_joint_margin_and_rate_ratio_are_the_closed_forms():
