@@ -203,7 +203,8 @@ def swing(robot, **entries):
     return problem, lam
 
 
-def test_a_replay_driven_into_contact_counts_the_contacts():
+@pytest.mark.parametrize("mode", ["fast", "exact"])
+def test_a_replay_driven_into_contact_counts_the_contacts(mode):
     robot = make_robot()
     problem, lam = swing(robot, l0=LAMBDA0)
     model = compiled(robot)
@@ -211,12 +212,12 @@ def test_a_replay_driven_into_contact_counts_the_contacts():
     # the hand meets the hull (base frame) where |s + l e(θ*)|² = 0.61 + 0.6 cos θ* = 0.4²
     touch = math.acos((0.4**2 - SHOULDER @ SHOULDER - LINK**2) / (2 * LINK * SHOULDER[0]))
     first = touch / LAMBDA0
-    on = replay(problem, lam, ReplayOptions(constraints="auto"))
+    on = replay(problem, lam, ReplayOptions(mode=mode, constraints="auto"))
     audit = audit_constraints(model, robot, on, limits)
     assert audit["contacts"]["steps"] > 0 and audit["contacts"]["max"] >= 1
     assert abs(audit["contacts"]["first_time"] - first) <= 2 * on.options.timestep
     assert any(line.startswith("contacts at") for line in audit["violations"])
-    off = replay(problem, lam, ReplayOptions(constraints="none"))
+    off = replay(problem, lam, ReplayOptions(mode=mode, constraints="none"))
     audit = audit_constraints(model, robot, off, limits)
     assert audit["contacts"] == {"steps": 0, "max": 0, "first_time": None}
     assert not np.any(off.ncon)
@@ -261,6 +262,11 @@ def test_a_force_limited_actuator_saturates_and_is_named(mode):
     assert audit["max_torque_ratio"] == pytest.approx(1.0, abs=1e-12)
     assert audit["max_commanded_torque_ratio"] > 10
     assert any(line.startswith("joint q1 saturated") for line in audit["violations"])
+    # --constraints none: the force range off, the torque asked is applied
+    free = replay(problem, lam, ReplayOptions(mode=mode, constraints="none"))
+    np.testing.assert_allclose(free.applied_torque, free.commanded_torque, rtol=1e-14,
+                               atol=1e-15)
+    assert audit_constraints(model, robot, free, limits)["max_torque_ratio"] > 10
 
 
 def test_the_srcs_replays_are_the_same_with_constraints_on_or_off():
