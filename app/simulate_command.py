@@ -92,10 +92,6 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
                    help="fast: arm torques computed along the plan, rollout in C, in threads "
                         "(default); exact: computed torque with PD at every RK4 stage, in a "
                         "Python callback (slow; --kp, --kd apply)")
-    g.add_argument("--constraints", choices=("auto", "none"), default="auto", dest="constraints",
-                   help="auto: the replay keeps the MJCF's contacts, joint limits and actuator "
-                        "force limits, and a violation of the robot's limits fails the run "
-                        "(default); none: all off, nothing checked (the unconstrained replay)")
     g.add_argument("--torque-limit", type=finite, default=None,
                    help="refuse a plan that needs more than this arm torque [N m] "
                         "(default: no limit)")
