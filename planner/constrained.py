@@ -50,7 +50,8 @@ DAMPING = 1e-3
 
 
 def null_space_step(J: np.ndarray, W: np.ndarray, values: ConstraintValues) -> np.ndarray:
-    """The constraints' step within the iteration (13), in the null space of the main task:
+    """The constraints' step within the iteration (13), in the null space of the main task
+    (taken with the iteration's γ, as (13)'s own: λ ← λ − γ J# e + γ δ):
 
         δ = argmin ‖r + R δ‖² + μ ‖δ‖²_W  subject to  J δ = 0                            (N)
 

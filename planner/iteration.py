@@ -117,7 +117,7 @@ def _plan_python(problem: PlanningProblem, weights: LagrangianWeights, options: 
         if constraints is not None:  # the constraints' task in the null space of J: (N)
             values = evaluate_constraints(constraints, problem, ev.lam, ev.sweep.xs,
                                           ev.sweep.Zs, rows=True)
-            lam = lam + null_space_step(ev.J, ev.sweep.W, values)
+            lam = lam + options.gamma * null_space_step(ev.J, ev.sweep.W, values)
         history.step(norm2(step.delta))
         grid.moved(history.step_norms[-1])
         iteration += 1
