@@ -42,6 +42,8 @@ MIN_SAMPLES = 256
 CHECK_SAMPLES = 2000
 #: Distances are computed (and their gradients) only for pairs closer than D + this × ν.
 DISTANCE_BAND = 4.0
+#: The band of a check without gradients [m]: every distance computed.
+FAR = 1e6
 
 
 class DistanceFunction(Protocol):
@@ -250,7 +252,10 @@ def evaluate_constraints(constraints: Constraints, problem, lam: np.ndarray, xs:
     # distances: μ = d − D, ∂μ/∂λ = (∂d/∂x) Z from the robot's geometry
     if c.distance is not None:
         unit = c.distance_unit
-        d, dd, _ = c.distance.distances(xs, Zs, c.clearance + DISTANCE_BAND * unit)
+        # with gradients only the pairs near the clearance matter; without (a check), every
+        # distance is computed, so the smallest reported is the true one
+        band = c.clearance + DISTANCE_BAND * unit if Zs is not None else FAR
+        d, dd, _ = c.distance.distances(xs, Zs, band)
         distance = d - c.clearance
         short = np.maximum(0.0, 2.0 * c.safety("distance") - distance) / unit
         penalty += float(w @ np.sum(short**2, axis=1))
