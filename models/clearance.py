@@ -18,9 +18,9 @@ which fixes c; a static geom of the world (an obstacle) then has a place relativ
 
 from __future__ import annotations
 
-import numpy as np
+import threading
 
-from .spec_names import name_of  # noqa: F401  (re-exported for error messages)
+import numpy as np
 
 
 class Clearance:
@@ -34,7 +34,7 @@ class Clearance:
 
         self._mujoco = mujoco
         self.robot, self.model = robot, mj_model
-        self.data = mujoco.MjData(mj_model)
+        self._local = threading.local()  # an MjData per thread: inverses plan in threads
         self.pairs = np.array(pairs, dtype=int).reshape(-1, 2)
         self.bodies = mj_model.geom_bodyid[self.pairs]
         self.names = tuple(f"{self._body(b1)}/{self._body(b2)}" for b1, b2 in self.bodies)
@@ -58,6 +58,14 @@ class Clearance:
         self._pose(np.asarray(x0, dtype=float), shift=False)
         self.c0 = self.data.subtree_com[self.root, self.com_rows].copy() if len(
             self.lin_qpos) else None
+
+    @property
+    def data(self):
+        """This thread's MjData of the model."""
+        data = getattr(self._local, "data", None)
+        if data is None:
+            data = self._local.data = self._mujoco.MjData(self.model)
+        return data
 
     def _body(self, b: int) -> str:
         name = self.model.body(int(b)).name
