@@ -312,7 +312,7 @@ def simulate(path, out, *extra):
 
 
 def test_simulate_fails_on_contacts_naming_them(plan_files, tmp_path, capsys):
-    assert simulate(plan_files["swing"], tmp_path / "on") == 1
+    assert simulate(plan_files["swing"], tmp_path / "on", "--constraints", "auto") == 1
     captured = capsys.readouterr()
     (entry,) = json.loads(captured.out)["results"]
     audit = entry["constraints"]
@@ -340,7 +340,7 @@ def test_simulate_audits_against_the_plan_files_limits(plan_files, tmp_path, cap
         summary["constraints"] = {"mode": mode, "limits": {"clearance": 0.8, "rate": {"q1": 1}}}
         path = rewrite(plan_files["still"], tmp_path / f"plan_{mode}.npz",
                        summary=np.array(json.dumps(summary)))
-        assert simulate(path, tmp_path / mode) == code
+        assert simulate(path, tmp_path / mode, "--constraints", "auto") == code
         captured = capsys.readouterr()
         audit = json.loads(captured.out)["results"][0]["constraints"]
         assert audit["min_clearance"] == pytest.approx(LINK + SHOULDER[0] - R_HULL - R_HAND,
@@ -354,5 +354,5 @@ def test_simulate_audits_against_the_plan_files_limits(plan_files, tmp_path, cap
     summary["constraints"] = {"mode": "auto", "limits": {"rate": {"q9": 1.0}}}
     bad = rewrite(plan_files["still"], tmp_path / "plan_bad.npz",
                   summary=np.array(json.dumps(summary)))
-    assert simulate(bad, tmp_path / "bad") == 2
+    assert simulate(bad, tmp_path / "bad", "--constraints", "auto") == 2
     assert "no arm joint 'q9' to limit" in capsys.readouterr().err
