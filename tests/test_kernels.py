@@ -61,7 +61,7 @@ problem = PlanningProblem(system=system, x0=[0.0, 0.3], y_d=[1.0, 1.0],
 weights = named_weights("LJI", 2, 1)
 sweep = run_sweep(problem, weights, np.array([0.5, 0.1, 0.2]), steps=32, tableau=DOP853)
 kernel = kernels_for(system, problem.basis, weights)
-stats = kernel.sweep.stats
+stats = kernel.sweep_recorded.stats  # the kernel run_sweep calls
 print(json.dumps({"file": getattr(kernel, "__file__", None), "x_T": sweep.x_T.tolist(),
                   "hits": sum(stats.cache_hits.values()),
                   "misses": sum(stats.cache_misses.values())}))
