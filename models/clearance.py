@@ -30,7 +30,7 @@ class Clearance:
     def __init__(self, robot, mj_model, pairs, x0: np.ndarray):
         import mujoco
 
-        from gljmpa.validation.base_state import joint_dofs, joint_qpos, qpos_of_states
+        from gljmpa.validation.base_state import joint_dofs, joint_qpos
 
         self._mujoco = mujoco
         self.robot, self.model = robot, mj_model
@@ -38,26 +38,33 @@ class Clearance:
         self.pairs = np.array(pairs, dtype=int).reshape(-1, 2)
         self.bodies = mj_model.geom_bodyid[self.pairs]
         self.names = tuple(f"{self._body(b1)}/{self._body(b2)}" for b1, b2 in self.bodies)
-        self._qpos_of_states = qpos_of_states
         self.spatial = robot.spatial
         base = list(robot.base_joints)
         self.arm_dofs = joint_dofs(mj_model, robot.arm_joints)
+        self.arm_qpos = joint_qpos(mj_model, robot.arm_joints)
         if self.spatial:
             self.lin_qpos = joint_qpos(mj_model, base)[:3]
+            self.ang_qpos = joint_qpos(mj_model, base)[3:7]
             dofs = joint_dofs(mj_model, base)
             self.lin_dofs, self.ang_dofs = dofs[:3], dofs[3:6]
         else:
             self.lin_qpos = joint_qpos(mj_model, base[:2])
+            self.ang_qpos = joint_qpos(mj_model, base[2:])
             self.lin_dofs, self.ang_dofs = joint_dofs(mj_model, base[:2]), \
                 joint_dofs(mj_model, base[2:])
+        self.rest_dofs = np.setdiff1d(np.arange(mj_model.nv), self.lin_dofs)
         self.root = int(mj_model.body(robot.base_body).id)
         self.rbound = mj_model.geom_rbound[self.pairs]
+        # a pair with a geom of the world (an obstacle) sees where the robot is: only then is
+        # the base moved to keep the centre of mass (for the robot's own pairs it cancels)
+        weld = mj_model.body_weldid
+        self.obstacles = bool(np.any(weld[self.bodies] == 0))
         # the centre of mass c at x0, the base at its MJCF position (module docstring)
         self.com_rows = slice(0, 3 if self.spatial else 2)
         self.base0 = mj_model.qpos0[self.lin_qpos].copy()
         self._pose(np.asarray(x0, dtype=float), shift=False)
-        self.c0 = self.data.subtree_com[self.root, self.com_rows].copy() if len(
-            self.lin_qpos) else None
+        mujoco.mj_comPos(mj_model, self.data)
+        self.c0 = self.data.subtree_com[self.root, self.com_rows].copy()
 
     @property
     def data(self):
@@ -72,18 +79,23 @@ class Clearance:
         return name or f"#{int(b)}"
 
     def _pose(self, x: np.ndarray, *, shift: bool = True) -> None:
-        """Pose the robot at x: qpos from x, the base at qpos0's position, then (``shift``)
-        moved so that the centre of mass is c0; kinematics and CoM current."""
+        """Pose the robot at x (kinematics current): qpos from x, the base at qpos0's position,
+        then, with obstacles (and ``shift``), moved so that the centre of mass is c0 (and the
+        centre of mass current, ``mj_comPos``)."""
         mj, m, d = self._mujoco, self.model, self.data
-        d.qpos[:] = self._qpos_of_states(m, self.robot, x)[0]
-        d.qpos[self.lin_qpos] = self.base0
+        d.qpos[:] = m.qpos0
+        if self.spatial:
+            d.qpos[self.ang_qpos] = x[:4] / np.linalg.norm(x[:4])
+            d.qpos[self.arm_qpos] = x[4:]
+        else:
+            d.qpos[self.ang_qpos] = x[:1]
+            d.qpos[self.arm_qpos] = x[1:]
         mj.mj_kinematics(m, d)
-        mj.mj_comPos(m, d)
-        if shift:
+        if shift and self.obstacles:
+            mj.mj_comPos(m, d)
             c = d.subtree_com[self.root, self.com_rows]
             d.qpos[self.lin_qpos] = self.base0 + (self.c0 - c)
             mj.mj_kinematics(m, d)
-            mj.mj_comPos(m, d)
 
     def velocity_map(self, x: np.ndarray) -> np.ndarray:
         """V(x) (nv × n) of (D): q' = V ẋ, at the pose set by :meth:`_pose`."""
@@ -100,47 +112,53 @@ class Clearance:
             V[np.ix_(self.ang_dofs, [1, 2, 3])] = 2.0 * (w * np.eye(3) - skew)
         else:
             V[self.ang_dofs[0], 0] = 1.0
-        jac = np.zeros((3, m.nv))
-        mj.mj_jacSubtreeCom(m, d, jac, self.root)
-        Jc = jac[self.com_rows]
-        # J_c,base v_base = −J_c,rest q'_rest: the base's translation keeps c fixed
-        rest = np.setdiff1d(np.arange(m.nv), self.lin_dofs)
-        V[self.lin_dofs] = -np.linalg.solve(Jc[:, self.lin_dofs], Jc[:, rest] @ V[rest])
+        if self.obstacles:  # for the robot's own pairs the base's translation cancels
+            jac = np.zeros((3, m.nv))
+            mj.mj_jacSubtreeCom(m, d, jac, self.root)
+            Jc = jac[self.com_rows]
+            # J_c,base v_base = −J_c,rest q'_rest: the base's translation keeps c fixed
+            rest = self.rest_dofs
+            V[self.lin_dofs] = -np.linalg.solve(Jc[:, self.lin_dofs], Jc[:, rest] @ V[rest])
         return V
 
-    def distances(self, xs: np.ndarray, Zs: np.ndarray | None, band: float):
+    def distances(self, xs: np.ndarray, Zs: np.ndarray | None, band: float,
+                  active: float | None = None):
         """(d (K, P), ∂d/∂λ (K, P, s) or None, computed (K, P) bool): pairs whose bounding
-        spheres are farther apart than ``band`` get d = band and no gradient."""
+        spheres are farther apart than ``band`` get d = band; gradients only for distances
+        below ``active`` (default ``band``), zero elsewhere."""
         mj, m, d = self._mujoco, self.model, self.data
         K, P = xs.shape[0], len(self.pairs)
+        active = band if active is None else active
         dist = np.full((K, P), float(band))
         near = np.zeros((K, P), dtype=bool)
         grad = np.zeros((K, P, Zs.shape[2])) if Zs is not None else None
         fromto = np.zeros(6)
         jac1, jac2 = np.zeros((3, m.nv)), np.zeros((3, m.nv))
         g1, g2 = self.pairs[:, 0], self.pairs[:, 1]
+        bounds = self.rbound[:, 0] + self.rbound[:, 1]
         for k in range(K):
             x = xs[k]
             self._pose(x)
-            centres = np.linalg.norm(d.geom_xpos[g1] - d.geom_xpos[g2], axis=1)
-            candidates = np.flatnonzero(centres - self.rbound[:, 0] - self.rbound[:, 1] < band)
+            gap = d.geom_xpos[g1] - d.geom_xpos[g2]
+            centres = np.sqrt(np.einsum("pi,pi->p", gap, gap))
             V = None
-            for p in candidates:
+            for p in np.flatnonzero(centres - bounds < band):
                 value = mj.mj_geomDistance(m, d, int(g1[p]), int(g2[p]), float(band), fromto)
                 if value >= band:
                     continue
                 dist[k, p], near[k, p] = value, True
-                if grad is None:
+                if grad is None or value >= active:
                     continue
                 p1, p2 = fromto[:3].copy(), fromto[3:].copy()
-                gap = p2 - p1
-                length = float(np.linalg.norm(gap))
+                between = p2 - p1
+                length = float(np.linalg.norm(between))
                 if length == 0.0:
                     continue  # touching at a point: no direction (a zero gradient)
-                normal = (1.0 if value >= 0.0 else -1.0) * gap / length
+                if V is None:
+                    mj.mj_comPos(m, d)  # cdof and the subtree's centre, for mj_jac
+                    V = self.velocity_map(x)
+                normal = (1.0 if value >= 0.0 else -1.0) * between / length
                 mj.mj_jac(m, d, jac1, None, p1, int(self.bodies[p, 0]))
                 mj.mj_jac(m, d, jac2, None, p2, int(self.bodies[p, 1]))
-                if V is None:
-                    V = self.velocity_map(x)
                 grad[k, p] = (normal @ (jac2 - jac1)) @ V @ Zs[k]  # (D)
         return dist, grad, near

@@ -75,6 +75,24 @@ def null_space_step(J: np.ndarray, W: np.ndarray, values: ConstraintValues) -> n
     return Linv_T @ (N @ z)
 
 
+#: Halvings of one step of (13) when it carries the plan deeper past a limit (below).
+MAX_RETREATS = 8
+
+
+def deepened(before: ConstraintValues, after: ConstraintValues) -> bool:
+    """Whether a step took some kind's smallest margin more than 2δ below both its value
+    before and zero: a step of (13) that carries two geoms through each other (or a joint past
+    its limit) in one go, which the null-space step (N), acting only where margins are small,
+    cannot undo; the iteration then halves that step (at most MAX_RETREATS times)."""
+    c = before.constraints
+    for kind, old, new in (("state", before.state, after.state),
+                           ("input", before.inputs, after.inputs),
+                           ("distance", before.distance, after.distance)):
+        if old.size and float(new.min()) < min(float(old.min()), 0.0) - 2.0 * c.safety(kind):
+            return True
+    return False
+
+
 def fine_check(problem, lam: np.ndarray, options: PlanOptions) -> ConstraintValues:
     """The constraints at CHECK_SAMPLES + 1 instants of the plan λ (no gradients)."""
     sw = run_sweep(problem, None, lam, steps=CHECK_SAMPLES,

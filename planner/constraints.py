@@ -51,11 +51,12 @@ class DistanceFunction(Protocol):
 
     names: tuple[str, ...]  # one per pair
 
-    def distances(self, xs: np.ndarray, Zs: np.ndarray | None, band: float
+    def distances(self, xs: np.ndarray, Zs: np.ndarray | None, band: float,
+                  active: float | None = None
                   ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
-        """(d (K, P), ∂d/∂λ (K, P, s) or None without Zs, witness (K, P) bool) for states
+        """(d (K, P), ∂d/∂λ (K, P, s) or None without Zs, computed (K, P) bool) for states
         xs (K, n) and sensitivities Zs (K, n, s); a pair farther than ``band`` may be given
-        d = band and a zero gradient."""
+        d = band, and a zero gradient where d ≥ ``active``."""
 
 
 @dataclass(frozen=True)
@@ -255,7 +256,9 @@ def evaluate_constraints(constraints: Constraints, problem, lam: np.ndarray, xs:
         # with gradients only the pairs near the clearance matter; without (a check), every
         # distance is computed, so the smallest reported is the true one
         band = c.clearance + DISTANCE_BAND * unit if Zs is not None else FAR
-        d, dd, _ = c.distance.distances(xs, Zs, band)
+        # gradients only where a row is short of its aim (the rest add nothing to ∂V/∂λ)
+        d, dd, _ = c.distance.distances(xs, Zs, band,
+                                        c.clearance + 2.0 * c.safety("distance"))
         distance = d - c.clearance
         short = np.maximum(0.0, 2.0 * c.safety("distance") - distance) / unit
         penalty += float(w @ np.sum(short**2, axis=1))

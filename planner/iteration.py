@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from .compiled_iteration import compiles, plan_compiled
-from .constrained import null_space_step, with_constraints
+from .constrained import MAX_RETREATS, deepened, null_space_step, with_constraints
 from .constraints import evaluate_constraints
 from .glji import SingularStepError, glji_step
 from .grid import SweepGrid
@@ -82,6 +82,7 @@ def _plan_python(problem: PlanningProblem, weights: LagrangianWeights, options: 
     grid.record = constraints is not None  # the constraints' samples, for (N) below
     history = HistoryRecorder(progress)
     last, accuracy, iteration = None, math.inf, 0
+    before, retreats = None, 0  # the constraints at the last accepted iterate; halvings since
     while True:
         try:
             ev = grid.evaluate(lam, f"at iteration {iteration}")
@@ -95,6 +96,15 @@ def _plan_python(problem: PlanningProblem, weights: LagrangianWeights, options: 
         except PlanStop as stop:
             status, detail = stop.status, stop.detail
             break
+        if constraints is not None:
+            values = evaluate_constraints(constraints, problem, ev.lam, ev.sweep.xs,
+                                          ev.sweep.Zs, rows=True)
+            if before is not None and retreats < MAX_RETREATS and deepened(before, values):
+                lam = last.lam + 0.5 * (lam - last.lam)  # halve the step that went through
+                history.step_norms[-1] *= 0.5
+                retreats += 1
+                continue
+            before, retreats = values, 0
         last = ev
         history.record(ev, iteration)
         e_norm, e0 = ev.e_norm, history.first_error
@@ -115,8 +125,6 @@ def _plan_python(problem: PlanningProblem, weights: LagrangianWeights, options: 
             break
         lam = lam + step.delta  # (13): λ ← λ − γ W⁻¹ Jᵀ M⁻¹ e
         if constraints is not None:  # the constraints' task in the null space of J: (N)
-            values = evaluate_constraints(constraints, problem, ev.lam, ev.sweep.xs,
-                                          ev.sweep.Zs, rows=True)
             lam = lam + options.gamma * null_space_step(ev.J, ev.sweep.W, values)
         history.step(norm2(step.delta))
         grid.moved(history.step_norms[-1])
