@@ -30,7 +30,7 @@ class Clearance:
     def __init__(self, robot, mj_model, pairs, x0: np.ndarray):
         import mujoco
 
-        from gljmpa.validation.base_state import joint_dofs, joint_qpos
+        from .joint_addresses import joint_dofs, joint_qpos
 
         self._mujoco = mujoco
         self.robot, self.model = robot, mj_model
