@@ -154,10 +154,11 @@ def rate_limit(value: str) -> tuple[str | None, float]:
 def add_constraint_arguments(parser: argparse.ArgumentParser) -> None:
     """What a plan must respect (gljmpa.models.limits; docs/conventions.md §16)."""
     c = parser.add_argument_group("constraints (joint ranges, joint rates, clearance)")
-    c.add_argument("--constraints", choices=CONSTRAINT_MODES, default="none",
+    c.add_argument("--constraints", choices=CONSTRAINT_MODES, default="auto",
                    help="auto: impose what the robot's MJCF and its example's [limits] declare "
-                        "(joint ranges, rate limits, the clearance of the collision pairs); "
-                        "none: ignore them (default, today's plans bit for bit)")
+                        "(joint ranges, rate limits, the clearance of the collision pairs; the "
+                        "default: the SRC declares none), and replay with MuJoCo's contacts "
+                        "and limits on; none: ignore them all (the unconstrained plan)")
     c.add_argument("--joint-range", type=joint_range, action="append", default=None,
                    metavar="NAME=LO:HI", help="with --constraints auto: limit an arm joint to "
                                                "[LO, HI] degrees (repeatable)")
@@ -195,6 +196,8 @@ def constrained(args: argparse.Namespace, problem):
 
     if problem.system.model is None:
         raise ValueError("--constraints auto needs a robot (the SRC or --model)")
+    if not (given or problem.system.model.declares_limits):
+        return problem  # nothing to read (and MuJoCo not loaded for it)
     ranges = {name: (lo, hi) for name, lo, hi in (args.joint_range or [])}
     rates = dict(args.rate_limit or [])
     rate = rates.pop(None, None)

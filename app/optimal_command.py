@@ -99,6 +99,33 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
+def _checked_constraints(problem, result, plan_options) -> dict | None:
+    """The optimizer does not impose the problem's constraints: each branch's best is checked
+    against them on the planner's fine grid (None without constraints), so that a comparison
+    with GLJMPA's admissible plans says what it compares."""
+    if problem.constraints is None:
+        return None
+    from gljmpa.planner.constrained import fine_check
+
+    out = {"imposed": False, "branches": {}}
+    for optimum in result.branches:
+        values = fine_check(problem, optimum.lam, plan_options)
+        out["branches"][optimum.branch] = {**values.summary(), "admissible": values.admissible(),
+                                           "violations": values.violations()}
+    return out
+
+
+def _constraint_lines(checked: dict | None) -> list[str]:
+    if checked is None:
+        return []
+    lines = ["the optimizer does not impose the constraints (joint ranges, rates, clearance); "
+             "its best plans checked against them:"]
+    for branch, c in checked["branches"].items():
+        lines.append(f"  {branch}: " + ("all met" if c["admissible"] else
+                                        "; ".join(c["violations"])))
+    return lines
+
+
 def optimal_report(problem: PlanningProblem, result: OptimalResult, plans, branch_of) -> dict:
     """The JSON of ``gljmpa optimal``: ``{"branches": [...], "gljmpa": [...], ...}``."""
     data = result.to_dict()
@@ -216,6 +243,9 @@ def run(args: argparse.Namespace) -> int:
     finally:
         bar.close(status)
     data = optimal_report(problem, result, plans, branch_of)
+    checked = _checked_constraints(problem, result, plan_options)
+    if checked is not None:
+        data["constraints"] = checked
     if args.out is not None:
         write_json(Path(args.out) / "optimal.json", data)
     if args.json:
@@ -223,6 +253,8 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write("\n")
     else:
         print(optimal_table(problem, result, plans, branch_of))
+        for line in _constraint_lines(checked):
+            print(line)
         if args.out is not None:
             print(f"wrote {Path(args.out) / 'optimal.json'}")
     return 0 if result.branches else 1

@@ -108,6 +108,10 @@ class RobotModel(abc.ABC):
     def from_dict(cls, data: dict) -> RobotModel:
         """The model described by ``data`` (ValueError naming what is wrong)."""
 
+    #: Whether the robot's MJCF may declare limits or collision geoms (``--constraints
+    #: auto`` reads them from its compiled model); False for an MJCF gljmpa writes without.
+    declares_limits: ClassVar[bool] = True
+
     @abc.abstractmethod
     def mjcf(self, *, target: np.ndarray, timestep: float, integrator: str) -> str:
         """MJCF text of the robot, with a marker at the output ``target``."""

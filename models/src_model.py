@@ -36,6 +36,7 @@ class SRCModel(RobotModel):
     """
 
     kind = "src"
+    declares_limits = False  # its MJCF (src_mjcf): no joint limits, no contacts, as the paper
     base_joints = BASE_JOINTS
     arm_joints = ARM_JOINTS
     state_joints = ("phi", *ARM_JOINTS)

@@ -107,7 +107,7 @@ def report(values: ConstraintValues, *, status: str, detail: str) -> dict:
     return {**values.summary(), "clearance": c.clearance if c.distance else None,
             "admissible": values.admissible(), "violations": values.violations(),
             "instants": int(values.t.size), "status": status, "detail": detail,
-            "limits": c.source}
+            **(c.source or {})}  # the mode and the limits it was planned with
 
 
 def with_constraints(problem, weights: LagrangianWeights, plain: PlanResult,

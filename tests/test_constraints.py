@@ -173,7 +173,8 @@ def test_bad_limits_are_refused_naming_them():
     (["--joint-range", "theta2"], "NAME=LO:HI"),
     (["--constraints", "auto", "--joint-range", "nosuch=0:10"], "no arm joint 'nosuch'"),
     (["--clearance", "-1"], ">= 0"),
-    (["--joint-range", "theta2=-170:170"], "need --constraints auto"),
+    (["--constraints", "none", "--joint-range", "theta2=-170:170"],
+     "need --constraints auto"),
 ])
 def test_bad_constraint_options_exit_2_naming_them(argv, words, tmp_path, capsys):
     code, out, err = run_cli(["plan", *argv, "--inverse", "JP", "--out", str(tmp_path / "o")],
@@ -196,7 +197,7 @@ def test_the_paper_problem_keeps_a_joint_range_of_170_degrees(tmp_path, capsys):
     on a 4001-instant grid, where the unconstrained plans fold link 2 past 170° (θ2 up to
     3.3 rad, 0.4 rad beyond: far more than any round-off)."""
     out = tmp_path / "c"
-    code, text, err = run_cli(["plan", "--constraints", "auto", "--joint-range",
+    code, text, err = run_cli(["plan", "--joint-range",
                                "theta2=-170:170", "--inverse", "GLJI_AB,JP", "--no-figures",
                                "--out", str(out)], capsys)
     assert code == 0, err
@@ -210,7 +211,8 @@ def test_the_paper_problem_keeps_a_joint_range_of_170_degrees(tmp_path, capsys):
         assert -limit <= lo and hi <= limit
         c = result["constraints"]
         assert c["admissible"] and c["violations"] == [] and c["joint_margin"] >= 0.0
-        assert c["limits"]["limits"]["joint_range"]["theta2"] == pytest.approx([-limit, limit])
+        assert c["mode"] == "auto"
+        assert c["limits"]["joint_range"]["theta2"] == pytest.approx([-limit, limit])
     plain = tmp_path / "p"
     code, _, err = run_cli(["plan", "--inverse", "GLJI_AB", "--no-figures", "--out",
                             str(plain)], capsys)

@@ -251,21 +251,27 @@ def test_the_reduced_model_conserves_the_sources_angular_momentum():
 
 
 def test_gljmpa_plan_model_spot_converges_and_leaves_the_limits(tmp_path, capsys):
-    """`gljmpa plan --model spot` (GLJI_AB and JP): both converge (‖e‖ ≤ 1e-6), and the
-    unconstrained plans leave the joint limits on their way, as the example's comment says
-    (measured: θ1 up to 1.99 and 2.04 rad; asserted with 0.2 rad to spare), while ending
-    inside them. Today's planner imposes no limits; once it does, this run is
-    `--constraints none`."""
+    """`gljmpa plan --model spot --constraints none` (GLJI_AB and JP): both converge
+    (‖e‖ ≤ 1e-6), and the unconstrained plans leave the joint limits on their way, as the
+    example's comment says (measured: θ1 up to 1.99 and 2.04 rad; asserted with 0.2 rad to
+    spare), while ending inside them. With the default `--constraints auto` both converge
+    with every joint inside ±π/2 on the plan's own samples (the trajectory of its file)."""
     from gljmpa.app.cli import main
 
-    code = main(["plan", "--model", "spot", "--inverse", "GLJI_AB,JP", "--out", str(tmp_path),
-                 "--quiet", "--json"])
-    assert code == 0
-    data = json.loads(capsys.readouterr().out)
-    assert [r["status"] for r in data["results"]] == ["converged", "converged"]
-    for row in data["results"]:
-        assert row["error"] <= 1e-6
-        with np.load(tmp_path / f"plan_{row['inverse']}.npz", allow_pickle=False) as plan:
-            theta = plan["x"][:, 1:]
-        assert np.abs(theta[:, 0]).max() > ANGLE_LIMIT + 0.2
-        assert np.all(np.abs(theta[-1]) < ANGLE_LIMIT)
+    for mode in ("none", "auto"):
+        out = tmp_path / mode
+        code = main(["plan", "--model", "spot", "--inverse", "GLJI_AB,JP", "--out", str(out),
+                     "--quiet", "--json", "--constraints", mode])
+        assert code == 0
+        data = json.loads(capsys.readouterr().out)
+        assert [r["status"] for r in data["results"]] == ["converged", "converged"]
+        for row in data["results"]:
+            assert row["error"] <= 1e-6
+            with np.load(out / f"plan_{row['inverse']}.npz", allow_pickle=False) as plan:
+                theta = plan["x"][:, 1:]
+            if mode == "none":
+                assert np.abs(theta[:, 0]).max() > ANGLE_LIMIT + 0.2
+                assert np.all(np.abs(theta[-1]) < ANGLE_LIMIT)
+            else:
+                assert np.all(np.abs(theta) <= ANGLE_LIMIT)
+                assert row["constraints"]["admissible"]
