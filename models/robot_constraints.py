@@ -75,12 +75,31 @@ def constraints_of(problem, limits: RobotLimits | None) -> Constraints | None:
     distance = None
     if limits.clearance is not None and limits.pairs:
         distance = Clearance(robot, mj_model, limits.pairs, np.asarray(problem.x0, dtype=float))
-    return Constraints(state_index=index, state_lo=lo, state_hi=hi,
-                       state_names=tuple(str(names[i]) for i in index),
-                       input_index=u_index, input_limit=u_limit,
-                       input_names=tuple(str(problem.system.input_labels[j]) for j in u_index),
-                       distance=distance,
-                       clearance=float(limits.clearance or 0.0))
+    constraints = Constraints(state_index=index, state_lo=lo, state_hi=hi,
+                              state_names=tuple(str(names[i]) for i in index),
+                              input_index=u_index, input_limit=u_limit,
+                              input_names=tuple(str(problem.system.input_labels[j])
+                                                for j in u_index),
+                              distance=distance, clearance=float(limits.clearance or 0.0))
+    _check_start(problem, constraints)
+    return constraints
+
+
+def _check_start(problem, c: Constraints) -> None:
+    """A start the constraints exclude is bad input (no plan from it can be admissible): a
+    ValueError naming the joint or the pair, before any planning."""
+    x0 = np.asarray(problem.x0, dtype=float)
+    for i, lo, hi, name in zip(c.state_index, c.state_lo, c.state_hi, c.state_names,
+                               strict=True):
+        if not lo <= x0[i] <= hi:
+            raise ValueError(f"x0 is outside the joint range of {name}: {x0[i]:.6g} rad not "
+                             f"in [{lo:.6g}, {hi:.6g}]")
+    if c.distance is not None:
+        d, _, _ = c.distance.distances(x0[None, :], None, 1e6)
+        p = int(np.argmin(d[0]))
+        if d[0, p] < c.clearance:
+            raise ValueError(f"at x0 the pair {c.distance.names[p]} is {d[0, p]:.4g} m apart, "
+                             f"closer than the clearance {c.clearance:g} m")
 
 
 def constrained_from_dict(problem, data) -> object:

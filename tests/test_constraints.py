@@ -173,6 +173,8 @@ def test_bad_limits_are_refused_naming_them():
     (["--joint-range", "theta2"], "NAME=LO:HI"),
     (["--constraints", "auto", "--joint-range", "nosuch=0:10"], "no arm joint 'nosuch'"),
     (["--clearance", "-1"], ">= 0"),
+    (["--joint-range", "theta2=30:60"], "x0 is outside the joint range of theta2"),
+    (["--model", "ssrms", "--clearance", "0.5"], "closer than the clearance 0.5 m"),
     (["--constraints", "none", "--joint-range", "theta2=-170:170"],
      "need --constraints auto"),
 ])
@@ -236,3 +238,16 @@ def test_a_constrained_plan_file_carries_its_limits(tmp_path):
     np.testing.assert_array_equal(again.constraints.state_hi, [2.9])
     np.testing.assert_array_equal(again.constraints.state_index, [2])
     assert "constraints" not in problem.to_dict()
+
+
+def test_a_target_outside_the_joint_range_is_infeasible_naming_the_joint(tmp_path, capsys):
+    """θ2 in [10°, 30°] holds x0 (22.5°) but no configuration that reaches the paper's target
+    (the two-link arm's θ2 at T is fixed by |r_e| up to its sign, and neither lies inside):
+    the plan ends 'infeasible' (exit 1) naming theta2, instead of a violating plan."""
+    code, text, err = run_cli(["plan", "--joint-range", "theta2=10:30", "--inverse",
+                               "GLJI_AB", "--no-figures", "--out", str(tmp_path / "o")], capsys)
+    assert code == 1
+    result = json.loads((tmp_path / "o" / "summary.json").read_text())["results"][0]
+    assert result["status"] == "infeasible"
+    assert "the joint range theta2 cannot be met" in result["message"]
+    assert not result["constraints"]["admissible"]
