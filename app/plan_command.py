@@ -18,6 +18,7 @@ from .arguments import (
     options_from_args,
     problem_from_args,
 )
+from .constraint_figures import submit_constraint_figures
 from .figure_sets import submit_paper_figures
 from .figure_workers import FigureWriter
 from .outputs import RunManifest, prepare_output_folder
@@ -29,7 +30,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "plan", help="plan with the inverses of Table I; table, JSON, NPZ, figures")
     add_problem_arguments(p)
     add_output_arguments(p, json_help="print the JSON summary to stdout")
-    p.add_argument("--no-figures", action="store_true", help="skip Figs. 3-6")
+    p.add_argument("--no-figures", action="store_true",
+                   help="skip Figs. 3-6 and the constraints_<INVERSE>.png figures")
     p.set_defaults(func=run)
     return p
 
@@ -169,9 +171,20 @@ def search_table(results) -> str:
         columns, rows, right=lambda i, cell: i == 5)
 
 
+def checked_torques(problem, results: list) -> list:
+    """Each result with constraints, its plan's torques checked against the robot's torque
+    limits (:func:`gljmpa.validation.planned_torque.with_torque_check`)."""
+    if all(r.constraints is None for r in results):
+        return results
+    from gljmpa.validation.planned_torque import with_torque_check
+
+    return [with_torque_check(problem, r) for r in results]
+
+
 def write_plan_outputs(out: Path, problem, options, results, manifest: RunManifest, *,
                        figures: FigureWriter | None) -> dict:
-    """summary.json and plan_<INVERSE>.npz into ``out``; Figs. 3–6 queued on ``figures``."""
+    """summary.json and plan_<INVERSE>.npz into ``out``; Figs. 3–6 (and each constrained plan's
+    constraints_<INVERSE>.png) queued on ``figures``."""
     from gljmpa.planner.io import save_plan
 
     data = summary(problem, options, results)
@@ -180,6 +193,7 @@ def write_plan_outputs(out: Path, problem, options, results, manifest: RunManife
         manifest.add(save_plan(out / f"plan_{result.inverse}.npz", problem, result))
     if figures is not None:
         submit_paper_figures(figures, results, problem, out)
+        submit_constraint_figures(figures, problem, options, results, out)
     return data
 
 
@@ -190,6 +204,7 @@ def run(args: argparse.Namespace) -> int:
         out = prepare_output_folder(args.out)
         with RunManifest(out, "plan") as manifest:
             results = run_plans(args, problem, options, show_progress=not args.quiet)
+            results = checked_torques(problem, results)
             data = write_plan_outputs(out, problem, options, results, manifest,
                                       figures=figures)
             if figures is not None:

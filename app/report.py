@@ -89,6 +89,15 @@ def _figure(value, unit: str, digits: str = ".4g") -> str:
     return "-" if value is None else f"{value:{digits}}{unit}"
 
 
+def _torque_figure(c: dict) -> str:
+    """", |tau|/limit R (joint J, checked, not planned)" where the plan's torques were checked
+    against torque limits."""
+    if c.get("max_torque_joint") is None:
+        return ""
+    return (f", |tau|/limit {_figure(c['max_torque_ratio'], '')} ({c['max_torque_joint']}, "
+            "checked, not planned)")
+
+
 def constraints_lines(results: list[PlanResult]) -> str:
     """Per plan with constraints: the smallest joint margin, the largest |rate|/limit, the
     smallest clearance (on the check's instants), and each violation or the verdict."""
@@ -102,7 +111,8 @@ def constraints_lines(results: list[PlanResult]) -> str:
                      f"margin {_figure(c['joint_margin'], ' rad')}, |rate|/limit "
                      f"{_figure(c['max_rate_ratio'], '')}, clearance "
                      f"{_figure(c['min_clearance'], ' m')}"
-                     + (f" (required {c['clearance']:g} m)" if c["clearance"] else ""))
+                     + (f" (required {c['clearance']:g} m)" if c["clearance"] else "")
+                     + _torque_figure(c))
         lines += [f"  violated: {v}" for v in c["violations"]]
         if c["status"] not in ("met",):
             lines.append(f"  {c['status']}: {c['detail']}")
