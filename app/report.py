@@ -92,8 +92,10 @@ def _figure(value, unit: str, digits: str = ".4g") -> str:
 def _torque_figure(c: dict) -> str:
     """", |tau|/limit R (joint J, checked, not planned)" where the plan's torques were checked
     against torque limits."""
-    if c.get("max_torque_joint") is None:
+    if "max_torque_ratio" not in c:
         return ""
+    if c.get("max_torque_joint") is None:
+        return ", torques: no torque limits to check"
     return (f", |tau|/limit {_figure(c['max_torque_ratio'], '')} ({c['max_torque_joint']}, "
             "checked, not planned)")
 
