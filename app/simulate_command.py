@@ -229,10 +229,11 @@ def planned(args: argparse.Namespace, problem, plan_options, manifest: RunManife
             show_progress: bool, figures=None) -> list[PlanToReplay]:
     """New plans of ``problem`` (their plan outputs written, Figs. 3–6 queued on
     ``figures``)."""
-    from .plan_command import run_plans, write_plan_outputs
+    from .plan_command import checked_torques, run_plans, write_plan_outputs
 
     options, results = plan_options, run_plans(args, problem, plan_options,
                                                show_progress=show_progress)
+    results = checked_torques(problem, results)  # the plan's own torque check, as `plan`'s
     write_plan_outputs(Path(args.out), problem, options, results, manifest, figures=figures)
     if not args.json:
         print(plan_report(problem, options, results))

@@ -278,3 +278,53 @@ def test_no_figure_without_constraints(tmp_path):
     assert (tmp_path / "fig3_controls.png").exists()
     data = json.loads((tmp_path / "summary.json").read_text())
     assert "constraints" not in data["results"][0]
+
+
+def test_the_video_marks_and_names_the_closest_pair(spot_plan, mujoco_torques):
+    """A SPOT scene along the plan (states built here): at each sample the pair it names is
+    the one with the smallest mj_geomDistance among every pair of geoms in different bodies,
+    not parent and child (MuJoCo's default filter, enumerated here), at that distance; the
+    caption says it, and the frame differs from the unmarked one by red pixels only."""
+    import itertools
+
+    from gljmpa.validation.scene import Scene, SceneRenderer
+
+    _, _, problem, _ = spot_plan
+    t_all, _, x_all = mujoco_torques
+    every = slice(0, None, 250)
+    t, x = t_all[every], x_all[every]
+    robot = problem.system.model
+    model = robot.mujoco_model(target=problem.y_d)
+    qpos = np.column_stack([np.zeros((t.size, 2)), x])  # base_x, base_y, phi, theta1-3
+    scene = Scene.of_motion(model, robot, t, qpos, x[:, 0], 320, 240, INVERSE)
+    assert scene.closest is not None
+    d = mujoco.MjData(model)
+    for k in range(t.size):
+        d.qpos[:] = 0.0
+        d.qpos[model.joint("phi").qposadr[0]] = x[k, 0]
+        d.qpos[[model.joint(f"theta{i}").qposadr[0] for i in (1, 2, 3)]] = x[k, 1:]
+        mujoco.mj_kinematics(model, d)
+        dist = {}
+        for g1, g2 in itertools.combinations(range(model.ngeom), 2):
+            b1, b2 = int(model.geom_bodyid[g1]), int(model.geom_bodyid[g2])
+            if 0 in (b1, b2) or b1 == b2 or model.body_parentid[b1] == b2 \
+                    or model.body_parentid[b2] == b1:
+                continue
+            dist[f"{model.body(b1).name}/{model.body(b2).name}"] = mujoco.mj_geomDistance(
+                model, d, g1, g2, 10.0, None)
+        named = scene.closest.names[scene.closest.pair[k]]
+        assert dist[named] == pytest.approx(min(dist.values()), abs=1e-12)
+        assert scene.closest.distance[k] == pytest.approx(dist[named], abs=1e-12)
+        assert f"closest: {named} {dist[named]:.3f} m" in scene.caption(float(t[k]))
+    when = float(t[np.argmin(scene.closest.distance)])
+    marked = SceneRenderer.of_scene(scene)
+    plain = SceneRenderer.of_scene(dataclasses.replace(scene, closest=None))
+    try:
+        a, b = marked.draw(when).astype(int), plain.draw(when).astype(int)
+    finally:
+        marked.close()
+        plain.close()
+    changed = np.any(a != b, axis=2)
+    assert changed.sum() > 20
+    red = a[changed]
+    assert np.all(red[:, 0] > red[:, 1]) and np.all(red[:, 0] > red[:, 2])

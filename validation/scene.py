@@ -7,8 +7,10 @@ draw the same pixels this process would. A :class:`SceneRenderer` draws it: a ca
 the system's centre of mass and keeps the whole workspace in view (top-down for a planar robot,
 from above at an angle for a spatial one); the target is marked, the end effector leaves a
 trail, and the time, base angle (a spatial base's angle of rotation) and inverse are written on
-each frame. A scene may carry a ghost: a second robot with the same joints (the nominal model,
-following the plan as made) drawn translucent into the same picture (``mjv_addGeoms``), so a
+each frame; where the model's collision filter tests geom pairs, the closest pair (MuJoCo's
+``mj_geomDistance``) is named with its distance and its nearest points joined by a red line.
+A scene may carry a ghost: a second robot with the same joints (the nominal model, following
+the plan as made) drawn translucent into the same picture (``mjv_addGeoms``), so a
 run on a mismatched plant shows where the plan meant the robot to be.
 
 A frame depends only on its scene and its time, never on the frames drawn before it, so frames
@@ -38,6 +40,59 @@ TRAIL_RGBA = np.array([1.0, 0.85, 0.2, 1.0], dtype=np.float32)
 TRAIL_WIDTH = 3.0  # [px]; lines, not capsules: software GL draws capsules slowly
 #: The ghost robot's colour: pale blue, translucent.
 GHOST_RGBA = np.array([0.55, 0.75, 1.0, 0.35], dtype=np.float32)
+#: The segment between the closest pair's nearest points: red, wide.
+CLOSEST_RGBA = np.array([1.0, 0.1, 0.1, 1.0], dtype=np.float32)
+CLOSEST_WIDTH = 5.0  # [px]
+#: Farthest distance MuJoCo's distance query looks [m] (beyond: the pair is not the closest).
+CLOSEST_DISTMAX = 1e3
+
+
+@dataclass(frozen=True, eq=False)
+class Closest:
+    """The closest of a model's collision pairs at each recorded sample (``mj_geomDistance``):
+    ``names`` one per pair ("body1/body2"), ``pair`` (K,) its index, ``distance`` (K,) [m],
+    ``points`` (K, 2, 3) the nearest points on the two geoms, world frame."""
+
+    names: tuple[str, ...]
+    pair: np.ndarray
+    distance: np.ndarray
+    points: np.ndarray
+
+    def at(self, t: np.ndarray, when: float) -> int:
+        """The sample shown at ``when``: the nearest recorded one."""
+        return int(np.clip(np.rint(np.interp(when, t, np.arange(t.size))), 0, t.size - 1))
+
+
+def closest_pairs(model, data, order, qpos: np.ndarray) -> Closest | None:
+    """The :class:`Closest` of the geom pairs MuJoCo's collision filter would test in
+    ``model`` (:func:`gljmpa.models.limits.collision_pairs`) along ``qpos`` (K, len(order));
+    None when it tests none (contacts off)."""
+    import mujoco
+
+    from gljmpa.models.limits import collision_pairs
+
+    pairs = collision_pairs(model)
+    if not pairs:
+        return None
+
+    def body(g: int) -> str:
+        b = int(model.geom_bodyid[g])
+        return model.body(b).name or f"#{b}"
+
+    names = tuple(f"{body(g1)}/{body(g2)}" for g1, g2 in pairs)
+    K = qpos.shape[0]
+    pair, distance, points = np.empty(K, dtype=int), np.empty(K), np.empty((K, 2, 3))
+    fromto = np.empty(6)
+    for k, q in enumerate(qpos):
+        data.qpos[list(order)] = q
+        mujoco.mj_kinematics(model, data)
+        best = None
+        for p, (g1, g2) in enumerate(pairs):
+            d = mujoco.mj_geomDistance(model, data, g1, g2, CLOSEST_DISTMAX, fromto)
+            if best is None or d < best[1]:
+                best = (p, d, fromto.reshape(2, 3).copy())
+        pair[k], distance[k], points[k] = best
+    return Closest(names=names, pair=pair, distance=distance, points=points)
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,6 +112,7 @@ class Scene:
     spatial: bool = False  # a free-floating base in space: an oblique camera
     ghost_model: object = None  # a second robot drawn translucent (the nominal plan), or None
     ghost_qpos: np.ndarray | None = None  # (K, len(order)) its joint positions
+    closest: Closest | None = None  # the closest collision pair, marked and named
 
     @classmethod
     def of(cls, model, robot, replay: Replay, width: int, height: int, title: str) -> Scene:
@@ -88,7 +144,7 @@ class Scene:
         return cls(model=model, order=order, t=t, qpos=qpos, phi=phi,
                    trail=trail, distance=camera_distance(model, robot), width=width,
                    height=height, title=title, spatial=robot.spatial, ghost_model=ghost_model,
-                   ghost_qpos=ghost_qpos)
+                   ghost_qpos=ghost_qpos, closest=closest_pairs(model, data, order, qpos))
 
     @property
     def duration(self) -> float:
@@ -98,7 +154,12 @@ class Scene:
         """The lines written on the frame at ``when``: title, time, base angle."""
         phi = float(np.interp(when, self.t, self.phi))
         angle = f"base turned {phi:.3f} rad" if self.spatial else f"phi = {phi:+.3f} rad"
-        return [self.title, f"t = {when:6.2f} s", angle]
+        lines = [self.title, f"t = {when:6.2f} s", angle]
+        if self.closest is not None:
+            k = self.closest.at(self.t, when)
+            lines.append(f"closest: {self.closest.names[self.closest.pair[k]]} "
+                         f"{self.closest.distance[k]:.3f} m")
+        return lines
 
 
 def view(frame: np.ndarray, size: tuple[int, int], lines: list[str]) -> np.ndarray:
@@ -195,7 +256,21 @@ class SceneRenderer:
         if scene.ghost_model is not None:
             self._draw_ghost(when)
         self._draw_trail(when)
+        self._draw_closest(when)
         return self.renderer.render()
+
+    def _draw_closest(self, when: float) -> None:
+        """The segment between the closest pair's nearest points (``CLOSEST_RGBA``)."""
+        closest, scene = self.scene.closest, self.renderer.scene
+        if closest is None or scene.ngeom >= scene.maxgeom:
+            return
+        a, b = closest.points[closest.at(self.scene.t, when)]
+        geom = scene.geoms[scene.ngeom]
+        zero, eye = np.zeros(3), np.eye(3).ravel()
+        self.mujoco.mjv_initGeom(geom, self.mujoco.mjtGeom.mjGEOM_LINE, zero, zero, eye,
+                                 CLOSEST_RGBA)
+        self.mujoco.mjv_connector(geom, self.mujoco.mjtGeom.mjGEOM_LINE, CLOSEST_WIDTH, a, b)
+        scene.ngeom += 1
 
     def _draw_ghost(self, when: float) -> None:
         """The ghost robot's geoms added to the scene, translucent (``GHOST_RGBA``)."""
