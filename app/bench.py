@@ -4,7 +4,9 @@ Rows (``--rows`` selects, in this order): the six-inverse experiment in this pro
 MuJoCo replays in this process, whole processes ``gljmpa plan --inverse all``, ``gljmpa
 simulate`` and ``gljmpa render`` (per second of video), then one sweep, the scipy oracle, a
 cold start, the SRC planned through its MJCF (the generic model) against model (17), and the
-null-space descent and ``--end-branch auto`` against the optimizer. The
+null-space descent and ``--end-branch auto`` against the optimizer; and, asked for by name
+(``--rows constraints``, some minutes), the constrained plans of issue 25's figures (SSRMS, SPOT,
+the SRC with a joint range: :mod:`gljmpa.app.bench_constraints`). The
 whole-process rows run the commands with their defaults (the paper's problem),
 after the in-process rows have warmed the kernel cache. The measuring code is in
 :mod:`gljmpa.app.bench_rows`, imported only when the command runs.
@@ -29,8 +31,11 @@ ROWS = (
     ("cold-start", "new process: import and plan six, kernels from the disk cache", None, "s"),
     ("generic", "GLJI_AB plan of the SRC through its MJCF (generic path)", None, "s"),
     ("descent", "slowest plan with the null-space descent of the length", None, "s"),
+    ("constraints", "slowest constrained SSRMS plan (issue 25's figures below)", None, "s"),
 )
 ROW_NAMES = tuple(name for name, *_ in ROWS)
+#: The rows measured without ``--rows``: all but the long ``constraints`` (minutes).
+DEFAULT_ROWS = tuple(name for name in ROW_NAMES if name != "constraints")
 
 
 def _row_list(text: str) -> list[str]:
@@ -55,12 +60,14 @@ def add_parser(subparsers):
     b = subparsers.add_parser("bench", help="time the experiment, the replays and the commands "
                                             "(medians, min and max)")
     add_problem_arguments(b)
-    b.add_argument("--rows", type=_row_list, default=list(ROW_NAMES),
-                   help=f"comma-separated rows to measure (default: all: {','.join(ROW_NAMES)})")
+    b.add_argument("--rows", type=_row_list, default=list(DEFAULT_ROWS),
+                   help=f"comma-separated rows to measure, of {','.join(ROW_NAMES)} (default: "
+                        "all but constraints, which takes minutes)")
     b.add_argument("--repeats", type=_positive, default=5,
                    help="timed repeats of the in-process rows (default: 5)")
     b.add_argument("--process-repeats", type=_positive, default=3,
-                   help="runs of each whole-process row (default: 3)")
+                   help="runs of each whole-process row, and of the plans and sweeps of the "
+                        "constraints row (default: 3)")
     b.add_argument("--json", action="store_true", help="print the figures as JSON")
     b.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     b.set_defaults(func=run)
@@ -134,6 +141,13 @@ def bench(problem, options, rows, *, repeats: int = 5, process_repeats: int = 3,
             out["descent"] = r.time_descent(problem, options, repeats=max(3, repeats // 2))
         else:
             say("bench: the descent row needs the SRC's IK branches: skipped for --model")
+    if "constraints" in rows:
+        from . import bench_constraints
+
+        say("bench: constraints (issue 25's figures; the row builds its own problems: SSRMS, "
+            "SPOT, the SRC)")
+        out["constraints"] = bench_constraints.time_constraints(repeats=process_repeats,
+                                                                progress=say)
     for name, _, target, _ in ROWS:
         if name in out:
             out[name]["target"] = target
@@ -219,6 +233,10 @@ def format_bench(result: dict) -> str:
     if "cold-start" in result:
         c = result["cold-start"]
         lines.append(f"cold start: {c['python_seconds']:.2f} s after interpreter start-up")
+    if "constraints" in result:
+        from .bench_constraints import format_constraints
+
+        lines += format_constraints(result["constraints"])
     return "\n".join(lines)
 
 

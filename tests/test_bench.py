@@ -50,4 +50,4 @@ def test_every_row_has_a_name_and_the_issue_rows_their_targets():
     assert ROW_NAMES[:5] == ("experiment", "replays", "plan", "simulate", "render")
     assert targets == {"experiment": 0.5, "replays": 1.5, "plan": 2.0, "simulate": 5.0,
                        "render": 1.6, "sweep": None, "oracle": None, "cold-start": None,
-                       "generic": None, "descent": None}
+                       "generic": None, "descent": None, "constraints": None}
