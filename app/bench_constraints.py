@@ -44,8 +44,11 @@ from .bench_rows import stats
 
 #: Timed repeats of the row's plans and sweeps by default.
 REPEATS = 3
-#: A constrained plan stopped after this long [s] (SSRMS JP's descent may run minutes).
-PLAN_TIMEOUT = 60.0
+#: A constrained plan stopped after this long [s] (SSRMS JP's descent may run minutes; a
+#: SPOT plan that holds its constraints takes under a second, one that does not may descend
+#: for minutes): the row's time stays near 10 min.
+PLAN_TIMEOUT = 30.0
+SPOT_TIMEOUT = 10.0
 #: Random SPOT targets, the seed of their draw and the margin inside ±π/2 [rad].
 SPOT_TARGETS = 20
 SPOT_SEED = 0
@@ -287,7 +290,7 @@ def spot_targets(problem, count: int, seed: int = SPOT_SEED, margin: float = SPO
 
 
 def spot_figures(*, targets: int = SPOT_TARGETS, seed: int = SPOT_SEED,
-                 inverses=SPOT_INVERSES, timeout: float = PLAN_TIMEOUT, say=None) -> dict:
+                 inverses=SPOT_INVERSES, timeout: float = SPOT_TIMEOUT, say=None) -> dict:
     """Part 3 of the module docstring (each plan once: the counts are what is measured)."""
     say = say or (lambda text: None)
     problem, options, _ = cli_problem(["--model", "spot", "--constraints", "auto"])
@@ -295,7 +298,7 @@ def spot_figures(*, targets: int = SPOT_TARGETS, seed: int = SPOT_SEED,
     drawn, redraws = spot_targets(problem, targets, seed, clearance=clearance)
     cases = [("example", problem.y_d)] + [(f"random {k}", y) for k, y in enumerate(drawn)]
     out: dict = {"targets": len(drawn), "seed": seed, "redraws": redraws,
-                 "margin": SPOT_MARGIN, "per_inverse": {}}
+                 "margin": SPOT_MARGIN, "timeout": timeout, "per_inverse": {}}
     check = problem.constraints
     for inverse in inverses:
         rows, held, plain_left = [], 0, 0
@@ -318,7 +321,12 @@ def spot_figures(*, targets: int = SPOT_TARGETS, seed: int = SPOT_SEED,
             held += ok and label != "example"
             plain_left += bool(plain_violations) and label != "example"
         example = rows[0]
+        ends: dict[str, int] = {}
+        for row in rows[1:]:
+            end = "held" if row["held"] else row["status"]
+            ends[end] = ends.get(end, 0) + 1
         out["per_inverse"][inverse] = {
+            "random_ends": ends, "seconds": stats([r["seconds"] for r in rows]),
             "example_held": example["held"], "example_status": example["status"],
             "example_plain_violations": example["plain_violations"],
             "random_held": held, "random_plain_violating": plain_left, "cases": rows}
@@ -436,7 +444,7 @@ def time_constraints(*, repeats: int = REPEATS, spot_targets_count: int = SPOT_T
         row.pop("lam", None)
     say("bench: constraints: the sweep's cost with the collision pairs")
     cost = sweep_cost(problem, lam, repeats=max(repeats, 3))
-    spot = spot_figures(targets=spot_targets_count, timeout=timeout, say=say)
+    spot = spot_figures(targets=spot_targets_count, timeout=min(timeout, SPOT_TIMEOUT), say=say)
     src = src_figures(timeout=timeout, say=say)
     slowest = max(ssrms["per_inverse"].values(), key=lambda r: r["seconds"]["median"])
     out = {"seconds": slowest["seconds"], "ssrms": ssrms, "sweep_cost": cost, "spot": spot,
@@ -480,8 +488,12 @@ def format_constraints(c: dict) -> list[str]:
         lines.append(f"  SPOT {inverse}: example {'held' if r['example_held'] else 'NOT held'} "
                      f"({r['example_status']}; unconstrained plan's violations: {plain}); "
                      f"{r['random_held']}/{sp['targets']} random targets held (seed "
-                     f"{sp['seed']}, {sp['redraws']} redrawn), unconstrained plans leaving a "
-                     f"limit: {r['random_plain_violating']}/{sp['targets']}")
+                     f"{sp['seed']}, {sp['redraws']} redrawn; "
+                     + ", ".join(f"{k} {v}" for k, v in r["random_ends"].items())
+                     + f"), unconstrained plans leaving a limit: "
+                     f"{r['random_plain_violating']}/{sp['targets']}; constrained plan time "
+                     f"median {r['seconds']['median']:.2f} s, max {r['seconds']['max']:.1f} s "
+                     f"(timeout {sp['timeout']:g} s)")
     src = c["src"]
     lo, hi = src["joint_range_degrees"]
     for part, rows in (("table", src["table"]), ("--end-branch auto --objective length",
@@ -491,7 +503,8 @@ def format_constraints(c: dict) -> list[str]:
                                       if "max_abs_theta2_degrees" in r else "")
             + (" WOUND" if r.get("wound") else "") for inv, r in rows.items())
         lines.append(f"  SRC θ2 in [{lo:g}, {hi:g}]°, {part}: {cells}")
-    lines.append(f"  the row took {c['wall_seconds']:.0f} s")
+    lines.append(f"  the row took {c['wall_seconds']:.0f} s (constrained plans stopped after "
+                 f"{s['timeout']:g} s, SPOT's after {sp['timeout']:g} s)")
     if c["misses"]:
         lines.append("  MISSED: " + "; ".join(c["misses"]))
     else:
