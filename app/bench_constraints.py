@@ -73,10 +73,14 @@ class PlanTimeout(Exception):
 
 def cli_problem(argv: list[str]):
     """(problem, options, args) of ``gljmpa plan ARGV``, as the command builds them."""
-    from .arguments import options_from_args, problem_from_args
-    from .cli import build_parser
+    import argparse
 
-    args = build_parser().parse_args(["plan", *argv])
+    from . import plan_command
+    from .arguments import options_from_args, problem_from_args
+
+    parser = argparse.ArgumentParser(prog="gljmpa")  # the plan command's own parser (not
+    plan_command.add_parser(parser.add_subparsers())  # gljmpa.app.cli's: it imports bench)
+    args = parser.parse_args(["plan", *argv])
     args.inverse = args.inverse or list(TABLE_I)  # as gljmpa.app.cli.main does
     return problem_from_args(args), options_from_args(args), args
 
