@@ -30,7 +30,14 @@ import dataclasses
 
 import numpy as np
 
-from .constraints import CHECK_SAMPLES, MIN_SAMPLES, ConstraintValues, evaluate_constraints
+from .constraints import (
+    CHECK_SAMPLES,
+    KIND_NAMES,
+    MIN_SAMPLES,
+    ConstraintValues,
+    evaluate_constraints,
+    shortfall,
+)
 from .descent import Penalty, descend, with_descent
 from .history import ProgressCallback
 from .options import PlanOptions
@@ -85,17 +92,17 @@ def deepened(before: ConstraintValues, after: ConstraintValues) -> bool:
     its limit) in one go, which the null-space step (N), acting only where margins are small,
     cannot undo; the iteration then halves that step (at most MAX_RETREATS times)."""
     c = before.constraints
-    for kind, old, new in (("state", before.state, after.state),
-                           ("input", before.inputs, after.inputs),
-                           ("distance", before.distance, after.distance)):
-        if old.size and float(new.min()) < min(float(old.min()), 0.0) - 2.0 * c.safety(kind):
+    lowest = {kind: float(values.min()) for kind, values, _ in after.kinds()}
+    for kind, values, _ in before.kinds():
+        if lowest[kind] < min(float(values.min()), 0.0) - 2.0 * c.safety(kind):
             return True
     return False
 
 
-def fine_check(problem, lam: np.ndarray, options: PlanOptions) -> ConstraintValues:
-    """The constraints at CHECK_SAMPLES + 1 instants of the plan λ (no gradients)."""
-    sw = run_sweep(problem, None, lam, steps=CHECK_SAMPLES,
+def fine_check(problem, lam: np.ndarray, options: PlanOptions, steps: int = CHECK_SAMPLES
+               ) -> ConstraintValues:
+    """The constraints at ``steps`` + 1 instants of the plan λ (no gradients)."""
+    sw = run_sweep(problem, None, lam, steps=steps,
                    tableau=get_tableau(options.integrator), sensitivities=False, record=True)
     return evaluate_constraints(problem.constraints, problem, lam, sw.xs, None)
 
@@ -149,7 +156,7 @@ def _meet(problem, weights, result, options, values_at, steps, progress, started
     """Steps 1 and 2 of the module docstring from ``result``: (result, its values, detail,
     whether to go on)."""
     feasibility = dataclasses.replace(options, objective=None)
-    first = _values(problem, result.lam, steps, options)
+    first = fine_check(problem, result.lam, options, steps)
     if not first.tight():
         found, values = descend(problem, weights, result, feasibility, progress=progress,
                                 started=started, steps=steps,
@@ -199,23 +206,11 @@ def _deltas(c) -> list[float]:
     return out
 
 
-def _values(problem, lam, steps, options) -> ConstraintValues:
-    sw = run_sweep(problem, None, lam, steps=steps, tableau=get_tableau(options.integrator),
-                   sensitivities=False, record=True)
-    return evaluate_constraints(problem.constraints, problem, lam, sw.xs, None)
-
-
 def _cannot(values: ConstraintValues) -> str:
     """The verdict of a stalled descent: the row furthest below its margin."""
-    worst = values.worst()
-    kind, name, margin, t = worst
-    what = {"state": "joint range", "input": "rate limit", "distance": "clearance"}[kind]
-    c = values.constraints
-    amount = (f"{-margin:.3g} beyond it" if kind == "state" and margin < 0 else
-              f"{1 - margin:.3g} × the limit" if kind == "input" else
-              f"{margin + c.clearance:.3g} m against {c.clearance:g} m" if kind == "distance"
-              else f"{margin:.3g} inside it, short of the {c.safety(kind):g} margin")
-    return f"the {what} {name} cannot be met: {amount} at t = {t:.4g} s"
+    kind, name, margin, t = values.worst()
+    amount = shortfall(kind, margin, values.constraints, "it")
+    return f"the {KIND_NAMES[kind]} {name} cannot be met: {amount} at t = {t:.4g} s"
 
 
 def _verdict(result: PlanResult, fine: ConstraintValues, status: Status, detail: str

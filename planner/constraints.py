@@ -130,32 +130,35 @@ class ConstraintValues:
     def tight(self) -> bool:
         """Every margin ≥ its δ (the plan keeps its safety margin at every sample)."""
         c = self.constraints
-        return all(values.size == 0 or float(values.min()) >= c.safety(kind)
-                   for kind, values in self._kinds())
+        return all(float(values.min()) >= c.safety(kind) for kind, values, _ in self.kinds())
 
     def admissible(self) -> bool:
         """Every margin ≥ 0."""
-        return all(values.size == 0 or float(values.min()) >= 0.0 for _, values in self._kinds())
+        return all(float(values.min()) >= 0.0 for _, values, _ in self.kinds())
 
-    def _kinds(self):
-        return (("state", self.state), ("input", self.inputs), ("distance", self.distance))
+    def kinds(self):
+        """(kind, margins (K, rows), row names) of each kind that has rows."""
+        c = self.constraints
+        every = (("state", self.state, c.state_names), ("input", self.inputs, c.input_names),
+                 ("distance", self.distance, c.distance.names if c.distance else ()))
+        return [entry for entry in every if entry[1].size]
+
+    def _lowest(self, values: np.ndarray) -> tuple[int, int, float]:
+        """(sample, row, margin) of the smallest margin of one kind."""
+        k, row = np.unravel_index(int(np.argmin(values)), values.shape)
+        return int(k), int(row), float(values[k, row])
 
     def worst(self) -> tuple[str, str, float, float] | None:
         """(kind, row name, margin, time) of the row whose margin falls furthest below its δ,
         relative to ν; None without rows."""
         c = self.constraints
         best = None
-        for kind, values, names in (("state", self.state, c.state_names),
-                                    ("input", self.inputs, c.input_names),
-                                    ("distance", self.distance,
-                                     c.distance.names if c.distance else ())):
-            if values.size == 0:
-                continue
+        for kind, values, names in self.kinds():
             unit = c.distance_unit if kind == "distance" else 1.0
-            k, row = np.unravel_index(int(np.argmin(values)), values.shape)
-            score = (float(values[k, row]) - c.safety(kind)) / unit
+            k, row, margin = self._lowest(values)
+            score = (margin - c.safety(kind)) / unit
             if best is None or score < best[0]:
-                best = (score, kind, names[row], float(values[k, row]), float(self.t[k]))
+                best = (score, kind, names[row], margin, float(self.t[k]))
         return None if best is None else best[1:]
 
     def summary(self) -> dict:
@@ -171,22 +174,29 @@ class ConstraintValues:
 
     def violations(self) -> list[str]:
         """One line per kind whose margin is negative somewhere, naming the worst row."""
-        c = self.constraints
         out = []
-        for kind, values, names, what in (
-                ("state", self.state, c.state_names, "joint range"),
-                ("input", self.inputs, c.input_names, "rate limit"),
-                ("distance", self.distance, c.distance.names if c.distance else (),
-                 "clearance")):
-            if values.size == 0 or float(values.min()) >= 0.0:
+        for kind, values, names in self.kinds():
+            k, row, margin = self._lowest(values)
+            if margin >= 0.0:
                 continue
-            k, row = np.unravel_index(int(np.argmin(values)), values.shape)
-            margin = float(values[k, row])
-            amount = (f"{-margin:.3g} beyond the limit" if kind == "state" else
-                      f"{1.0 - margin:.3g} × the limit" if kind == "input" else
-                      f"{margin + c.clearance:.3g} m against {c.clearance:g} m")
-            out.append(f"{what} {names[row]}: {amount} at t = {self.t[k]:.4g} s")
+            amount = shortfall(kind, margin, self.constraints, "the limit")
+            out.append(f"{KIND_NAMES[kind]} {names[row]}: {amount} at t = {self.t[k]:.4g} s")
         return out
+
+
+#: What each kind of row limits, in the verdicts.
+KIND_NAMES = {"state": "joint range", "input": "rate limit", "distance": "clearance"}
+
+
+def shortfall(kind: str, margin: float, c: Constraints, limit: str) -> str:
+    """How a row of ``kind`` with ``margin`` stands against its limit (called ``limit``, e.g.
+    "the limit" or "it"), in a verdict's words."""
+    if kind == "state":
+        return (f"{-margin:.3g} beyond {limit}" if margin < 0 else
+                f"{margin:.3g} inside {limit}, short of the {c.safety(kind):g} margin")
+    if kind == "input":
+        return f"{1.0 - margin:.3g} × the limit"
+    return f"{margin + c.clearance:.3g} m against {c.clearance:g} m"
 
 
 def trapezoid_weights(K: int, T: float) -> np.ndarray:
