@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import math
 import sys
 from collections import Counter
 from dataclasses import dataclass
@@ -172,14 +171,6 @@ def plans_from_files(args: argparse.Namespace) -> list[PlanToReplay]:
     return plans
 
 
-def _joint_refs(robot, mj_model) -> dict:
-    """Every name an arm joint goes by in a limits table (its reference, its MuJoCo name)."""
-    refs = {str(ref): ref for ref in robot.arm_joints}
-    refs.update({mj_model.joint(ref).name: ref for ref in robot.arm_joints
-                 if mj_model.joint(ref).name})
-    return refs
-
-
 def robot_limits(args: argparse.Namespace, problem, options, constraints: dict | None):
     """(the replay's MuJoCo model of ``problem``'s robot, the limits its replay is audited
     against): the MJCF's (:func:`gljmpa.models.limits.limits_of`) with the plan file's
@@ -187,7 +178,7 @@ def robot_limits(args: argparse.Namespace, problem, options, constraints: dict |
     (ValueError naming a bad value, before any replay)."""
     from dataclasses import replace
 
-    from gljmpa.models.limits import limits_of, with_overrides
+    from gljmpa.models.limits import limits_of, stored_torques, with_overrides
     from gljmpa.validation.replay import robot_of
 
     from .arguments import example_value
@@ -205,23 +196,10 @@ def robot_limits(args: argparse.Namespace, problem, options, constraints: dict |
     if unknown:
         raise ValueError(f"the plan's constraints.limits has unknown key(s) "
                          f"{', '.join(unknown)}; known: {', '.join(known)}")
-    torque = table.get("torque") or {}
-    if not isinstance(torque, dict):
-        raise ValueError("the plan's constraints.limits torque must map joints to [lo, hi]")
+    torque = stored_torques(robot, mj_model, table.get("torque") or {})
     limits = with_overrides(limits, robot, mj_model, joint_range=table.get("joint_range"),
                             rate=table.get("rate") or None, clearance=table.get("clearance"))
-    refs, bounds = _joint_refs(robot, mj_model), dict(limits.torque)
-    for name, pair in torque.items():
-        if name not in refs:
-            raise ValueError(f"the plan's constraints.limits limits the torque of {name!r}, "
-                             f"not an arm joint of the robot")
-        numbers = isinstance(pair, list | tuple) and len(pair) == 2 and all(
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-            for v in pair)
-        if not (numbers and pair[0] < pair[1]):
-            raise ValueError(f"the plan's torque limit of joint {name!r} must be two finite "
-                             f"numbers lo < hi [N m], got {pair!r}")
-        bounds[refs[name]] = (float(pair[0]), float(pair[1]))
+    bounds = {**limits.torque, **torque}
     return mj_model, replace(limits, torque=bounds)
 
 

@@ -209,6 +209,30 @@ def _per_joint(value, robot, mj_model, what: str) -> dict:
     return out
 
 
+def stored_torques(robot, mj_model, table) -> dict:
+    """{joint: (lo, hi)} of a plan file's ``constraints.limits.torque`` table (joint name or
+    reference → [lo, hi] N m), each checked: a ValueError naming a joint that is not an arm
+    joint, or a range that is not two finite numbers lo < hi."""
+    if not isinstance(table, dict):
+        raise ValueError("the plan's constraints.limits torque must map joints to [lo, hi]")
+    refs = {str(ref): ref for ref in robot.arm_joints}  # every name a joint goes by
+    refs.update({mj_model.joint(ref).name: ref for ref in robot.arm_joints
+                 if mj_model.joint(ref).name})
+    bounds = {}
+    for name, pair in table.items():
+        if name not in refs:
+            raise ValueError(f"the plan's constraints.limits limits the torque of {name!r}, "
+                             f"not an arm joint of the robot")
+        numbers = isinstance(pair, list | tuple) and len(pair) == 2 and all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+            for v in pair)
+        if not (numbers and pair[0] < pair[1]):
+            raise ValueError(f"the plan's torque limit of joint {name!r} must be two finite "
+                             f"numbers lo < hi [N m], got {pair!r}")
+        bounds[refs[name]] = (float(pair[0]), float(pair[1]))
+    return bounds
+
+
 def state_bounds(robot, limits: RobotLimits) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(indices into x, lo, hi) of the joint ranges: arm joint j is x[o + j], o the base's
     orientation coordinates (1 planar, 4 spatial)."""

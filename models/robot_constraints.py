@@ -16,6 +16,7 @@ from .limits import (
     input_bounds,
     limits_of,
     state_bounds,
+    stored_torques,
     with_overrides,
 )
 
@@ -54,11 +55,7 @@ def limits_from_dict(problem, data: dict) -> RobotLimits:
                             joint_range={k: tuple(v) for k, v in
                                          data.get("joint_range", {}).items()},
                             rate=data.get("rate") or None, clearance=data.get("clearance"))
-    torque = {}
-    for k, v in (data.get("torque") or {}).items():
-        ref = next(r for r in robot.arm_joints if str(r) == k or mj_model.joint(r).name == k)
-        torque[ref] = (float(v[0]), float(v[1]))
-    return replace(limits, torque=torque)
+    return replace(limits, torque=stored_torques(robot, mj_model, data.get("torque") or {}))
 
 
 def constraints_of(problem, limits: RobotLimits | None) -> Constraints | None:
