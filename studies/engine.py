@@ -22,6 +22,7 @@ from __future__ import annotations
 import logging
 import os
 import time
+import traceback
 import uuid
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager, suppress
@@ -209,6 +210,23 @@ def _children_ignore_ctrl_c() -> Iterator[None]:
         signal.signal(signal.SIGINT, previous)
 
 
+class _SyncCancelRace(logging.Filter):
+    """Drops the one record distributed's ``utils.sync`` makes when Ctrl-C lands before its
+    future exists: its ``cancel`` callback, run by the event loop's thread, raises NameError
+    (``future`` not yet bound) and tornado logs it as an ERROR with a traceback, often before
+    :func:`_stop_quietly` has run. Every other record passes."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if not record.exc_info or not isinstance(record.exc_info[1], NameError):
+            return True
+        frames = traceback.extract_tb(record.exc_info[2])
+        return not (frames and frames[-1].name == "cancel"
+                    and "distributed" in frames[-1].filename)
+
+
+_SYNC_CANCEL_RACE = _SyncCancelRace()
+
+
 def _stop_quietly(client, cluster) -> None:
     """Stop the LocalCluster at once, on Ctrl-C or SIGTERM: its nanny processes killed (each
     worker exits with its nanny), then the client and the scheduler closed, with nothing
@@ -247,6 +265,7 @@ def _client(scheduler: str | None, workers: int | None, retries: int) -> Iterato
         interrupted = False
         try:
             client = Client(cluster, set_as_default=False)
+            logging.getLogger("tornado.application").addFilter(_SYNC_CANCEL_RACE)
             try:
                 yield client
             except BaseException as exc:

@@ -193,3 +193,29 @@ def test_an_interrupt_numba_chains_or_swallows_still_ends_the_run(monkeypatch, c
     err = capsys.readouterr().err
     assert code == 130
     assert err.strip() == LINES[signal.SIGINT]  # one line, no traceback
+
+
+def test_only_distributeds_sync_cancel_race_is_filtered():
+    """The filter drops the NameError distributed.utils.sync's cancel callback raises when the
+    interrupt comes before its future exists, and nothing else (another NameError, another
+    error in a callback named cancel elsewhere)."""
+    import logging
+    import sys
+
+    from gljmpa.studies.engine import _SYNC_CANCEL_RACE
+
+    def record_of(source: str, filename: str) -> logging.LogRecord:
+        namespace: dict = {}
+        exec(compile(source, filename, "exec"), namespace)
+        try:
+            namespace["cancel"]()
+        except Exception:  # noqa: BLE001 - the record carries it
+            info = sys.exc_info()
+        return logging.LogRecord("tornado.application", logging.ERROR, filename, 1,
+                                 "Exception in callback", None, info)
+
+    race = "def cancel():\n    if future is not None:\n        pass\n    future = 1\n"
+    assert not _SYNC_CANCEL_RACE.filter(record_of(race, "/x/distributed/utils.py"))
+    assert _SYNC_CANCEL_RACE.filter(record_of(race, "/x/elsewhere/utils.py"))
+    other = "def cancel():\n    raise ValueError('not the race')\n"
+    assert _SYNC_CANCEL_RACE.filter(record_of(other, "/x/distributed/utils.py"))
