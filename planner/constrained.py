@@ -27,6 +27,7 @@ plan is that of :func:`~gljmpa.planner.descent.with_descent`, bit for bit.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -80,6 +81,56 @@ def null_space_step(J: np.ndarray, W: np.ndarray, values: ConstraintValues) -> n
     mu = DAMPING * float(np.linalg.norm(A, 2)) ** 2
     z = -np.linalg.solve(A.T @ A + mu * np.eye(A.shape[1]), A.T @ r)
     return Linv_T @ (N @ z)
+
+
+#: Singular values of R̃ below this × the largest do not freeze a direction of the task.
+RANK_TOL = 1e-3
+
+
+def prioritized_step(J: np.ndarray, W: np.ndarray, main: np.ndarray, values: ConstraintValues,
+                     gamma: float) -> np.ndarray:
+    """One step of (13) with the rows short of their margin first and the task in their null
+    space, once the task-first steps (N) stall (:data:`SWITCH_HALVINGS`; docs/conventions.md
+    §16):
+
+        ξ_c = −γ R̃ᵀ (R̃ R̃ᵀ + μ I)⁻¹ r                                                   (N')
+        ξ = ξ_c + N z,  z = Aᵀ (A Aᵀ + μ' I)⁻¹ (J Δλ − J̃ ξ_c),  A = J̃ N,  step = L⁻ᵀ ξ
+
+    with W = L Lᵀ, J̃ = J L⁻ᵀ, R̃ = R L⁻ᵀ (r, R = ∂r/∂λ the residuals of V,
+    :func:`evaluate_constraints` with ``rows``), N the right singular vectors of R̃ past its
+    rank (singular values ≤ RANK_TOL × the largest), μ = DAMPING ‖R̃‖²₂, μ' = DAMPING ‖J̃‖²₂,
+    and Δλ = ``main`` the step of (13) (J Δλ = −γ e). The rows short of their margin are
+    restored by the factor 1 − γ, and the task reaches J Δλ = −γ e where their null space
+    allows. Without such rows the step is ``main`` itself."""
+    r, R = values.residual, values.residual_jacobian
+    if r is None or r.size == 0:
+        return main
+    L = np.linalg.cholesky(W)
+    Linv_T = np.linalg.inv(L).T  # L⁻ᵀ
+    Jt, Rt = J @ Linv_T, R @ Linv_T
+    _, sv, Vt = np.linalg.svd(Rt)
+    mu = DAMPING * float(sv[0]) ** 2
+    xi = -gamma * Rt.T @ np.linalg.solve(Rt @ Rt.T + mu * np.eye(r.size), r)
+    N = Vt[int(np.sum(sv > RANK_TOL * sv[0])):].T  # orthonormal basis of R̃'s null space
+    if N.shape[1]:
+        A = Jt @ N
+        nu = DAMPING * float(np.linalg.norm(Jt, 2)) ** 2
+        xi = xi + N @ (A.T @ np.linalg.solve(A @ A.T + nu * np.eye(A.shape[0]),
+                                             J @ main - Jt @ xi))
+    return Linv_T @ xi
+
+
+#: The task-first steps (N) give way to the constraints-first steps (N') when ‖e‖ has not
+#: halved in this many halving times of (13), ln 2 / γ iterations each.
+SWITCH_HALVINGS = 10
+#: The constraints-first iteration is ``blocked`` when ‖e‖ has not halved in this many.
+BLOCKED_HALVINGS = 1000
+
+
+def halving_window(halvings: int, gamma: float) -> int:
+    """Iterations of ``halvings`` halving times of (13), ln 2 / γ each (‖e‖ falls by about
+    the factor 1 − γ per iteration)."""
+    return math.ceil(halvings * math.log(2.0) / gamma)
 
 
 #: Halvings of one step of (13) when it carries the plan deeper past a limit (below).

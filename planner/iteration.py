@@ -13,8 +13,17 @@ import time
 import numpy as np
 
 from .compiled_iteration import compiles, plan_compiled
-from .constrained import MAX_RETREATS, deepened, null_space_step, with_constraints
-from .constraints import evaluate_constraints
+from .constrained import (
+    BLOCKED_HALVINGS,
+    MAX_RETREATS,
+    SWITCH_HALVINGS,
+    deepened,
+    halving_window,
+    null_space_step,
+    prioritized_step,
+    with_constraints,
+)
+from .constraints import KIND_NAMES, evaluate_constraints, shortfall
 from .glji import SingularStepError, glji_step
 from .grid import SweepGrid
 from .history import HistoryRecorder, ProgressCallback
@@ -83,6 +92,10 @@ def _plan_python(problem: PlanningProblem, weights: LagrangianWeights, options: 
     history = HistoryRecorder(progress)
     last, accuracy, iteration = None, math.inf, 0
     before, retreats = None, 0  # the constraints at the last accepted iterate; halvings since
+    # ‖e‖ at the last halving and its iteration; whether the constraints' rows come first (N')
+    mark_e, mark_it, rows_first = math.inf, 0, False
+    switch_after = halving_window(SWITCH_HALVINGS, options.gamma)
+    blocked_after = halving_window(BLOCKED_HALVINGS, options.gamma)
     while True:
         try:
             ev = grid.evaluate(lam, f"at iteration {iteration}")
@@ -118,15 +131,26 @@ def _plan_python(problem: PlanningProblem, weights: LagrangianWeights, options: 
             detail = (f"‖e‖ = {e_norm:.3g} {'<=' if converged else '>'} {options.tol:g} after "
                       f"{iteration} iterations")
             break
+        if constraints is not None:
+            if e_norm <= 0.5 * mark_e:
+                mark_e, mark_it = e_norm, iteration
+            elif rows_first and iteration - mark_it > blocked_after:
+                status, detail = Status.BLOCKED, _blocked(e_norm, iteration - mark_it, values)
+                break
+            elif not rows_first and iteration - mark_it > switch_after:
+                rows_first, mark_e, mark_it = True, e_norm, iteration
         try:
             step = glji_step(ev.J, ev.sweep.W, ev.e, options.gamma, options.singular_tol)
         except SingularStepError as exc:
             status, detail = Status.SINGULAR, f"at iteration {iteration}: {exc}"
             break
-        lam = lam + step.delta  # (13): λ ← λ − γ W⁻¹ Jᵀ M⁻¹ e
-        if constraints is not None:  # the constraints' task in the null space of J: (N)
-            lam = lam + options.gamma * null_space_step(ev.J, ev.sweep.W, values)
-        history.step(norm2(step.delta))
+        delta = step.delta  # (13): λ ← λ − γ W⁻¹ Jᵀ M⁻¹ e
+        if rows_first:  # the rows short of their margin first, the task in their null space
+            delta = prioritized_step(ev.J, ev.sweep.W, delta, values, options.gamma)  # (N')
+        elif constraints is not None:  # the constraints in the null space of the task: (N)
+            delta = delta + options.gamma * null_space_step(ev.J, ev.sweep.W, values)
+        lam = lam + delta
+        history.step(norm2(delta))
         grid.moved(history.step_norms[-1])
         iteration += 1
     if last is None:
@@ -136,3 +160,15 @@ def _plan_python(problem: PlanningProblem, weights: LagrangianWeights, options: 
         accuracy = math.inf  # measured at the last iterate by plan_result
     return plan_result(grid, history, last, status, detail, accuracy, options, method="euler",
                        started=started)
+
+
+def _blocked(e_norm: float, iterations: int, values) -> str:
+    """The detail of a constraints-first iteration whose ‖e‖ no longer falls."""
+    said = ""
+    worst = values.worst()
+    if worst is not None:
+        kind, name, margin, t = worst
+        said = (f"; the {KIND_NAMES[kind]} {name} holds it back "
+                f"({shortfall(kind, margin, values.constraints, 'the limit')} at t = {t:.4g} s)")
+    return (f"‖e‖ = {e_norm:.3g} has not halved in {iterations} iterations with the "
+            f"constraints first{said}: no admissible plan was reached from this start")

@@ -19,6 +19,7 @@ class Status(enum.Enum):
     STALLED = "stalled"
     OTHER_BRANCH = "other_branch"
     INFEASIBLE = "infeasible"
+    BLOCKED = "blocked"
 
 
 STATUS_MESSAGE = {
@@ -36,6 +37,8 @@ STATUS_MESSAGE = {
                          "ends in another",
     Status.INFEASIBLE: "infeasible: no plan on the solution set that the descent reached "
                        "meets the constraints; the plan kept violates the one named",
+    Status.BLOCKED: "blocked: with the constraints first, ‖e‖ stopped falling before tol; the "
+                    "constraint named holds the motion back from the target",
 }
 
 

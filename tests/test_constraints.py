@@ -251,3 +251,40 @@ def test_a_target_outside_the_joint_range_is_infeasible_naming_the_joint(tmp_pat
     assert result["status"] == "infeasible"
     assert "the joint range theta2 cannot be met" in result["message"]
     assert not result["constraints"]["admissible"]
+
+
+def test_the_constraints_first_step_restores_its_rows_and_keeps_the_task():
+    """(N') on random data, against its closed form: the short rows' residuals fall by the
+    factor 1 − γ and the output moves by (13)'s J Δλ = −γ e, each up to its Levenberg damping
+    (the bound μ/(σ_min² + μ) of a damped least-squares solve); without rows the step is
+    (13)'s own."""
+    from types import SimpleNamespace
+
+    from gljmpa.planner.constrained import DAMPING, prioritized_step
+    from gljmpa.planner.glji import glji_step
+
+    rng = np.random.default_rng(7)
+    s, m, q, gamma = 14, 3, 5, 0.5
+    J = rng.normal(size=(m, s))
+    B = rng.normal(size=(s, s))
+    W = B @ B.T + s * np.eye(s)
+    main = glji_step(J, W, rng.normal(size=m), gamma, 1e-12).delta
+    R, r = rng.normal(size=(q, s)), rng.uniform(0.1, 1.0, q)
+    none = SimpleNamespace(residual=np.zeros(0), residual_jacobian=np.zeros((0, s)))
+    assert prioritized_step(J, W, main, none, gamma) is main
+    step = prioritized_step(J, W, main, SimpleNamespace(residual=r, residual_jacobian=R),
+                            gamma)
+    Linv_T = np.linalg.inv(np.linalg.cholesky(W)).T
+    sv = np.linalg.svd(R @ Linv_T, compute_uv=False)
+    mu = DAMPING * sv[0] ** 2
+    assert np.linalg.norm(R @ step + gamma * r) <= gamma * np.linalg.norm(r) * mu / (
+        sv[-1] ** 2 + mu) * (1 + 1e-9)
+    # the task within the rows' null space (q + m ≤ s: it is reachable there)
+    N = np.linalg.svd(R @ Linv_T)[2][q:].T
+    A = J @ Linv_T @ N
+    sa = np.linalg.svd(A, compute_uv=False)
+    nu = DAMPING * np.linalg.norm(J @ Linv_T, 2) ** 2
+    restoring = step - Linv_T @ N @ (N.T @ np.linalg.cholesky(W).T @ step)  # ξ_c's part
+    wanted = J @ main - J @ restoring
+    assert np.linalg.norm(J @ step - J @ main) <= np.linalg.norm(wanted) * nu / (
+        sa[-1] ** 2 + nu) * (1 + 1e-9) + 1e-12
