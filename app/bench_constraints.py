@@ -9,10 +9,18 @@
    ``gljmpa simulate``).
 2. **Sweep cost**: one constrained evaluation (a sweep recording x and Z at its steps, then
    (P)'s rows with the collision pairs) against one plain sweep, SSRMS at N = 256 and 64.
-3. **SPOT** (``--model spot --constraints auto``: ±π/2, 30°/s, 1 cm): its example and
-   ``spot_targets`` random targets k(x) of end states x drawn inside the joint box (seeded):
-   how many GLJI_AB and JP plans converge with every constraint held on the fine check, and
-   how many of the unconstrained plans leave a limit.
+3. **SPOT** (``--model spot --constraints auto``: ±π/2, 30°/s, 1 cm): its example and two
+   sets of seeded random targets: how many GLJI_AB and JP plans (from the example's own λ0)
+   converge with every constraint held on the fine check, and how many of the unconstrained
+   plans leave a limit.
+
+   - *reachable* (issue 25's figure, :func:`reachable_targets`): y(T) of random motions in the
+     plan's basis that keep every constraint with its margin δ, so an admissible motion to
+     each target is known to exist;
+   - *box* (:func:`spot_targets`): k(x) of end states x with θ drawn inside the joint box and φ
+     the example's. Such a configuration is inside the limits, but a motion that reaches it
+     with that φ within them need not exist (φ(T) is the path's, not the end state's), so
+     these are reported beside, not counted against the figure.
 4. **SRC**: the paper's problem with ``--joint-range theta2=-170:170`` for the six Table I
    inverses, and with ``--end-branch auto --objective length`` (the CLI's own code): status,
    max |θ2| (≤ 170° to pass), and whether the wound elbow-down plan (θ2(T) ≈ 8.40 rad) is
@@ -293,19 +301,47 @@ def spot_targets(problem, count: int, seed: int = SPOT_SEED, margin: float = SPO
     return targets, redraws
 
 
+def reachable_targets(problem, options, count: int, seed: int = SPOT_SEED
+                      ) -> tuple[list[np.ndarray], int]:
+    """``count`` targets y(T) of motions that keep every constraint with its margin δ on the
+    fine grid (:meth:`ConstraintValues.tight`): λ = c λ̂, λ̂ ~ N(0, I) by
+    ``numpy.random.default_rng(seed)``, scaled so that max |u| is a uniform fraction in
+    [0.2, 0.9] of the smallest rate limit; a motion that breaks a margin is drawn again.
+    Returns (targets, redraws)."""
+    rng = np.random.default_rng(seed)
+    c = problem.constraints
+    m, size = problem.system.m, problem.basis.size
+    basis = problem.basis.evaluate(np.linspace(0.0, problem.T, CHECK_SAMPLES + 1))
+    rate = float(np.min(c.input_limit))
+    targets, redraws = [], 0
+    while len(targets) < count:
+        direction = rng.normal(size=m * size)
+        peak = float(np.abs(basis @ direction.reshape(m, size).T).max())
+        lam = direction * rng.uniform(0.2, 0.9) * rate / peak
+        xs = fine_states(problem, lam, options)
+        if not evaluate_constraints(c, problem, lam, xs, None).tight():
+            redraws += 1
+            continue
+        targets.append(np.asarray(problem.system.k(xs[-1]), dtype=float))
+    return targets, redraws
+
+
 def spot_figures(*, targets: int = SPOT_TARGETS, seed: int = SPOT_SEED,
                  inverses=SPOT_INVERSES, timeout: float = SPOT_TIMEOUT, say=None) -> dict:
     """Part 3 of the module docstring (each plan once: the counts are what is measured)."""
     say = say or (lambda text: None)
     problem, options, _ = cli_problem(["--model", "spot", "--constraints", "auto"])
     clearance = problem.constraints.clearance
-    drawn, redraws = spot_targets(problem, targets, seed, clearance=clearance)
-    cases = [("example", problem.y_d)] + [(f"random {k}", y) for k, y in enumerate(drawn)]
+    drawn, redraws = reachable_targets(problem, options, targets, seed)
+    box, box_redraws = spot_targets(problem, targets, seed, clearance=clearance)
+    cases = ([("example", problem.y_d)] + [(f"random {k}", y) for k, y in enumerate(drawn)]
+             + [(f"box {k}", y) for k, y in enumerate(box)])
     out: dict = {"targets": len(drawn), "seed": seed, "redraws": redraws,
+                 "box_targets": len(box), "box_redraws": box_redraws,
                  "margin": SPOT_MARGIN, "timeout": timeout, "per_inverse": {}}
     check = problem.constraints
     for inverse in inverses:
-        rows, held, plain_left = [], 0, 0
+        rows = []
         say(f"bench: constraints: SPOT {inverse}, {len(cases)} targets")
         for label, y in cases:
             prob = dataclasses.replace(problem, y_d=np.asarray(y, dtype=float))
@@ -322,18 +358,20 @@ def spot_figures(*, targets: int = SPOT_TARGETS, seed: int = SPOT_SEED,
                    "plain_violations": plain_violations}
             row.update({"status": "timeout"} if result is None else _summary(result))
             rows.append(row)
-            held += ok and label != "example"
-            plain_left += bool(plain_violations) and label != "example"
         example = rows[0]
-        ends: dict[str, int] = {}
-        for row in rows[1:]:
-            end = "held" if row["held"] else row["status"]
-            ends[end] = ends.get(end, 0) + 1
-        out["per_inverse"][inverse] = {
-            "random_ends": ends, "seconds": stats([r["seconds"] for r in rows]),
-            "example_held": example["held"], "example_status": example["status"],
-            "example_plain_violations": example["plain_violations"],
-            "random_held": held, "random_plain_violating": plain_left, "cases": rows}
+        entry = {"seconds": stats([r["seconds"] for r in rows]),
+                 "example_held": example["held"], "example_status": example["status"],
+                 "example_plain_violations": example["plain_violations"], "cases": rows}
+        for key, prefix in (("random", "random "), ("box", "box ")):
+            part = [r for r in rows if r["target"].startswith(prefix)]
+            ends: dict[str, int] = {}
+            for row in part:
+                end = "held" if row["held"] else row["status"]
+                ends[end] = ends.get(end, 0) + 1
+            entry.update({f"{key}_ends": ends, f"{key}_held": sum(r["held"] for r in part),
+                          f"{key}_plain_violating": sum(bool(r["plain_violations"])
+                                                        for r in part)})
+        out["per_inverse"][inverse] = entry
     return out
 
 
@@ -418,8 +456,8 @@ def _misses(out: dict) -> list[str]:
             misses.append(f"SPOT {inverse}: the example ends {row['example_status']}, not "
                           "converged with every constraint held")
         if row["random_held"] < needed:
-            misses.append(f"SPOT {inverse}: {row['random_held']}/{spot['targets']} random "
-                          f"targets held (target ≥ {needed})")
+            misses.append(f"SPOT {inverse}: {row['random_held']}/{spot['targets']} reachable "
+                          f"random targets held (target ≥ {needed})")
     src = out["src"]
     for part, rows in (("", src["table"]), (" --end-branch auto", src["end_branch"])):
         for inverse, row in rows.items():
@@ -491,11 +529,16 @@ def format_constraints(c: dict) -> list[str]:
         plain = "; ".join(r["example_plain_violations"]) or "none"
         lines.append(f"  SPOT {inverse}: example {'held' if r['example_held'] else 'NOT held'} "
                      f"({r['example_status']}; unconstrained plan's violations: {plain}); "
-                     f"{r['random_held']}/{sp['targets']} random targets held (seed "
+                     f"{r['random_held']}/{sp['targets']} reachable random targets held (seed "
                      f"{sp['seed']}, {sp['redraws']} redrawn; "
                      + ", ".join(f"{k} {v}" for k, v in r["random_ends"].items())
                      + f"), unconstrained plans leaving a limit: "
-                     f"{r['random_plain_violating']}/{sp['targets']}; constrained plan time "
+                     f"{r['random_plain_violating']}/{sp['targets']}; box end states with "
+                     f"the example's φ (not counted: reachability unknown): "
+                     f"{r['box_held']}/{sp['box_targets']} held ("
+                     + ", ".join(f"{k} {v}" for k, v in r["box_ends"].items())
+                     + f"), unconstrained leaving a limit {r['box_plain_violating']}/"
+                     f"{sp['box_targets']}; constrained plan time "
                      f"median {r['seconds']['median']:.2f} s, max {r['seconds']['max']:.1f} s "
                      f"(timeout {sp['timeout']:g} s)")
     src = c["src"]

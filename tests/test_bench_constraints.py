@@ -49,20 +49,50 @@ def test_the_random_targets_are_outputs_of_states_inside_the_joint_box():
     np.testing.assert_array_equal(targets[0], problem.system.k(x))
 
 
+def test_the_reachable_targets_are_ends_of_motions_that_keep_every_limit():
+    """Each target is y(T) of a drawn motion that, checked apart from the planner's constraint
+    code (MuJoCo's distance on 2001 instants, the joint box, |u| on the same instants), keeps
+    every limit: an admissible motion to it exists."""
+    problem, options, _ = bc.cli_problem(["--model", "spot", "--constraints", "auto"])
+    c = problem.constraints
+    targets, redraws = bc.reachable_targets(problem, options, 2, seed=0)
+    again, _ = bc.reachable_targets(problem, options, 2, seed=0)
+    assert all(np.array_equal(a, b) for a, b in zip(targets, again, strict=True))  # seeded
+    rng = np.random.default_rng(0)  # the draw, repeated: the first motion accepted
+    m, size = problem.system.m, problem.basis.size
+    t = np.linspace(0.0, problem.T, 2001)
+    basis = problem.basis.evaluate(t)
+    rate = float(np.min(c.input_limit))
+    for _ in range(redraws + 1):  # the first target is one of the first redraws + 1 draws
+        d = rng.normal(size=m * size)
+        lam = d * rng.uniform(0.2, 0.9) * rate / np.abs(basis @ d.reshape(m, size).T).max()
+        xs = bc.fine_states(problem, lam, options)
+        if np.allclose(problem.system.k(xs[-1]), targets[0], rtol=0, atol=0):
+            break
+    else:
+        pytest.fail("no drawn motion ends at the first target")
+    u = basis @ lam.reshape(m, size).T
+    assert np.abs(u).max() <= 0.9 * rate * (1 + 1e-12)
+    assert np.all(np.abs(xs[:, 1:]) < math.pi / 2)
+    assert bc.trajectory_clearance(problem, xs)["min_clearance"] >= c.clearance
+
+
 def test_spot_rows_report_held_plans_and_the_unconstrained_violations(spot):
     assert spot["targets"] == 2 and spot["seed"] == 0
     for inverse in bc.SPOT_INVERSES:
         row = spot["per_inverse"][inverse]
-        assert [c["target"] for c in row["cases"]] == ["example", "random 0", "random 1"]
+        assert [c["target"] for c in row["cases"]] == ["example", "random 0", "random 1",
+                                                       "box 0", "box 1"]
         for case in row["cases"]:
             if case["status"] == "converged":  # a converged constrained plan held them
                 assert case["admissible"] and not case["violations"]
                 assert case["held"] == (case["error"] <= bc.CONVERGED_TOL)
             else:
                 assert not case["held"]
-        assert row["random_held"] == sum(c["held"] for c in row["cases"][1:])
-        assert row["random_plain_violating"] == sum(bool(c["plain_violations"])
-                                                    for c in row["cases"][1:])
+        for key, cases in (("random", row["cases"][1:3]), ("box", row["cases"][3:])):
+            assert row[f"{key}_held"] == sum(c["held"] for c in cases)
+            assert row[f"{key}_plain_violating"] == sum(bool(c["plain_violations"])
+                                                        for c in cases)
         # the example's unconstrained plans leave θ1's range (spot_robot.example.toml)
         assert any("theta1" in v for v in row["example_plain_violations"])
 
@@ -76,7 +106,7 @@ def test_a_missed_figure_is_said_in_words_and_the_json_is_strict(spot):
            "src": {"table": {}, "end_branch": {}}}
     misses = bc._misses(out)
     assert any("sweep cost at N = 64: 4.00x" in m for m in misses)
-    assert any("SPOT GLJI_AB: 0/2 random targets held" in m for m in misses)
+    assert any("SPOT GLJI_AB: 0/2 reachable random targets held" in m for m in misses)
     assert any("SPOT JP: the example ends" in m for m in misses)
     text = strict_json.dumps(spot, default=str)
     assert json.loads(text)["targets"] == 2
