@@ -100,14 +100,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _checked_constraints(problem, result, plan_options) -> dict | None:
-    """The optimizer does not impose the problem's constraints: each branch's best is checked
-    against them on the planner's fine grid (None without constraints), so that a comparison
+    """The optimizer imposes the problem's constraints at its sweep's samples; each branch's
+    best is shown on the planner's fine grid (None without constraints), so that a comparison
     with GLJMPA's admissible plans says what it compares."""
-    if problem.constraints is None:
+    if problem.constraints is None or problem.constraints.empty:
         return None
     from gljmpa.planner.constrained import fine_check
 
-    out = {"imposed": False, "branches": {}}
+    out = {"imposed": True, "branches": {}}
     for optimum in result.branches:
         values = fine_check(problem, optimum.lam, plan_options)
         out["branches"][optimum.branch] = {**values.summary(), "admissible": values.admissible(),
@@ -118,11 +118,14 @@ def _checked_constraints(problem, result, plan_options) -> dict | None:
 def _constraint_lines(checked: dict | None) -> list[str]:
     if checked is None:
         return []
-    lines = ["the optimizer does not impose the constraints (joint ranges, rates, clearance); "
-             "its best plans checked against them:"]
+    lines = ["the optimizer imposes the constraints (joint ranges, rates, clearance) at its "
+             "sweep's samples; its best plans on the fine grid:"]
     for branch, c in checked["branches"].items():
+        figures = ", ".join(f"{k} {v:.4g}" for k, v in c.items()
+                            if k in ("joint_margin", "max_rate_ratio", "min_clearance")
+                            and v is not None)
         lines.append(f"  {branch}: " + ("all met" if c["admissible"] else
-                                        "; ".join(c["violations"])))
+                                        "; ".join(c["violations"])) + f" ({figures})")
     return lines
 
 

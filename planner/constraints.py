@@ -206,6 +206,47 @@ def trapezoid_weights(K: int, T: float) -> np.ndarray:
     return w
 
 
+def margins(constraints: Constraints, problem, lam: np.ndarray, xs: np.ndarray,
+            Zs: np.ndarray | None, *, active: float | None = None
+            ) -> list[tuple[str, np.ndarray, np.ndarray | None]]:
+    """(kind, μ (K, rows), ∂μ/∂λ (K, rows, s) or None without ``Zs``) of each kind of row at
+    the K samples xs (K, n) of a sweep at λ on [0, T] (uniform, both ends included). A
+    distance's gradient is computed below ``active`` only (zero above; default: every pair
+    within the band D + DISTANCE_BAND ν, and every pair without ``Zs``)."""
+    c = constraints
+    K, T, s = xs.shape[0], problem.T, lam.size
+    out = []
+    # state bounds: μ = min(x − lo, hi − x), ∂μ/∂λ = ±Z[i]
+    if len(c.state_index):
+        x = xs[:, c.state_index]
+        below, above = x - c.state_lo, c.state_hi - x
+        dmu = None
+        if Zs is not None:
+            sign = np.where(below <= above, 1.0, -1.0)  # ∂μ/∂x_i
+            dmu = sign[:, :, None] * Zs[:, c.state_index, :]
+        out.append(("state", np.minimum(below, above), dmu))
+    # input bounds: μ = 1 − |u_j|/r_j, u = P λ, ∂μ/∂λ = −sign(u_j) P_b(t)/r_j in block j
+    if len(c.input_index):
+        basis, m = problem.basis, problem.system.m
+        phi = basis.evaluate(np.linspace(0.0, T, K))  # (K, nb)
+        u = (phi @ np.asarray(lam, float).reshape(m, basis.size).T)[:, c.input_index]
+        dmu = None
+        if Zs is not None:
+            dmu = np.zeros((K, len(c.input_index), m, basis.size))
+            for row, j in enumerate(c.input_index):
+                dmu[:, row, j, :] = -(np.sign(u[:, row]) / c.input_limit[row])[:, None] * phi
+            dmu = dmu.reshape(K, len(c.input_index), s)
+        out.append(("input", 1.0 - np.abs(u) / c.input_limit, dmu))
+    # distances: μ = d − D, ∂μ/∂λ = (∂d/∂x) Z from the robot's geometry (D)
+    if c.distance is not None:
+        # with gradients only the pairs near the clearance matter; without (a check), every
+        # distance is computed, so the smallest reported is the true one
+        band = c.clearance + DISTANCE_BAND * c.distance_unit if Zs is not None else FAR
+        d, dd, _ = c.distance.distances(xs, Zs, band, active)
+        out.append(("distance", d - c.clearance, dd))
+    return out
+
+
 def evaluate_constraints(constraints: Constraints, problem, lam: np.ndarray, xs: np.ndarray,
                          Zs: np.ndarray | None, *, rows: bool = False) -> ConstraintValues:
     """The margins, V and (with ``Zs``) ∂V/∂λ of (P) at the K samples xs (K, n) of a sweep at
@@ -213,77 +254,46 @@ def evaluate_constraints(constraints: Constraints, problem, lam: np.ndarray, xs:
     r = √w_k max(0, 2δ − μ)/ν, V = Σ r², and their Jacobian ∂r/∂λ (for a Gauss–Newton step)."""
     c = constraints
     K, T = xs.shape[0], problem.T
-    t = np.linspace(0.0, T, K)
     w = trapezoid_weights(K, T) / T
     s = lam.size
     gradient = np.zeros(s) if Zs is not None else None
     penalty = 0.0
     res, jac = [], []  # V's residual rows and their Jacobians (``rows``)
-    # state bounds: μ = min(x − lo, hi − x), ∂μ/∂λ = ±Z[i]
-    if len(c.state_index):
-        x = xs[:, c.state_index]
-        below, above = x - c.state_lo, c.state_hi - x
-        state = np.minimum(below, above)
-        short = np.maximum(0.0, 2.0 * c.safety("state") - state)
+    found = {"state": np.zeros((K, 0)), "input": np.zeros((K, 0)),
+             "distance": np.zeros((K, 0))}
+    # gradients only where a row is short of its aim (the rest add nothing to ∂V/∂λ)
+    active = c.clearance + 2.0 * c.safety("distance")
+    for kind, mu, dmu in margins(c, problem, lam, xs, Zs, active=active):
+        found[kind] = mu
+        unit = c.distance_unit if kind == "distance" else 1.0
+        short = np.maximum(0.0, 2.0 * c.safety(kind) - mu) / unit
         penalty += float(w @ np.sum(short**2, axis=1))
-        if gradient is not None and np.any(short > 0):
-            sign = np.where(below <= above, 1.0, -1.0)  # ∂μ/∂x_i
-            coef = -2.0 * w[:, None] * short * sign  # (K, a)
-            gradient += np.einsum("ka,kas->s", coef, Zs[:, c.state_index, :])
-            if rows:
-                k, a = np.nonzero(short > 0)
-                res.append(np.sqrt(w[k]) * short[k, a])
-                jac.append(-(np.sqrt(w[k]) * sign[k, a])[:, None] * Zs[k, c.state_index[a], :])
-    else:
-        state = np.zeros((K, 0))
-    # input bounds: μ = 1 − |u_j|/r_j, u = P λ, ∂μ/∂λ = −sign(u_j) P_b(t)/r_j in block j
-    if len(c.input_index):
-        basis = problem.basis
-        m = problem.system.m
-        phi = basis.evaluate(t)  # (K, nb)
-        u = phi @ np.asarray(lam, float).reshape(m, basis.size).T  # (K, m)
-        ratio = np.abs(u[:, c.input_index]) / c.input_limit
-        inputs = 1.0 - ratio
-        short = np.maximum(0.0, 2.0 * c.safety("input") - inputs)
-        penalty += float(w @ np.sum(short**2, axis=1))
-        if gradient is not None and np.any(short > 0):
-            coef = 2.0 * w[:, None] * short * np.sign(u[:, c.input_index]) / c.input_limit
-            grad_blocks = gradient.reshape(m, basis.size)
-            for row, j in enumerate(c.input_index):
-                grad_blocks[j] += coef[:, row] @ phi
-            if rows:
-                k, b = np.nonzero(short > 0)
-                res.append(np.sqrt(w[k]) * short[k, b])
-                block = np.zeros((k.size, m, basis.size))
-                scale = np.sqrt(w[k]) * np.sign(u[k, c.input_index[b]]) / c.input_limit[b]
-                block[np.arange(k.size), c.input_index[b], :] = scale[:, None] * phi[k]
-                jac.append(block.reshape(k.size, -1))
-    else:
-        inputs = np.zeros((K, 0))
-    # distances: μ = d − D, ∂μ/∂λ = (∂d/∂x) Z from the robot's geometry
-    if c.distance is not None:
-        unit = c.distance_unit
-        # with gradients only the pairs near the clearance matter; without (a check), every
-        # distance is computed, so the smallest reported is the true one
-        band = c.clearance + DISTANCE_BAND * unit if Zs is not None else FAR
-        # gradients only where a row is short of its aim (the rest add nothing to ∂V/∂λ)
-        d, dd, _ = c.distance.distances(xs, Zs, band,
-                                        c.clearance + 2.0 * c.safety("distance"))
-        distance = d - c.clearance
-        short = np.maximum(0.0, 2.0 * c.safety("distance") - distance) / unit
-        penalty += float(w @ np.sum(short**2, axis=1))
-        if gradient is not None and dd is not None and np.any(short > 0):
-            gradient += np.einsum("kp,kps->s", -2.0 * w[:, None] * short / unit, dd)
-            if rows:
-                k, q = np.nonzero(short > 0)
-                res.append(np.sqrt(w[k]) * short[k, q])
-                jac.append(-(np.sqrt(w[k]) / unit)[:, None] * dd[k, q, :])
-    else:
-        distance = np.zeros((K, 0))
+        if dmu is None or not np.any(short > 0):
+            continue
+        gradient += np.einsum("kp,kps->s", -2.0 * w[:, None] * short / unit, dmu)
+        if rows:
+            k, q = np.nonzero(short > 0)
+            res.append(np.sqrt(w[k]) * short[k, q])
+            jac.append(-(np.sqrt(w[k]) / unit)[:, None] * dmu[k, q, :])
     residual = residual_jacobian = None
     if rows and gradient is not None:
         residual = np.concatenate(res) if res else np.zeros(0)
         residual_jacobian = np.concatenate(jac) if jac else np.zeros((0, s))
-    return ConstraintValues(t=t, state=state, inputs=inputs, distance=distance,
+    return ConstraintValues(t=np.linspace(0.0, T, K), state=found["state"],
+                            inputs=found["input"], distance=found["distance"],
                             penalty=penalty, gradient=gradient, constraints=c,
                             residual=residual, residual_jacobian=residual_jacobian)
+
+
+def margin_rows(constraints: Constraints, problem, lam: np.ndarray, xs: np.ndarray,
+                Zs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every row at every sample as an inequality g(λ) ≥ 0 for an optimizer: g = (μ − δ)/ν,
+    each row's margin kept at its δ (as an accepted plan keeps it), and ∂g/∂λ (rows, s).
+    A pair beyond the distance band gives the band's constant value and a zero gradient."""
+    c = constraints
+    values, grads = [], []
+    for kind, mu, dmu in margins(c, problem, lam, xs, Zs):
+        unit = c.distance_unit if kind == "distance" else 1.0
+        values.append(((mu - c.safety(kind)) / unit).ravel())
+        grads.append((dmu / unit).reshape(-1, lam.size))
+    return np.concatenate(values), np.concatenate(grads)

@@ -288,3 +288,29 @@ def test_the_constraints_first_step_restores_its_rows_and_keeps_the_task():
     wanted = J @ main - J @ restoring
     assert np.linalg.norm(J @ step - J @ main) <= np.linalg.norm(wanted) * nu / (
         sa[-1] ** 2 + nu) * (1 + 1e-9) + 1e-12
+
+
+def test_the_optimizer_imposes_the_joint_range(tmp_path, capsys):
+    """`gljmpa optimal --joint-range theta2=-170:170` on the paper's problem: the shortest plan
+    from λ0 without the range folds θ2 to 3.2 rad (past 170° = 2.967 rad); with it, the kept
+    optimum stays inside, checked on the states of a fresh 2000-step sweep, and still reaches
+    the target."""
+    from gljmpa.app.bench_constraints import cli_problem, fine_states
+    from gljmpa.planner.optimal import OptimalOptions, optimize
+
+    limit = math.radians(170.0)
+    free, options, _ = cli_problem(["--constraints", "none"])
+    unlimited = optimize(free, "length", OptimalOptions()).branches[0]
+    assert np.abs(fine_states(free, unlimited.lam, options)[:, 2]).max() > limit + 0.1
+    code, text, _ = run_cli(["optimal", "--joint-range", "theta2=-170:170", "--json",
+                             "--quiet", "--random-starts", "0", "--no-plans", "--lifts", "0"], capsys)
+    assert code == 0
+    data = json.loads(text)
+    assert data["constraints"]["imposed"]
+    best = data["branches"][0]
+    lam = np.asarray(best["lambda"], dtype=float)
+    limited, _, _ = cli_problem(["--joint-range", "theta2=-170:170"])
+    xs = fine_states(limited, lam, options)
+    assert np.abs(xs[:, 2]).max() <= limit
+    e = limited.system.k(xs[-1]) - limited.y_d
+    assert np.linalg.norm(e) <= OptimalOptions().constraint_tol * 10

@@ -15,7 +15,11 @@ with one of the objectives
 by SLSQP (default) or trust-constr, with exact gradients: ∂ℓ_ε/∂λ and ∂K/∂λ come from the
 sweep (:func:`~gljmpa.planner.sweep.run_sweep`, derivatives of the discrete sweep), ∂E/∂λ = 2 G λ,
 and the constraint Jacobian is ∂e/∂λ = C(x(T)) Z(T) (eq. (5)). One sweep per point serves the
-objective, the constraint and both gradients.
+objective, the constraint and both gradients. With the problem's inequality constraints
+(``problem.constraints``: joint ranges, rates, clearance) every row's margin at every sample of
+that sweep is also kept at its δ, g(λ) ≥ 0 (:mod:`gljmpa.planner.optimal.objective`), and a
+converged start is checked on the planner's fine grid: the shortest *admissible* plan, the same
+set GLJMPA's constrained plans are accepted on.
 
 Notation (shapes)::
 

@@ -2,6 +2,11 @@
 sweep: J as :mod:`gljmpa.planner.objectives` defines it, and
 
     e(λ) = k(x_λ(T)) − y_d                     ∂e/∂λ = C(x(T)) Z(T), eq. (5)
+
+With the problem's inequality constraints (``problem.constraints``: joint ranges, rates,
+clearance) also g(λ) ≥ 0, every row's margin at every sample of the same sweep kept at its δ
+(:func:`gljmpa.planner.constraints.margin_rows`), with ∂g/∂λ exact through the recorded Z(t_k);
+the sweep then has at least :data:`~gljmpa.planner.constraints.MIN_SAMPLES` steps.
 """
 
 from __future__ import annotations
@@ -11,6 +16,7 @@ import math
 
 import numpy as np
 
+from ..constraints import MIN_SAMPLES, margin_rows
 from ..objectives import check_objective, gram_matrix, objective_and_gradient
 from ..problem import PlanningProblem
 from ..sweep import SweepResult, run_sweep
@@ -32,6 +38,8 @@ class ObjectivePoint:
     constraint : (r,) array    e = k(x(T)) − y_d
     jacobian : (r, s) array    ∂e/∂λ = C(x(T)) Z(T)
     sweep : SweepResult
+    inequality : (q,) array or None         g(λ) ≥ 0 (module docstring); None without
+    inequality_jacobian : (q, s) array or None   ∂g/∂λ
     """
 
     value: float
@@ -39,6 +47,8 @@ class ObjectivePoint:
     constraint: np.ndarray
     jacobian: np.ndarray
     sweep: SweepResult
+    inequality: np.ndarray | None = None
+    inequality_jacobian: np.ndarray | None = None
 
 
 class ObjectiveFunctions:
@@ -62,13 +72,19 @@ class ObjectiveFunctions:
         self.problem, self.objective = problem, objective
         self.steps, self.tableau, self.smoothing = int(steps), tableau, float(smoothing)
         self.gram = gram_matrix(problem)
+        c = problem.constraints
+        self.limits = c if c is not None and not c.empty else None  # g(λ) ≥ 0, or none
+        if self.limits is not None:
+            self.steps = max(self.steps, MIN_SAMPLES)
         self.sweeps = 0
         self._cache: dict[bytes, ObjectivePoint] = {}
 
     def sweep(self, lam: np.ndarray, steps: int | None = None) -> SweepResult:
         """One sweep at λ (``steps`` defaults to N); raises NonFiniteSweepError."""
+        keep = self.limits is not None
         sw = run_sweep(self.problem, None, lam, steps=steps or self.steps,
-                       tableau=self.tableau, smoothing=self.smoothing, gradients=True)
+                       tableau=self.tableau, smoothing=self.smoothing, gradients=True,
+                       record=keep, record_sensitivities=keep)
         self.sweeps += 1
         # a finite sum means every term is finite (NaN and ±inf propagate); a sum of finite
         # terms that overflows counts as non-finite too
@@ -95,8 +111,11 @@ class ObjectiveFunctions:
         jac = system.C(sw.x_T) @ sw.Z_T  # ∂e/∂λ = C(x(T)) Z(T), eq. (5)
         if not math.isfinite(e.sum() + jac.sum()):
             raise NonFiniteSweepError(f"non-finite output at λ = {lam.tolist()}")
+        g = dg = None
+        if self.limits is not None:
+            g, dg = margin_rows(self.limits, self.problem, lam, sw.xs, sw.Zs)
         ev = ObjectivePoint(value=float(value), gradient=gradient, constraint=e, jacobian=jac,
-                        sweep=sw)
+                            sweep=sw, inequality=g, inequality_jacobian=dg)
         if len(self._cache) >= 2:
             self._cache.pop(next(iter(self._cache)))
         self._cache[key] = ev
@@ -114,5 +133,11 @@ class ObjectiveFunctions:
 
     def jacobian(self, lam: np.ndarray) -> np.ndarray:
         return self.evaluate(lam).jacobian.copy()
+
+    def inequality(self, lam: np.ndarray) -> np.ndarray:
+        return self.evaluate(lam).inequality.copy()
+
+    def inequality_jacobian(self, lam: np.ndarray) -> np.ndarray:
+        return self.evaluate(lam).inequality_jacobian.copy()
 
 

@@ -19,7 +19,8 @@ class StartStatus(enum.Enum):
 START_MESSAGE = {
     StartStatus.CONVERGED: "converged: optimiser success and ‖e‖ <= constraint_tol",
     StartStatus.NOT_CONVERGED: "the optimiser did not report success",
-    StartStatus.INFEASIBLE: "the optimiser stopped with ‖e‖ > constraint_tol",
+    StartStatus.INFEASIBLE: "the optimiser stopped with ‖e‖ > constraint_tol, or with the "
+                            "problem's limits broken between the samples",
     StartStatus.NON_FINITE: "a sweep was not finite",
     StartStatus.INACCURATE: "the sweep's step count could not be verified accurate at the end",
 }

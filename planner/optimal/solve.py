@@ -11,6 +11,7 @@ from collections.abc import Callable, Mapping, Sequence
 import numpy as np
 from scipy.optimize import BFGS, NonlinearConstraint, minimize
 
+from ..constrained import fine_check
 from ..objectives import lambda0_sweep, length_smoothing
 from ..problem import PlanningProblem
 from ..steps import (
@@ -196,6 +197,7 @@ def _solve_start(problem, objective, label, lam, options, tableau, smoothing, sc
     for refinement in range(MAX_REFINEMENTS + 1):
         fns = ObjectiveFunctions(problem, objective, steps=steps, tableau=tableau,
                                  smoothing=smoothing)
+        steps = fns.steps  # at least the constraints' samples when there are any
         try:
             res = _minimize(fns, current, options, scale)
             iterations += int(res.get("nit", 0))
@@ -232,6 +234,12 @@ def _solve_start(problem, objective, label, lam, options, tableau, smoothing, sc
         return outcome(StartStatus.INFEASIBLE,
                        f"‖e‖ = {violation:.3g} > {options.constraint_tol:g}", current, fns,
                        fine, estimate)
+    if fns.limits is not None:  # the constraints between the samples: the planner's check
+        fine_values = fine_check(problem, current, options)
+        if not fine_values.admissible():
+            return outcome(StartStatus.INFEASIBLE, "the constraints on the fine grid: "
+                           + "; ".join(fine_values.violations()), current, fns, fine,
+                           estimate)
     branch = "all" if branch_of is None else str(branch_of(reported["x_T"].copy()))
     return outcome(StartStatus.CONVERGED, f"‖e‖ = {violation:.3g}, {iterations} iterations, "
                    f"N = {steps}", current, fns, fine, estimate, branch)
@@ -246,16 +254,24 @@ def _minimize(fns: ObjectiveFunctions, lam: np.ndarray, options: OptimalOptions,
     def jac(x):
         return fns.gradient(x) / scale
 
+    limited = fns.limits is not None  # the problem's inequality constraints g(λ) ≥ 0
     if options.optimizer == "SLSQP":
-        constraint = {"type": "eq", "fun": fns.constraint, "jac": fns.jacobian}
-        return minimize(fun, lam, jac=jac, method="SLSQP", constraints=[constraint],
+        constraints = [{"type": "eq", "fun": fns.constraint, "jac": fns.jacobian}]
+        if limited:
+            constraints.append({"type": "ineq", "fun": fns.inequality,
+                                "jac": fns.inequality_jacobian})
+        return minimize(fun, lam, jac=jac, method="SLSQP", constraints=constraints,
                         options={"maxiter": options.max_iter, "ftol": options.ftol})
-    constraint = NonlinearConstraint(fns.constraint, 0.0, 0.0, jac=fns.jacobian, hess=BFGS())
+    constraints = [NonlinearConstraint(fns.constraint, 0.0, 0.0, jac=fns.jacobian,
+                                       hess=BFGS())]
+    if limited:
+        constraints.append(NonlinearConstraint(fns.inequality, 0.0, np.inf,
+                                               jac=fns.inequality_jacobian, hess=BFGS()))
     with warnings.catch_warnings():
         # BFGS of a linear constraint sees no curvature, which is harmless
         warnings.filterwarnings("ignore", message="delta_grad == 0.0", category=UserWarning)
         return minimize(fun, lam, jac=jac, hess=BFGS(), method="trust-constr",
-                        constraints=[constraint],
+                        constraints=constraints,
                         options={"maxiter": options.max_iter, "gtol": options.ftol,
                                  "xtol": 1e-14, "verbose": 0})
 
