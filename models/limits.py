@@ -5,7 +5,9 @@ MuJoCo parses; gljmpa reads the compiled model (docs/conventions.md §16):
 * joint range: ``jnt_range`` of every arm hinge with ``jnt_limited`` [rad];
 * torque: an actuator on an arm joint bounds its torque by ``gear`` × its force range
   (``actuator_forcerange`` when ``forcelimited``), else × its control range times the gain of a
-  motor (``ctrlrange`` when ``ctrllimited``, force = gain · ctrl) [N m];
+  motor (``ctrlrange`` when ``ctrllimited``, force = gain · ctrl) [N m]; a joint's own
+  ``actuatorfrcrange`` (``jnt_actfrcrange`` when ``jnt_actfrclimited``: MuJoCo clamps the sum
+  of the actuators' forces on it there) bounds it too, the tighter bound of each side kept;
 * collision pairs: the geom pairs MuJoCo's own collision filter would test
   (:func:`collision_pairs`);
 * rate [rad/s] and clearance [m]: the MJCF has no field for them; the robot's example
@@ -81,9 +83,19 @@ def limits_of(robot, mj_model) -> RobotLimits:
             continue
         gear = float(mj_model.actuator_gear[a, 0])
         lo, hi = sorted((gear * bounds[0], gear * bounds[1]))
-        old = torque.get(ref)  # two actuators on one joint: the tighter bound of each side
-        torque[ref] = (lo, hi) if old is None else (max(lo, old[0]), min(hi, old[1]))
+        _tighten(torque, ref, lo, hi)  # two actuators on one joint: the tighter bounds
+    for ref in arm:  # the joint's own clamp of its actuators' total force
+        jid = int(mj_model.joint(ref).id)
+        if bool(mj_model.jnt_actfrclimited[jid]):
+            _tighten(torque, ref, float(mj_model.jnt_actfrcrange[jid, 0]),
+                     float(mj_model.jnt_actfrcrange[jid, 1]))
     return RobotLimits(joint_range=joint_range, torque=torque, pairs=collision_pairs(mj_model))
+
+
+def _tighten(torque: dict, ref, lo: float, hi: float) -> None:
+    """torque[ref] ∩ [lo, hi] (or [lo, hi] for a joint without a bound yet)."""
+    old = torque.get(ref)
+    torque[ref] = (lo, hi) if old is None else (max(lo, old[0]), min(hi, old[1]))
 
 
 def _force_bounds(mj_model, a: int) -> tuple[float, float] | None:

@@ -269,6 +269,25 @@ def test_a_force_limited_actuator_saturates_and_is_named(mode):
     assert audit_constraints(model, robot, free, limits)["max_torque_ratio"] > 10
 
 
+def test_a_joints_actuatorfrcrange_bounds_its_torque_as_mujoco_clamps_it():
+    """A joint's ``actuatorfrcrange`` caps its actuators' total force; with a looser actuator
+    forcerange the joint's cap is the torque limit. Expected: MuJoCo's own qfrc_actuator for a
+    control far beyond both, on each side."""
+    import mujoco
+
+    robot = make_robot(joint_range='actuatorfrcrange="-0.003 0.005"',
+                       actuators='<actuator><motor name="m1" joint="q1" '
+                                 'forcerange="-1 1"/></actuator>')
+    model = compiled(robot)
+    assert limits_of(robot, model).torque == {"q1": (-0.003, 0.005)}
+    data = mujoco.MjData(model)
+    dof = int(model.jnt_dofadr[model.joint("q1").id])
+    for ctrl, side in ((100.0, 1), (-100.0, 0)):
+        data.ctrl[:] = ctrl
+        mujoco.mj_forward(model, data)
+        assert data.qfrc_actuator[dof] == limits_of(robot, model).torque["q1"][side]
+
+
 def test_the_srcs_replays_are_the_same_with_constraints_on_or_off():
     problem = models.paper_problem(T=2.0)
     lam = np.random.default_rng(5).normal(scale=0.15, size=problem.s)
