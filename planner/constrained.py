@@ -39,7 +39,7 @@ from .constraints import (
     evaluate_constraints,
     shortfall,
 )
-from .descent import Penalty, descend, with_descent
+from .descent import Penalty, descend_penalized, with_descent
 from .history import ProgressCallback
 from .options import PlanOptions
 from .result import STATUS_MESSAGE, PlanResult, Status
@@ -209,9 +209,9 @@ def _meet(problem, weights, result, options, values_at, steps, progress, started
     feasibility = dataclasses.replace(options, objective=None)
     first = fine_check(problem, result.lam, options, steps)
     if not first.tight():
-        found, values = descend(problem, weights, result, feasibility, progress=progress,
-                                started=started, steps=steps,
-                                penalty=Penalty(values_at, 1.0, done=ConstraintValues.tight))
+        found, values = descend_penalized(problem, weights, result, feasibility,
+                                          Penalty(values_at, 1.0, done=ConstraintValues.tight),
+                                          progress=progress, started=started, steps=steps)
         if not values.tight():
             fine = fine_check(problem, found.lam, options)
             return _verdict(found, fine, Status.INFEASIBLE, _cannot(values)), values, "", False
@@ -225,9 +225,9 @@ def _meet(problem, weights, result, options, values_at, steps, progress, started
     objective = problem_objective_value(result)
     rho = max(abs(objective), 1e-12) / min(_deltas(problem.constraints)) ** 2
     for round_ in range(PENALTY_ROUNDS):
-        candidate, cvalues = descend(problem, weights, result, options, progress=progress,
-                                     started=started, steps=steps,
-                                     penalty=Penalty(values_at, rho))
+        candidate, cvalues = descend_penalized(problem, weights, result, options,
+                                               Penalty(values_at, rho), progress=progress,
+                                               started=started, steps=steps)
         if cvalues.tight() and candidate.descent is not None:
             return candidate, cvalues, detail + f"; the {options.objective} with the penalty " \
                 f"(ρ = {rho:.3g}, round {round_ + 1})", True

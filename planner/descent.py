@@ -225,13 +225,28 @@ def with_descent(problem, weights: LagrangianWeights, plain: PlanResult, options
 
 def descend(problem, weights: LagrangianWeights, plain: PlanResult, options: PlanOptions, *,
             progress: ProgressCallback | None, started: float,
-            penalty: Penalty | None = None, steps: int | None = None,
             history: HistoryRecorder | None = None) -> PlanResult:
-    """Minimise ``options.objective`` (None: nothing but the penalty), plus ρ V with a
-    ``penalty``, on the solution set from the converged ``plain`` plan (module docstring);
-    returns the plan with its objective, projected gradient and :class:`DescentInfo`, the
-    history going on from ``plain``'s (or ``history``). With a penalty the sweeps record their
-    samples, with at least ``steps`` steps, and ``penalty.done`` may end the descent."""
+    """Minimise ``options.objective`` on the solution set from the converged ``plain`` plan
+    (module docstring); returns the plan with its objective, projected gradient and
+    :class:`DescentInfo`, the history going on from ``plain``'s (or ``history``)."""
+    return _descend(problem, weights, plain, options, progress=progress, started=started,
+                    penalty=None, steps=None, history=history)[0]
+
+
+def descend_penalized(problem, weights: LagrangianWeights, plain: PlanResult,
+                      options: PlanOptions, penalty: Penalty, *,
+                      progress: ProgressCallback | None, started: float, steps: int):
+    """:func:`descend` of ``options.objective`` (None: nothing but the penalty) plus ρ V of
+    ``penalty``; the sweeps record their samples, with at least ``steps`` steps, and
+    ``penalty.done`` may end the descent. Returns (the plan, the constraints' values there)."""
+    return _descend(problem, weights, plain, options, progress=progress, started=started,
+                    penalty=penalty, steps=steps, history=None)
+
+
+def _descend(problem, weights, plain, options, *, progress, started, penalty, steps,
+             history):
+    """The descent of :func:`descend` and :func:`descend_penalized`: (plan, the last
+    constraints' values, None without a penalty)."""
     objective = options.objective
     if objective == "length":
         smoothing = (options.smoothing if options.smoothing is not None else
@@ -313,7 +328,7 @@ def descend(problem, weights: LagrangianWeights, plain: PlanResult, options: Pla
     result = plan_result(grid, history, here.ev, status, message_detail, accuracy, options,
                          method=plain.method, started=started, flow=plain.flow, descent=info,
                          projected=here.projected.norm)
-    return result if penalty is None else (result, here.constraints)
+    return result, here.constraints
 
 
 def _default_smoothing(problem, options: PlanOptions) -> float:
