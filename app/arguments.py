@@ -180,7 +180,8 @@ def positive_or_zero(value: str) -> float:
 
 def constrained(args: argparse.Namespace, problem):
     """``problem`` with the constraints the options ask for (``--constraints auto``): the
-    robot's declared limits, its example's ``[limits]``, then the command line's; ValueError
+    robot's declared limits, its example's ``[limits]``, then the command line's
+    (:func:`gljmpa.models.robot_constraints.constrained_problem`, as a study's cases); ValueError
     naming a bad value, before any planning."""
     mode = getattr(args, "constraints", "none")
     given = any(getattr(args, k, None) is not None for k in
@@ -190,9 +191,7 @@ def constrained(args: argparse.Namespace, problem):
             raise ValueError("--joint-range, --rate-limit and --clearance need "
                              "--constraints auto")
         return problem
-    import dataclasses
-
-    from gljmpa.models.robot_constraints import constraints_of, robot_limits
+    from gljmpa.models.robot_constraints import constrained_problem
 
     if problem.system.model is None:
         raise ValueError("--constraints auto needs a robot (the SRC or --model)")
@@ -203,17 +202,11 @@ def constrained(args: argparse.Namespace, problem):
     rate = rates.pop(None, None)
     if rate is not None and rates:
         raise ValueError("give --rate-limit either once for every joint or per joint by name")
-    limits = robot_limits(problem, mode=mode, joint_range=ranges or None,
-                          rate=rate if rate is not None else (rates or None),
-                          clearance=args.clearance,
-                          example=example_value(args, "limits") if getattr(
-                              args, "model", None) else None)
-    constraints = constraints_of(problem, limits)
-    if constraints is None:
-        return problem
-    constraints = dataclasses.replace(constraints, source={"mode": mode,
-                                                           "limits": limits.to_dict()})
-    return dataclasses.replace(problem, constraints=constraints)
+    return constrained_problem(problem, mode, joint_range=ranges or None,
+                               rate=rate if rate is not None else (rates or None),
+                               clearance=args.clearance,
+                               example=example_value(args, "limits") if getattr(
+                                   args, "model", None) else None)
 
 
 def add_descent_arguments(parser: argparse.ArgumentParser) -> None:

@@ -42,6 +42,35 @@ def robot_limits(problem, *, mode: str = "auto", joint_range=None, rate=None, to
                           torque=torque, clearance=clearance)
 
 
+def constrained_problem(problem, mode: str = "auto", *, joint_range=None, rate=None,
+                        clearance=None, example: dict | None = None):
+    """``problem`` with the constraints ``mode`` asks for, as ``gljmpa plan --constraints``
+    builds them (and a study's case): "auto" imposes the robot's declared limits, then the
+    example's ``[limits]`` table (``example``), then the arguments (:func:`robot_limits`);
+    "none" returns ``problem``. A robot that declares no limits (the SRC), without arguments,
+    keeps its problem as it is (and MuJoCo is not loaded for it); so do limits that impose
+    nothing. ValueError naming a bad value or a start outside the limits, before planning."""
+    import dataclasses
+
+    if mode not in CONSTRAINT_MODES:
+        raise ValueError(f"unknown constraints mode {mode!r}; choose one of "
+                         f"{', '.join(CONSTRAINT_MODES)}")
+    if mode == "none":
+        return problem
+    robot = problem.system.model
+    given = any(value is not None for value in (joint_range, rate, clearance))
+    if robot is None or not (given or robot.declares_limits):
+        return problem  # nothing to read
+    limits = robot_limits(problem, mode=mode, joint_range=joint_range, rate=rate,
+                          clearance=clearance, example=example)
+    constraints = constraints_of(problem, limits)
+    if constraints is None:
+        return problem
+    constraints = dataclasses.replace(constraints, source={"mode": mode,
+                                                           "limits": limits.to_dict()})
+    return dataclasses.replace(problem, constraints=constraints)
+
+
 def limits_from_dict(problem, data: dict) -> RobotLimits:
     """The :class:`RobotLimits` of a plan file (``RobotLimits.to_dict``), checked against the
     problem's robot as a user's values are."""
