@@ -39,8 +39,10 @@ import numpy as np
 
 from gljmpa.models.end_branch import end_branch_starts
 from gljmpa.models.mjcf_example import example_lambda0
+from gljmpa.models.names import CONSTRAINT_MODES
 from gljmpa.models.paper import paper_lambda0, paper_problem
 from gljmpa.models.robot import model_from_dict
+from gljmpa.models.robot_constraints import constrained_problem
 from gljmpa.models.src_ik import BRANCHES, ik_solutions
 from gljmpa.models.src_params import SRCParameters
 from gljmpa.planner.basis import FourierBasis
@@ -113,6 +115,11 @@ class Case:
                                worker rebuilds it without the study's files
     objective : str or None    the null-space descent's objective (None: the plain plan; then
                                not in the key, so plain cases keep the keys they had)
+    constraints : str          ``"auto"`` (the robot's limits imposed, as ``gljmpa plan``) or
+                               ``"none"``; an MJCF robot's "auto" is in the problem key with
+                               ``limits`` ("none" is not: its cases keep the keys they had);
+                               the SRC declares no limits, so it is not in its key
+    limits : dict or None      with "auto", the MJCF robot's example's ``[limits]`` table
     """
 
     index: int
@@ -140,6 +147,8 @@ class Case:
     robot: dict | None = None  # in the key by its text's digest (problem_parameters)
     robot_digest: str = ""  # that digest, when the expansion computed it once for all cases
     objective: str | None = None
+    constraints: str = CONSTRAINT_MODES[0]
+    limits: dict | None = None
 
     def __hash__(self) -> int:  # the weighting dict is unhashable; the key stands for it all
         return hash(self.key)
@@ -160,14 +169,18 @@ class Case:
         if self.robot is None:
             return {"model": self.model, "target": list(self.target), "x0": list(self.x0),
                     "a3": self.a3, "T": self.T, "harmonics": self.harmonics}
+        constrained = ({"constraints": self.constraints, "limits": self.limits or {}}
+                       if self.constraints != "none" else {})
         return {"model": self.model, "robot": self.robot_digest or _digest(self.robot),
                 "target": list(self.target),
                 "x0": list(self.x0), "momentum": list(self.momentum), "T": self.T,
-                "harmonics": self.harmonics}
+                "harmonics": self.harmonics, **constrained}
 
     def problem(self) -> PlanningProblem:
         """The planning problem (the paper's SRC problem, or the MJCF robot's, with this case's
-        values).
+        values), with the constraints :attr:`constraints` asks for, built as ``gljmpa plan``
+        builds them (:func:`gljmpa.models.robot_constraints.constrained_problem`; the SRC's
+        problem has none).
 
         Its ``lambda0`` is the paper's (the robot example's); pass :meth:`lambda0` to the
         planner.
@@ -182,13 +195,16 @@ class Case:
         if self.robot is not None:
             robot = model_from_dict({**self.robot, "momentum": list(self.momentum)})
             basis = FourierBasis(T=self.T, harmonics=self.harmonics)
-            return robot.problem(x0=self.x0, y_d=self.target, T=self.T,
-                                 harmonics=self.harmonics,
-                                 lambda0=example_lambda0(robot.system.m, basis),
-                                 name=f"{robot.name}: case {self.index}",
-                                 max_coefficients=self.max_coefficients)
-        return paper_problem(a3=self.a3, T=self.T, x0=self.x0, y_d=self.target,
-                             harmonics=self.harmonics, max_coefficients=self.max_coefficients)
+            problem = robot.problem(x0=self.x0, y_d=self.target, T=self.T,
+                                    harmonics=self.harmonics,
+                                    lambda0=example_lambda0(robot.system.m, basis),
+                                    name=f"{robot.name}: case {self.index}",
+                                    max_coefficients=self.max_coefficients)
+        else:
+            problem = paper_problem(a3=self.a3, T=self.T, x0=self.x0, y_d=self.target,
+                                    harmonics=self.harmonics,
+                                    max_coefficients=self.max_coefficients)
+        return constrained_problem(problem, self.constraints, example=self.limits)
 
     def weights(self) -> LagrangianWeights:
         """The weighting, rebuilt from its spec."""
@@ -241,7 +257,7 @@ class Case:
             "weighting": _canonical(self.weighting), "method": self.method,
             "gamma": self.gamma, "tol": self.tol, "max_iter": self.max_iter,
             "max_steps": self.max_steps, "objective": self.objective or "none",
-            "guess": self.guess, "rejected": self.rejected,
+            "guess": self.guess, "rejected": self.rejected, "constraints": self.constraints,
         }
 
 
@@ -380,6 +396,8 @@ def expand_cases(spec: StudySpec) -> list[Case]:
                                     guess_scale=(float(spec.initial_guess.scale) if random
                                                  else None),
                                     rejected=rejected, objective=objective,
+                                    constraints=spec.problem.constraints,
+                                    limits=spec.problem.limits,
                                     max_coefficients=spec.problem.max_coefficients)
                                 if problem_key is None:
                                     problem_key = _digest(case.problem_parameters())

@@ -30,6 +30,11 @@ def settings(spec: StudySpec) -> dict:
     """The study's settings as JSON data: every table of the file, as parsed."""
     data = dataclasses.asdict(spec)
     data.pop("source", None)
+    problem = data["problem"]
+    if problem["robot"] is None or problem["constraints"] == "none":
+        # the SRC declares no limits, and "none" imposes none: the study is the one that an
+        # earlier gljmpa, without the key, recorded (its folder resumes)
+        del problem["constraints"], problem["limits"]
     return json.loads(json.dumps(data))
 
 

@@ -25,6 +25,10 @@ must not be empty nor repeat a value (repeats would be the same case twice)::
     # momentum = [[0.02]]      # an MJCF robot's momenta instead (planar: [a3]; spatial: L,
                                # 3 numbers); default: its example's
     T = [20.0]                 # horizons [s], > 0 (an MJCF robot's default: its example's)
+    constraints = "auto"       # "auto", as `gljmpa plan`: impose the robot's limits (its
+                               # MJCF's joint ranges, its example's [limits]: rate,
+                               # clearance; the SRC declares none, its plans unchanged);
+                               # "none": the unconstrained plans
 
     [targets]                  # required (an MJCF robot's: its output y's size; grid and
                                # random for planar robots only)
@@ -85,6 +89,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+from gljmpa.models.names import CONSTRAINT_MODES
 from gljmpa.models.paper_values import A3, HARMONICS, X0
 from gljmpa.models.paper_values import T as PAPER_T
 from gljmpa.planner.checks import check_compile, check_sweep
@@ -125,7 +130,7 @@ STUDY_OBJECTIVES = ("none", *OBJECTIVES)
 TABLE_KEYS = {
     "study": ("name", "seed", "max_cases"),
     "problem": ("model", "ee_site", "harmonics", "max_coefficients", "x0", "a3", "momentum",
-                "T"),
+                "T", "constraints"),
     "targets": ("kind", "x", "y", "phi", "count", "phi_range", "points"),
     "weightings": ("named", "random", "families"),
     "method": ("kind", "gamma", "tol", "max_iter", "max_steps", "objective"),
@@ -186,6 +191,8 @@ class ProblemAxes:
     T: tuple[float, ...] = (PAPER_T,)  # horizons [s], > 0
     momentum: tuple[tuple[float, ...], ...] = ()  # an MJCF robot's momenta, each (1,) or (3,)
     robot: dict | None = None  # an MJCF robot's description (MJCFRobot.to_dict), read once
+    constraints: str = CONSTRAINT_MODES[0]  # "auto": the robot's limits imposed; "none"
+    limits: dict | None = None  # with "auto", an MJCF robot's example's [limits] table
 
     @property
     def momenta(self) -> int:
@@ -486,6 +493,8 @@ def _problem(rd: _Reader) -> ProblemAxes:
         raise rd.fail("ee_site in [problem] is an MJCF robot's (the SRC's is fixed)", "problem",
                       "ee_site")
     ee_site = rd.string(tab["ee_site"], "problem", "ee_site") if "ee_site" in tab else None
+    constraints = rd.string(tab.get("constraints", default.constraints), "problem",
+                            "constraints", CONSTRAINT_MODES)
     robot, example = (None, {}) if model == SRC else _robot(rd, model, ee_site)
     harmonics = rd.integer(tab.get("harmonics", default.harmonics), "problem", "harmonics", 0)
     limit = rd.integer(tab.get("max_coefficients", MAX_COEFFICIENTS), "problem",
@@ -513,7 +522,7 @@ def _problem(rd: _Reader) -> ProblemAxes:
               if "x0" in tab else default.x0)
         a3 = rd.numbers(tab["a3"], "problem", "a3") if "a3" in tab else default.a3
         return ProblemAxes(model=model, harmonics=harmonics, max_coefficients=limit, x0=x0,
-                           a3=a3, T=T)
+                           a3=a3, T=T, constraints=constraints)
     from gljmpa.models.mjcf_example import example_state
 
     if "a3" in tab:
@@ -528,8 +537,30 @@ def _problem(rd: _Reader) -> ProblemAxes:
                 if "momentum" in tab else (tuple(robot.momentum),))
     if "T" not in tab and "horizon" in example:
         T = (float(example["horizon"]),)
+    limits = dict(example.get("limits") or {}) if constraints == "auto" else None
+    if limits is not None:
+        _check_limits(rd, robot, example, x0, limits, "x0" in tab)
     return ProblemAxes(model=model, harmonics=harmonics, max_coefficients=limit, x0=x0,
-                       a3=(), T=T, momentum=momentum, robot=robot.to_dict())
+                       a3=(), T=T, momentum=momentum, robot=robot.to_dict(),
+                       constraints=constraints, limits=limits)
+
+
+def _check_limits(rd: _Reader, robot, example: dict, x0s, limits: dict, x0_given: bool
+                  ) -> None:
+    """The robot's limits (``constraints = "auto"``) read as a case will read them, and every
+    x0 inside them (a start outside cannot give an admissible plan): a one-line error at
+    ``x0`` (or ``constraints``) before any planning."""
+    from gljmpa.models.robot_constraints import constrained_problem
+
+    target = example.get("target") or [0.0] * robot.system.r
+    for x0 in x0s:
+        try:
+            problem = robot.problem(x0=x0, y_d=target, T=1.0, harmonics=0)
+            constrained_problem(problem, "auto", example=limits)
+        except ValueError as exc:
+            key = "x0" if str(exc).startswith(("x0", "at x0")) and x0_given else "constraints"
+            raise rd.fail(f"[problem] constraints = \"auto\": {exc} (constraints = \"none\" "
+                          "plans without the robot's limits)", "problem", key) from None
 
 
 def _robot_system(problem: ProblemAxes):

@@ -35,7 +35,14 @@ from .fingerprint import check_folder
 from .spec import StudySpec
 from .table import Journal, write_table
 from .table import cell_number as _number
-from .tasks import OPTIMAL_COLUMNS, PLAN_COLUMNS, OptimalTask, run_optimal_task, run_plan_case
+from .tasks import (
+    CONSTRAINT_COLUMNS,
+    OPTIMAL_COLUMNS,
+    PLAN_COLUMNS,
+    OptimalTask,
+    run_optimal_task,
+    run_plan_case,
+)
 
 #: Plan results a GLJMPA solution must have to seed the optimizer.
 CONVERGED = "converged"
@@ -122,11 +129,16 @@ def final_rows(cases: list[Case], plans: Mapping[str, Mapping],
     return rows
 
 
+#: The plan columns of journals written before the constraint figures (tasks.CONSTRAINT_COLUMNS)
+#: were added: such a journal resumes, its rows' new cells empty (they had no constraints: the
+#: SRC's, or an MJCF robot's unconstrained plans, keyed as constraints = "none" cases are).
+EARLIER_PLAN_COLUMNS = tuple(c for c in PLAN_COLUMNS if c not in CONSTRAINT_COLUMNS)
+
 TABLE_COLUMNS = (
     "key", "index", "problem_key", "model", "target_phi", "target_x", "target_y", "target",
     "x0", "a3", "momentum", "T", "harmonics", "weighting_name", "weighting", "method", "gamma",
-    "tol", "max_iter", "max_steps", "objective", "guess", "rejected", "status", "error",
-    *PLAN_COLUMNS,
+    "tol", "max_iter", "max_steps", "objective", "guess", "rejected", "constraints", "status",
+    "error", *PLAN_COLUMNS,
     "opt_length", "opt_branch", "opt_same_branch_length", "length_over_opt",
     "length_over_same_branch_opt",
 )
@@ -167,7 +179,8 @@ def run_study(spec: StudySpec, out: str | Path, *, scheduler: str | None = None,
     cases = expand_cases(spec)
     engine = {"scheduler": scheduler, "workers": workers, "in_process": in_process,
               "progress": progress, "worker_timeout": worker_timeout}
-    plan_journal = Journal(out / "cases.journal.csv", journal_columns(PLAN_COLUMNS))
+    plan_journal = Journal(out / "cases.journal.csv", journal_columns(PLAN_COLUMNS),
+                           earlier=(journal_columns(EARLIER_PLAN_COLUMNS),))
     plans_report = run_tasks([(c.key, c) for c in cases], run_plan_case, journal=plan_journal,
                              label="plans", **engine)
     plans = plan_journal.done()

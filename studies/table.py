@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from gljmpa.planner import strict_json
-from gljmpa.planner.atomic import atomic_write
+from gljmpa.planner.atomic import atomic_write, commit, temporary_name
 from gljmpa.planner.input_file import LIMITS, InputFileError, check_regular, read_input
 
 __all__ = ["Journal", "JournalError", "format_value", "format_row", "write_table", "read_table",
@@ -146,7 +146,8 @@ def _records(data: bytes) -> list[tuple[list[str], int]]:
 class _Scan:
     """What is in a journal file: its header, its complete rows, the length worth keeping."""
 
-    def __init__(self, data: bytes, path: Path, columns: tuple[str, ...]):
+    def __init__(self, data: bytes, path: Path, columns: tuple[str, ...],
+                 earlier: tuple[tuple[str, ...], ...] = ()):
         records = _records(data)
         self.header: tuple[str, ...] | None = None
         self.rows: list[dict[str, str]] = []
@@ -154,19 +155,21 @@ class _Scan:
         if records:
             (header, self.keep), body = records[0], records[1:]
             self.header = tuple(header)
-            if self.header != columns:
+            if self.header != columns and self.header not in earlier:
                 raise JournalError(
                     f"journal {str(path)!r} has columns {list(self.header)}, but this run "
                     f"writes columns {list(columns)}: use another journal file (or move this "
                     f"one away) rather than mix the two")
+            read = self.header  # an earlier header's rows: the columns it lacks empty
+            blank = {name: "" for name in columns}
             for number, (cells, end) in enumerate(body, start=2):
-                if len(cells) != len(columns):
+                if len(cells) != len(read):
                     if number == len(records):  # the last record, cut short: drop it
                         break
                     raise JournalError(
                         f"journal {str(path)!r} is corrupt: record {number} has {len(cells)} "
-                        f"fields, expected {len(columns)} ({list(columns)})")
-                self.rows.append(dict(zip(columns, cells, strict=True)))
+                        f"fields, expected {len(read)} ({list(read)})")
+                self.rows.append({**blank, **dict(zip(read, cells, strict=True))})
                 self.keep = end
         #: bytes after the last good record: a record cut short by a crash
         self.truncated = len(data) > self.keep
@@ -183,6 +186,10 @@ class Journal:
         The columns, fixed and ordered. An existing file must have exactly this header.
     key : str
         The column holding each row's task key (default ``"key"``); must be in ``columns``.
+    earlier : sequence of sequences of str
+        Headers of journals written by an earlier gljmpa, whose columns are all among
+        ``columns``: their rows are read with the columns they lack empty, and :meth:`open`
+        rewrites such a file under ``columns`` (atomically, every row kept) before appending.
 
     Notes
     -----
@@ -196,11 +203,17 @@ class Journal:
     A key journaled twice (possible only if someone appends by hand) keeps its last row.
     """
 
-    def __init__(self, path: str | os.PathLike, columns: Sequence[str], *, key: str = "key"):
+    def __init__(self, path: str | os.PathLike, columns: Sequence[str], *, key: str = "key",
+                 earlier: Sequence[Sequence[str]] = ()):
         self.path = Path(path)
         self.columns = _check_columns(columns)
         if key not in self.columns:
             raise ValueError(f"key column {key!r} is not one of the columns {list(self.columns)}")
+        self.earlier = tuple(_check_columns(header) for header in earlier)
+        for header in self.earlier:
+            if key not in header or any(name not in self.columns for name in header):
+                raise ValueError(f"earlier journal columns {list(header)} must hold the key "
+                                 f"and only columns of {list(self.columns)}")
         self.key = key
         self._file: io.BufferedRandom | None = None
         self._rows: dict[str, dict[str, str]] = {}
@@ -252,8 +265,10 @@ class Journal:
             if len(data) > limit:
                 raise JournalError(f"journal {str(self.path)!r} is larger than the limit of "
                                    f"{limit:,} bytes for study journals")
-            scan = _Scan(data, self.path, self.columns)
-            if scan.header is None or scan.truncated:
+            scan = _Scan(data, self.path, self.columns, self.earlier)
+            if scan.header is not None and scan.header != self.columns:
+                handle = self._rewritten(handle, scan.rows)
+            elif scan.header is None or scan.truncated:
                 handle.truncate(scan.keep)  # in place: the lock stays on this very file
             if scan.header is None:
                 handle.write(_csv_text([self.columns]).encode("utf-8"))
@@ -271,6 +286,28 @@ class Journal:
         self._file = handle
         self._rows = {row[self.key]: row for row in scan.rows}
         return self
+
+    def _rewritten(self, handle, rows: list[dict[str, str]]):
+        """The journal rewritten under :attr:`columns` with ``rows`` (an earlier header's),
+        in a new file locked before it is renamed onto :attr:`path` (so no other run can take
+        it in between), the old file's lock held until then; returns the new file's handle."""
+        tmp = temporary_name(self.path)
+        fd = os.open(tmp, os.O_RDWR | os.O_APPEND | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW
+                     | os.O_CLOEXEC, 0o600)
+        new = os.fdopen(fd, "a+b")
+        try:
+            fcntl.flock(new.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            new.write(_csv_text([self.columns, *(format_row(row, self.columns)
+                                                 for row in rows)]).encode("utf-8"))
+            new.flush()
+            commit(tmp, self.path)  # fsync, the umask's permissions, rename, the folder fsync-ed
+        except BaseException:
+            new.close()
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+        handle.close()
+        return new
 
     def close(self) -> None:
         """Release the lock and the file (a closed journal can be opened again)."""
@@ -307,7 +344,8 @@ class Journal:
             return {}
         except InputFileError as exc:
             raise JournalError(str(exc)) from None
-        return {row[self.key]: row for row in _Scan(data, self.path, self.columns).rows}
+        return {row[self.key]: row for row in _Scan(data, self.path, self.columns,
+                                                    self.earlier).rows}
 
     def append(self, row: Mapping[str, Any]) -> None:
         """Write one row, flush it and ``fsync`` the file; opens the journal if needed.

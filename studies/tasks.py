@@ -27,10 +27,18 @@ from gljmpa.planner.options import PlanOptions
 
 from .cases import Case, end_branch_search
 
+#: Columns of a plan row from the plan's ``constraints`` figures (planner.constrained.report;
+#: empty where the problem has no constraints): what became of them, every margin >= 0 on the
+#: fine grid, the smallest joint margin [rad], the largest |θ'|/limit, the smallest distance
+#: [m], and the violations (a JSON list of one line per kind). Added after the columns above,
+#: so that older journals still resume (studies.study.EARLIER_PLAN_COLUMNS).
+CONSTRAINT_COLUMNS = ("constraints_status", "admissible", "joint_margin", "max_rate_ratio",
+                      "min_clearance", "violations")
+
 #: Columns of a plan row (besides the engine's key, status, error).
 PLAN_COLUMNS = ("plan_status", "message", "iterations", "sweeps", "length", "energy",
                 "error_norm", "branch", "steps", "integration_error", "lambda", "x_T",
-                "objective_value", "projected_gradient", "start")
+                "objective_value", "projected_gradient", "start", *CONSTRAINT_COLUMNS)
 
 #: Columns of an optimizer row, per problem.
 OPTIMAL_COLUMNS = (
@@ -105,7 +113,22 @@ def run_plan_case(case: Case) -> dict:
         "lambda": _json(result.lam), "x_T": _json(x_T),
         "objective_value": result.objective_value,
         "projected_gradient": result.projected_gradient, "start": result.start,
+        **constraint_figures(result.constraints),
     }
+
+
+def constraint_figures(constraints: dict | None) -> dict:
+    """The :data:`CONSTRAINT_COLUMNS` of a plan's ``constraints`` entry (None: no columns,
+    the empty cells of a problem without constraints)."""
+    if constraints is None:
+        return {}
+    figures = {"constraints_status": constraints["status"],
+               "admissible": bool(constraints["admissible"]),
+               "violations": strict_json.dumps(list(constraints["violations"]))}
+    for name in ("joint_margin", "max_rate_ratio", "min_clearance"):
+        value = constraints.get(name)
+        figures[name] = None if value is None or not math.isfinite(value) else float(value)
+    return figures
 
 
 @dataclass(frozen=True)
