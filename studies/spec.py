@@ -89,6 +89,8 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from gljmpa.models.names import CONSTRAINT_MODES
 from gljmpa.models.paper_values import A3, HARMONICS, X0
 from gljmpa.models.paper_values import T as PAPER_T
@@ -539,23 +541,23 @@ def _problem(rd: _Reader) -> ProblemAxes:
         T = (float(example["horizon"]),)
     limits = dict(example.get("limits") or {}) if constraints == "auto" else None
     if limits is not None:
-        _check_limits(rd, robot, example, x0, limits, "x0" in tab)
+        _check_limits(rd, robot, x0, limits, "x0" in tab, harmonics)
     return ProblemAxes(model=model, harmonics=harmonics, max_coefficients=limit, x0=x0,
                        a3=(), T=T, momentum=momentum, robot=robot.to_dict(),
                        constraints=constraints, limits=limits)
 
 
-def _check_limits(rd: _Reader, robot, example: dict, x0s, limits: dict, x0_given: bool
-                  ) -> None:
+def _check_limits(rd: _Reader, robot, x0s, limits: dict, x0_given: bool,
+                  harmonics: int) -> None:
     """The robot's limits (``constraints = "auto"``) read as a case will read them, and every
     x0 inside them (a start outside cannot give an admissible plan): a one-line error at
     ``x0`` (or ``constraints``) before any planning."""
     from gljmpa.models.robot_constraints import constrained_problem
 
-    target = example.get("target") or [0.0] * robot.system.r
-    for x0 in x0s:
+    for x0 in x0s:  # the target y(x0): reachable, and the limits do not depend on it
+        problem = robot.problem(x0=x0, y_d=robot.system.k(np.asarray(x0, dtype=float)), T=1.0,
+                                harmonics=harmonics)
         try:
-            problem = robot.problem(x0=x0, y_d=target, T=1.0, harmonics=0)
             constrained_problem(problem, "auto", example=limits)
         except ValueError as exc:
             key = "x0" if str(exc).startswith(("x0", "at x0")) and x0_given else "constraints"
