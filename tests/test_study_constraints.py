@@ -171,7 +171,10 @@ def test_an_older_src_study_folder_resumes(tmp_path):
     with open(journal, "w", encoding="utf-8", newline="") as handle:  # as gljmpa wrote it
         writer = csv.writer(handle, lineterminator="\n")
         writer.writerows([old, *([row[c] for c in old] for row in rows)])
+    recorded = json.loads((tmp_path / "study.json").read_text())["studies"][0]["problem"]
+    assert "constraints" not in recorded and "limits" not in recorded  # as gljmpa recorded it
     resumed = run_study(spec, tmp_path, in_process=True, progress=None)
     assert resumed.plans.skipped == 1 and resumed.plans.finished == 0
     again = read_table(journal)
     assert list(again[0]) == list(rows[0]) and again == rows  # new header; the row unchanged
+    assert not list(tmp_path.glob(".*.tmp*")), "temporary files left behind"
