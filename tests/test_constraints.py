@@ -303,7 +303,8 @@ def test_the_optimizer_imposes_the_joint_range(tmp_path, capsys):
     unlimited = optimize(free, "length", OptimalOptions()).branches[0]
     assert np.abs(fine_states(free, unlimited.lam, options)[:, 2]).max() > limit + 0.1
     code, text, _ = run_cli(["optimal", "--joint-range", "theta2=-170:170", "--json",
-                             "--quiet", "--random-starts", "0", "--no-plans", "--lifts", "0"], capsys)
+                             "--quiet", "--random-starts", "0", "--no-plans", "--lifts", "0"],
+                            capsys)
     assert code == 0
     data = json.loads(text)
     assert data["constraints"]["imposed"]
