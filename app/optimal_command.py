@@ -122,7 +122,8 @@ def _constraint_lines(checked: dict | None) -> list[str]:
              "sweep's samples; its best plans on the fine grid:"]
     for branch, c in checked["branches"].items():
         figures = ", ".join(f"{k} {v:.4g}" for k, v in c.items()
-                            if k in ("joint_margin", "max_rate_ratio", "min_clearance")
+                            if k in ("joint_margin", "max_rate_ratio", "min_clearance",
+                                     "max_torque_ratio")
                             and v is not None)
         lines.append(f"  {branch}: " + ("all met" if c["admissible"] else
                                         "; ".join(c["violations"])) + f" ({figures})")

@@ -51,9 +51,9 @@ class RobotLimits:
 
     @property
     def empty(self) -> bool:
-        """Nothing to impose on a plan (torques are checked, not planned)."""
-        return not (self.joint_range or self.rate or (self.clearance is not None
-                                                      and self.pairs))
+        """Nothing to impose on a plan."""
+        return not (self.joint_range or self.rate or self.torque
+                    or (self.clearance is not None and self.pairs))
 
     def to_dict(self) -> dict:
         return {"joint_range": {str(k): list(v) for k, v in self.joint_range.items()},

@@ -90,7 +90,10 @@ def limits_from_dict(problem, data: dict) -> RobotLimits:
 def constraints_of(problem, limits: RobotLimits | None) -> Constraints | None:
     """The planner's constraints of ``limits`` for ``problem`` (None when there is nothing to
     impose): joint ranges as state bounds on x's joint coordinates, rate limits as input
-    bounds on u = θ', and, with a clearance, the distances of the collision pairs."""
+    bounds on u = θ', with a clearance the distances of the collision pairs, and torque limits
+    as the torques of the robot's dynamics (:class:`~gljmpa.models.joint_torques.JointTorques`)
+    when the robot is at rest as a whole (zero momentum; else they are checked, not planned).
+    A torque range must hold 0 (a joint at rest needs none): ValueError naming the joint."""
     if limits is None or limits.empty:
         return None
     robot = problem.system.model
@@ -101,14 +104,40 @@ def constraints_of(problem, limits: RobotLimits | None) -> Constraints | None:
     distance = None
     if limits.clearance is not None and limits.pairs:
         distance = Clearance(robot, mj_model, limits.pairs, np.asarray(problem.x0, dtype=float))
+    torque, t_lo, t_hi, t_names = _torque_rows(robot, mj_model, limits)
     constraints = Constraints(state_index=index, state_lo=lo, state_hi=hi,
                               state_names=tuple(str(names[i]) for i in index),
                               input_index=u_index, input_limit=u_limit,
                               input_names=tuple(str(problem.system.input_labels[j])
                                                 for j in u_index),
-                              distance=distance, clearance=float(limits.clearance or 0.0))
+                              distance=distance, clearance=float(limits.clearance or 0.0),
+                              torque=torque, torque_lo=t_lo, torque_hi=t_hi,
+                              torque_names=t_names)
     _check_start(problem, constraints)
     return constraints
+
+
+def torques_planned(robot) -> bool:
+    """Whether ``robot``'s torque limits are planned: its momentum is zero (module of
+    :mod:`gljmpa.models.joint_torques`)."""
+    return not np.any(np.asarray(robot.angular_momentum_vector, dtype=float))
+
+
+def _torque_rows(robot, mj_model, limits: RobotLimits):
+    """(TorqueFunction or None, lo, hi, names) of the torque-limited arm joints."""
+    from .joint_torques import JointTorques
+
+    arm = list(robot.arm_joints)
+    rows = [i for i, ref in enumerate(arm) if ref in limits.torque]
+    if not rows or not torques_planned(robot):
+        return None, np.zeros(0), np.zeros(0), ()
+    lo = np.array([limits.torque[arm[i]][0] for i in rows], dtype=float)
+    hi = np.array([limits.torque[arm[i]][1] for i in rows], dtype=float)
+    for i, a, b in zip(rows, lo, hi, strict=True):
+        if not a < 0.0 < b:
+            raise ValueError(f"the torque range of joint {arm[i]}, [{a:g}, {b:g}] N m, must "
+                             "hold 0 to be planned")
+    return JointTorques(robot, mj_model, rows), lo, hi, tuple(str(arm[i]) for i in rows)
 
 
 def _check_start(problem, c: Constraints) -> None:

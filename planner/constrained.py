@@ -165,6 +165,7 @@ def report(values: ConstraintValues, *, status: str, detail: str) -> dict:
     return {**values.summary(), "clearance": c.clearance if c.distance else None,
             "admissible": values.admissible(), "violations": values.violations(),
             "instants": int(values.t.size), "status": status, "detail": detail,
+            "torque_planned": c.torque is not None,
             **(c.source or {})}  # the mode and the limits it was planned with
 
 
@@ -254,6 +255,8 @@ def _deltas(c) -> list[float]:
         out.append(c.safety("input"))
     if c.distance is not None:
         out.append(c.safety("distance") / c.distance_unit)
+    if c.torque is not None:
+        out.append(c.safety("torque"))
     return out
 
 

@@ -5,10 +5,12 @@ A plan is admissible when, at every sample t_k = k T / N of its sweep (docs/conv
     lo_i ≤ x_i(t_k) ≤ hi_i        state bounds (a robot's joint ranges)
     |u_j(t_k)| ≤ r_j              input bounds (a robot's joint-rate limits)
     d_p(x(t_k)) ≥ D               distances (a robot's clearance between geom pairs)
+    lo_j ≤ τ_j(t_k) ≤ hi_j        torques (a robot's joint torques along the plan)
 
 Every row has a margin μ, admissible when μ ≥ 0, in its unit ν: a state bound
 μ = min(x_i − lo_i, hi_i − x_i) (ν = 1 in x's unit, rad for a joint); an input bound
-μ = 1 − |u_j|/r_j (ν = 1); a distance μ = d_p − D (ν = max(D, 1 cm)). The plan aims at the
+μ = 1 − |u_j|/r_j (ν = 1); a distance μ = d_p − D (ν = max(D, 1 cm)); a torque μ = 1 − ρ_j,
+ρ_j = τ_j/hi_j (τ_j ≥ 0) or τ_j/lo_j (τ_j < 0), lo_j < 0 < hi_j (ν = 1). The plan aims at the
 margin 2δ (δ per kind: :data:`SAFETY`) and is accepted once every μ ≥ δ, so the samples between
 those of the sweep, checked later on a fine grid, keep μ ≥ 0. The penalty of λ is
 
@@ -18,7 +20,8 @@ those of the sweep, checked later on a fine grid, keep μ ≥ 0. The penalty of 
 with trapezoid weights w_k, and the margins' gradients exact from the sweep: a state bound's
 ±Z(t_k)[i] (Z = ∂x/∂λ, recorded by the sweep), an input bound's ∓ sign(u_j) P_b(t_k)/r_j in
 block j, a distance's (∂d/∂x) Z(t_k) from the robot's geometry (the witness points' kinematic
-Jacobians). V is zero exactly on the tightened admissible set and C¹, so its descent on the
+Jacobians), a torque's −(∂τ_j/∂λ)/hi_j (or /lo_j) from the robot's dynamics through Z(t_k),
+P(t_k) and Ṗ(t_k). V is zero exactly on the tightened admissible set and C¹, so its descent on the
 solution set {λ : e(λ) = 0} (:mod:`gljmpa.planner.descent`: the constraints as a task in the
 null space of the main task, Ratajczak & Tchoń's prioritarian scheme) reaches V = 0 when the
 solution set meets that set, and stalls with V > 0, naming the row it cannot meet, when it
@@ -35,7 +38,8 @@ import numpy as np
 
 #: δ of each kind: the margin a plan keeps beyond the limit at the sweep's samples (it aims
 #: at 2δ). State bounds [x's unit], input bounds [fraction of the limit], distances [m].
-SAFETY = {"state": 0.01, "input": 0.02, "distance_fraction": 0.1, "distance_min": 0.002}
+SAFETY = {"state": 0.01, "input": 0.02, "torque": 0.02, "distance_fraction": 0.1,
+          "distance_min": 0.002}
 #: Fewest steps of a constrained sweep on [0, T] (the samples of the constraints).
 MIN_SAMPLES = 256
 #: Instants of the final check of a plan (x(t) recorded by a sweep with this many steps).
@@ -59,6 +63,17 @@ class DistanceFunction(Protocol):
         d = band, and a zero gradient where d ≥ ``active``."""
 
 
+class TorqueFunction(Protocol):
+    """A robot's dynamics: its joint torques along sampled states and controls."""
+
+    def torques(self, xs: np.ndarray, Zs: np.ndarray | None, u: np.ndarray,
+                du: np.ndarray | None, udot: np.ndarray, dudot: np.ndarray | None
+                ) -> tuple[np.ndarray, np.ndarray | None]:
+        """(τ (K, a), ∂τ/∂λ (K, a, s) or None without ``Zs``) of every torque row for states
+        xs (K, n), Zs (K, n, s), controls u (K, m), their rates u' (K, m) and the two's
+        ∂/∂λ (K, m, s)."""
+
+
 @dataclass(frozen=True)
 class Constraints:
     """The inequality constraints of a plan (module docstring); names are for the verdicts.
@@ -67,6 +82,8 @@ class Constraints:
     input_index, input_limit : (b,) arrays          |u[index]| ≤ limit
     distance : DistanceFunction or None             d_p(x) ≥ clearance, every pair
     clearance : float                               D [m], ≥ 0
+    torque : TorqueFunction or None, torque_lo, torque_hi : (c,) arrays
+                                                    lo < 0 < hi, lo ≤ τ ≤ hi per torque row
     """
 
     state_index: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
@@ -78,6 +95,10 @@ class Constraints:
     input_names: tuple[str, ...] = ()
     distance: DistanceFunction | None = None
     clearance: float = 0.0
+    torque: TorqueFunction | None = None
+    torque_lo: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    torque_hi: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    torque_names: tuple[str, ...] = ()
     source: dict | None = field(default=None, compare=False)  # what a plan file stores
 
     def __post_init__(self) -> None:
@@ -90,10 +111,15 @@ class Constraints:
             raise ValueError("input limits must be finite and > 0")
         if not (math.isfinite(self.clearance) and self.clearance >= 0):
             raise ValueError(f"the clearance must be finite and >= 0, got {self.clearance!r}")
+        lo, hi = np.asarray(self.torque_lo, float), np.asarray(self.torque_hi, float)
+        if lo.shape != hi.shape or not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))
+                                        and np.all(lo < 0) and np.all(hi > 0)):
+            raise ValueError("torque bounds must be finite with lo < 0 < hi")
 
     @property
     def empty(self) -> bool:
-        return not (len(self.state_index) or len(self.input_index) or self.distance)
+        return not (len(self.state_index) or len(self.input_index) or self.distance
+                    or self.torque)
 
     @property
     def distance_unit(self) -> float:
@@ -101,7 +127,7 @@ class Constraints:
         return max(self.clearance, 0.01)
 
     def safety(self, kind: str) -> float:
-        """δ of ``kind`` ("state", "input", "distance") in the margin's unit."""
+        """δ of ``kind`` ("state", "input", "distance", "torque") in the margin's unit."""
         if kind == "distance":
             return max(SAFETY["distance_fraction"] * self.clearance, SAFETY["distance_min"])
         return SAFETY[kind]
@@ -112,7 +138,7 @@ class ConstraintValues:
     """The constraints at the samples of one sweep.
 
     t : (K,) array             the sample times
-    state, inputs, distance : (K, rows) arrays   the margins μ (module docstring)
+    state, inputs, distance, torque : (K, rows) arrays   the margins μ (module docstring)
     penalty : float            V of (P)
     gradient : (s,) array or None   ∂V/∂λ
     """
@@ -126,6 +152,7 @@ class ConstraintValues:
     constraints: Constraints
     residual: np.ndarray | None = None  # r of V = Σ r² over the rows short of 2δ
     residual_jacobian: np.ndarray | None = None  # ∂r/∂λ (rows, s)
+    torque: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
     def tight(self) -> bool:
         """Every margin ≥ its δ (the plan keeps its safety margin at every sample)."""
@@ -140,7 +167,8 @@ class ConstraintValues:
         """(kind, margins (K, rows), row names) of each kind that has rows."""
         c = self.constraints
         every = (("state", self.state, c.state_names), ("input", self.inputs, c.input_names),
-                 ("distance", self.distance, c.distance.names if c.distance else ()))
+                 ("distance", self.distance, c.distance.names if c.distance else ()),
+                 ("torque", self.torque, c.torque_names))
         return [entry for entry in every if entry[1].size]
 
     def _lowest(self, values: np.ndarray) -> tuple[int, int, float]:
@@ -170,6 +198,8 @@ class ConstraintValues:
             "max_rate_ratio": float(1.0 - self.inputs.min()) if self.inputs.size else None,
             "min_clearance": (float(self.distance.min()) + c.clearance
                               if self.distance.size else None),
+            **({"max_torque_ratio": float(1.0 - self.torque.min())} if self.torque.size
+               else {}),
         }
 
     def violations(self) -> list[str]:
@@ -185,7 +215,8 @@ class ConstraintValues:
 
 
 #: What each kind of row limits, in the verdicts.
-KIND_NAMES = {"state": "joint range", "input": "rate limit", "distance": "clearance"}
+KIND_NAMES = {"state": "joint range", "input": "rate limit", "distance": "clearance",
+              "torque": "torque limit"}
 
 
 def shortfall(kind: str, margin: float, c: Constraints, limit: str) -> str:
@@ -194,7 +225,7 @@ def shortfall(kind: str, margin: float, c: Constraints, limit: str) -> str:
     if kind == "state":
         return (f"{-margin:.3g} beyond {limit}" if margin < 0 else
                 f"{margin:.3g} inside {limit}, short of the {c.safety(kind):g} margin")
-    if kind == "input":
+    if kind in ("input", "torque"):
         return f"{1.0 - margin:.3g} × the limit"
     return f"{margin + c.clearance:.3g} m against {c.clearance:g} m"
 
@@ -225,11 +256,14 @@ def margins(constraints: Constraints, problem, lam: np.ndarray, xs: np.ndarray,
             sign = np.where(below <= above, 1.0, -1.0)  # ∂μ/∂x_i
             dmu = sign[:, :, None] * Zs[:, c.state_index, :]
         out.append(("state", np.minimum(below, above), dmu))
+    basis, m = problem.basis, problem.system.m
+    t = np.linspace(0.0, T, K)
+    if len(c.input_index) or c.torque is not None:
+        phi = basis.evaluate(t)  # (K, nb)
+        controls = phi @ np.asarray(lam, float).reshape(m, basis.size).T  # u = P λ (K, m)
     # input bounds: μ = 1 − |u_j|/r_j, u = P λ, ∂μ/∂λ = −sign(u_j) P_b(t)/r_j in block j
     if len(c.input_index):
-        basis, m = problem.basis, problem.system.m
-        phi = basis.evaluate(np.linspace(0.0, T, K))  # (K, nb)
-        u = (phi @ np.asarray(lam, float).reshape(m, basis.size).T)[:, c.input_index]
+        u = controls[:, c.input_index]
         dmu = None
         if Zs is not None:
             dmu = np.zeros((K, len(c.input_index), m, basis.size))
@@ -244,7 +278,27 @@ def margins(constraints: Constraints, problem, lam: np.ndarray, xs: np.ndarray,
         band = c.clearance + DISTANCE_BAND * c.distance_unit if Zs is not None else FAR
         d, dd, _ = c.distance.distances(xs, Zs, band, active)
         out.append(("distance", d - c.clearance, dd))
+    # torques: μ = 1 − τ/hi (τ ≥ 0) or 1 − τ/lo (τ < 0), ∂μ/∂λ = −(∂τ/∂λ)/bound
+    if c.torque is not None:
+        dphi = basis.derivative(t)
+        rates = dphi @ np.asarray(lam, float).reshape(m, basis.size).T  # u' = Ṗ λ
+        du = dudot = None
+        if Zs is not None:
+            du, dudot = _blocks(phi, m), _blocks(dphi, m)
+        tau, dtau = c.torque.torques(xs, Zs, controls, du, rates, dudot)
+        bound = np.where(tau >= 0.0, c.torque_hi, c.torque_lo)
+        out.append(("torque", 1.0 - tau / bound,
+                    None if dtau is None else -dtau / bound[:, :, None]))
     return out
+
+
+def _blocks(phi: np.ndarray, m: int) -> np.ndarray:
+    """∂u/∂λ (K, m, s) of u = P λ with the basis values phi (K, nb): phi in block j of row j."""
+    K, nb = phi.shape
+    out = np.zeros((K, m, m, nb))
+    for j in range(m):
+        out[:, j, j, :] = phi
+    return out.reshape(K, m, m * nb)
 
 
 def evaluate_constraints(constraints: Constraints, problem, lam: np.ndarray, xs: np.ndarray,
@@ -259,8 +313,7 @@ def evaluate_constraints(constraints: Constraints, problem, lam: np.ndarray, xs:
     gradient = np.zeros(s) if Zs is not None else None
     penalty = 0.0
     res, jac = [], []  # V's residual rows and their Jacobians (``rows``)
-    found = {"state": np.zeros((K, 0)), "input": np.zeros((K, 0)),
-             "distance": np.zeros((K, 0))}
+    found = {kind: np.zeros((K, 0)) for kind in KIND_NAMES}
     # gradients only where a row is short of its aim (the rest add nothing to ∂V/∂λ)
     active = c.clearance + 2.0 * c.safety("distance")
     for kind, mu, dmu in margins(c, problem, lam, xs, Zs, active=active):
@@ -282,7 +335,8 @@ def evaluate_constraints(constraints: Constraints, problem, lam: np.ndarray, xs:
     return ConstraintValues(t=np.linspace(0.0, T, K), state=found["state"],
                             inputs=found["input"], distance=found["distance"],
                             penalty=penalty, gradient=gradient, constraints=c,
-                            residual=residual, residual_jacobian=residual_jacobian)
+                            residual=residual, residual_jacobian=residual_jacobian,
+                            torque=found["torque"])
 
 
 def margin_rows(constraints: Constraints, problem, lam: np.ndarray, xs: np.ndarray,

@@ -33,7 +33,7 @@ from .cases import Case, end_branch_search
 #: [m], and the violations (a JSON list of one line per kind). Added after the columns above,
 #: so that older journals still resume (studies.study.EARLIER_PLAN_COLUMNS).
 CONSTRAINT_COLUMNS = ("constraints_status", "admissible", "joint_margin", "max_rate_ratio",
-                      "min_clearance", "violations")
+                      "min_clearance", "max_torque_ratio", "violations")
 
 #: Columns of a plan row (besides the engine's key, status, error).
 PLAN_COLUMNS = ("plan_status", "message", "iterations", "sweeps", "length", "energy",
@@ -125,7 +125,7 @@ def constraint_figures(constraints: dict | None) -> dict:
     figures = {"constraints_status": constraints["status"],
                "admissible": bool(constraints["admissible"]),
                "violations": strict_json.dumps(list(constraints["violations"]))}
-    for name in ("joint_margin", "max_rate_ratio", "min_clearance"):
+    for name in ("joint_margin", "max_rate_ratio", "min_clearance", "max_torque_ratio"):
         value = constraints.get(name)
         figures[name] = None if value is None or not math.isfinite(value) else float(value)
     return figures

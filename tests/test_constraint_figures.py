@@ -173,8 +173,9 @@ def test_a_torque_above_its_limit_is_a_violation_line_and_asymmetric_bounds(spot
                                                                             mujoco_torques):
     """A torque range (lo, hi) = (−1, h) on joint 3, h half of its largest positive τ (from
     mj_inverse): the ratio is max τ₃/h = 2 on the upper side (the lower side's |τ|/1 is far
-    smaller), a violation line names it and says torques are checked, not planned; the
-    plan's status and ``admissible`` stay as they were."""
+    smaller), a violation line names it and the check (MuJoCo's inverse dynamics; the plan
+    was made with the MJCF's own torque limits); the plan's status and ``admissible`` stay as
+    they were."""
     from gljmpa.validation.planned_torque import with_torque_check
 
     _, data, problem, lam = spot_plan
@@ -197,7 +198,7 @@ def test_a_torque_above_its_limit_is_a_violation_line_and_asymmetric_bounds(spot
     assert len(checked["violations"]) == 1
     line = checked["violations"][0]
     assert line.startswith("torque limit theta3: 2 × the limit at t = ")
-    assert "checked, not planned" in line
+    assert "(MuJoCo's inverse dynamics)" in line
 
 
 def test_no_torque_limits_no_ratio(spot_plan):

@@ -1,0 +1,119 @@
+"""Joint torques along a plan, planned within their limits (issue 25).
+
+Expected values: MuJoCo's own inverse dynamics (mass matrix, bias forces and the momentum rows
+of :func:`gljmpa.validation.feedforward.arm_torques`, a second computation of the same
+torques), central differences of the torques themselves for their gradients, and MuJoCo's
+inverse dynamics along the planned motion for the limit held."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from gljmpa.models.joint_torques import Dual, JointTorques
+from gljmpa.models.mjcf_example import mjcf_problem
+from gljmpa.models.robot_constraints import constraints_of, robot_limits
+from gljmpa.planner import plan
+from gljmpa.planner.constraints import margins
+from gljmpa.planner.options import PlanOptions
+from gljmpa.planner.sweep import run_sweep
+from gljmpa.planner.tableau import get_tableau
+from gljmpa.validation.feedforward import arm_torques
+from gljmpa.validation.planned_torque import max_torque_ratio
+from gljmpa.validation.reference import reference_motion
+
+
+def _at_rest(name):
+    """The shipped robot's example problem with zero momentum."""
+    problem = mjcf_problem(name)
+    robot = problem.system.model
+    if np.any(robot.angular_momentum_vector):
+        robot = dataclasses.replace(robot, momentum=None)
+        problem = robot.problem(x0=problem.x0, y_d=problem.y_d, T=problem.T)
+    return problem
+
+
+@pytest.mark.parametrize("name", ["spot", "ssrms"])
+def test_the_torques_are_mujocos_inverse_dynamics(name):
+    problem = _at_rest(name)
+    robot = problem.system.model
+    lam = problem.lambda0 + 0.05 * np.random.default_rng(3).standard_normal(problem.s)
+    ref = reference_motion(problem, lam, problem.T / 200)
+    expected = arm_torques(robot.mujoco_model(target=problem.y_d), robot, ref, np.zeros(3),
+                           np.zeros(3))
+    o = 4 if robot.spatial else 1
+    m = problem.system.m
+    u = problem.basis.controls(lam, ref.t, m)
+    udot = problem.basis.control_rates(lam, ref.t, m)
+    found = JointTorques(robot, robot.mujoco_model(target=problem.y_d)).along(
+        Dual(ref.x[:, o:]), Dual(u), Dual(udot))
+    # two O(ε)-accurate computations of the same dynamics: round-off of the largest torque
+    np.testing.assert_allclose(found.v, expected, rtol=0, atol=1e-10 * np.abs(expected).max())
+
+
+def _torque_rows(problem, constraints, lam, gradients=True):
+    sw = run_sweep(problem, None, lam, steps=64, tableau=get_tableau("dop853"), record=True,
+                   record_sensitivities=gradients)
+    found = {kind: (mu, dmu) for kind, mu, dmu in
+             margins(constraints, problem, lam, sw.xs, sw.Zs if gradients else None)}
+    return found["torque"]
+
+
+@pytest.mark.parametrize("name", ["spot", "ssrms"])
+def test_the_torque_margins_gradient_is_its_central_difference(name):
+    """∂μ/∂λ of the torque rows (forward-mode through the RNEA) against central differences
+    of μ: error O(h²) truncation + O(ε/h) round-off, below 1e-6 of the largest for h = 1e-6."""
+    problem = _at_rest(name)
+    robot = problem.system.model
+    torque = {ref: 1.0 for ref in robot.arm_joints}
+    constraints = constraints_of(problem, robot_limits(problem, torque=torque))
+    assert constraints.torque is not None
+    lam = problem.lambda0 + 0.05 * np.random.default_rng(4).standard_normal(problem.s)
+    mu, dmu = _torque_rows(problem, constraints, lam)
+    h = 1e-6
+    for direction in np.random.default_rng(5).standard_normal((2, lam.size)):
+        plus, _ = _torque_rows(problem, constraints, lam + h * direction, gradients=False)
+        minus, _ = _torque_rows(problem, constraints, lam - h * direction, gradients=False)
+        fd = (plus - minus) / (2 * h)
+        # away from τ = 0, where μ's side changes (its kink)
+        smooth = np.abs(1.0 - mu) > 1e-3
+        analytic = np.einsum("kas,s->ka", dmu, direction)
+        scale = np.abs(fd).max()
+        np.testing.assert_allclose(analytic[smooth], fd[smooth], rtol=0, atol=1e-6 * scale)
+
+
+def test_a_torque_limited_plan_keeps_the_limit_mujoco_measures():
+    """SPOT's example with joint 3 limited to 3e-5 N m: the unconstrained plan needs about
+    twice that; the constrained plan keeps it, by MuJoCo's inverse dynamics on 2001 instants."""
+    problem = mjcf_problem("spot")
+    limit = 3e-5
+    limits = robot_limits(problem, rate=0.5235987755982988, clearance=0.01,
+                          torque={"theta1": 0.02, "theta2": 0.02, "theta3": limit})
+    constrained = dataclasses.replace(problem, constraints=constraints_of(problem, limits))
+    options = PlanOptions(gamma=0.5)
+    plain = plan(problem, "GLJI_AB", options)
+    assert max_torque_ratio(constrained, plain.lam, limits)["ratio"] > 1.5
+    result = plan(constrained, "GLJI_AB", options)
+    assert result.converged and result.constraints["admissible"]
+    found = max_torque_ratio(constrained, result.lam, limits)
+    assert found["ratio"] <= 1.0
+    # the planner's own figure is MuJoCo's, up to round-off
+    assert result.constraints["max_torque_ratio"] == pytest.approx(found["ratio"], abs=1e-9)
+
+
+def test_with_momentum_torque_limits_are_checked_not_planned():
+    problem = mjcf_problem("ssrms")  # its example's momentum is not zero
+    robot = problem.system.model
+    assert np.any(robot.angular_momentum_vector)
+    limits = robot_limits(problem, torque={ref: 1.0 for ref in robot.arm_joints})
+    assert constraints_of(problem, limits).torque is None
+
+
+def test_a_torque_range_without_zero_is_refused_naming_the_joint():
+    problem = mjcf_problem("spot")
+    limits = robot_limits(problem)
+    limits = dataclasses.replace(limits, torque={**limits.torque, "theta2": (0.001, 0.02)})
+    with pytest.raises(ValueError, match="joint theta2.*must hold 0"):
+        constraints_of(problem, limits)
