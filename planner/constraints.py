@@ -238,12 +238,13 @@ def trapezoid_weights(K: int, T: float) -> np.ndarray:
 
 
 def margins(constraints: Constraints, problem, lam: np.ndarray, xs: np.ndarray,
-            Zs: np.ndarray | None, *, active: float | None = None
+            Zs: np.ndarray | None, *, active: float | None = None, sparse: bool = False
             ) -> list[tuple[str, np.ndarray, np.ndarray | None]]:
     """(kind, μ (K, rows), ∂μ/∂λ (K, rows, s) or None without ``Zs``) of each kind of row at
     the K samples xs (K, n) of a sweep at λ on [0, T] (uniform, both ends included). A
     distance's gradient is computed below ``active`` only (zero above; default: every pair
-    within the band D + DISTANCE_BAND ν, and every pair without ``Zs``)."""
+    within the band D + DISTANCE_BAND ν, and every pair without ``Zs``); with ``sparse``, a
+    torque's only at the samples where some torque row is short of its aim 2δ."""
     c = constraints
     K, T, s = xs.shape[0], problem.T, lam.size
     out = []
@@ -282,13 +283,20 @@ def margins(constraints: Constraints, problem, lam: np.ndarray, xs: np.ndarray,
     if c.torque is not None:
         dphi = basis.derivative(t)
         rates = dphi @ np.asarray(lam, float).reshape(m, basis.size).T  # u' = Ṗ λ
-        du = dudot = None
-        if Zs is not None:
-            du, dudot = _blocks(phi, m), _blocks(dphi, m)
-        tau, dtau = c.torque.torques(xs, Zs, controls, du, rates, dudot)
+        tau, _ = c.torque.torques(xs, None, controls, None, rates, None)
         bound = np.where(tau >= 0.0, c.torque_hi, c.torque_lo)
-        out.append(("torque", 1.0 - tau / bound,
-                    None if dtau is None else -dtau / bound[:, :, None]))
+        mu = 1.0 - tau / bound
+        dmu = None
+        if Zs is not None:
+            # every sample, or (sparse) those where some row is short of 2δ
+            at = (np.flatnonzero(np.any(mu < 2.0 * c.safety("torque"), axis=1)) if sparse
+                  else np.arange(K))
+            dmu = np.zeros(mu.shape + (s,))
+            if at.size:
+                _, dtau = c.torque.torques(xs[at], Zs[at], controls[at], _blocks(phi[at], m),
+                                           rates[at], _blocks(dphi[at], m))
+                dmu[at] = -dtau / bound[at][:, :, None]
+        out.append(("torque", mu, dmu))
     return out
 
 
@@ -316,7 +324,7 @@ def evaluate_constraints(constraints: Constraints, problem, lam: np.ndarray, xs:
     found = {kind: np.zeros((K, 0)) for kind in KIND_NAMES}
     # gradients only where a row is short of its aim (the rest add nothing to ∂V/∂λ)
     active = c.clearance + 2.0 * c.safety("distance")
-    for kind, mu, dmu in margins(c, problem, lam, xs, Zs, active=active):
+    for kind, mu, dmu in margins(c, problem, lam, xs, Zs, active=active, sparse=True):
         found[kind] = mu
         unit = c.distance_unit if kind == "distance" else 1.0
         short = np.maximum(0.0, 2.0 * c.safety(kind) - mu) / unit
