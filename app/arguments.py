@@ -75,9 +75,11 @@ def positive(value: str) -> float:
     return number
 
 
-def add_problem_arguments(parser: argparse.ArgumentParser, *, descent: bool = True) -> None:
+def add_problem_arguments(parser: argparse.ArgumentParser, *, descent: bool = True,
+                          torque: bool = True) -> None:
     """Options that define the planning problem and the iteration (shared by subcommands);
-    ``descent`` adds those of the null-space descent and the end branch."""
+    ``descent`` adds those of the null-space descent and the end branch, ``torque`` the
+    constraints' ``--torque-limit`` (``execute`` has its own: the plant's motor limit)."""
     g = parser.add_argument_group("problem (defaults: the paper's experiment, Sec. V)")
     g.add_argument("--model", metavar="FILE.xml|NAME", default=None,
                    help="a free-floating robot's MJCF (or a shipped robot: src, ssrms, spot), its "
@@ -125,7 +127,7 @@ def add_problem_arguments(parser: argparse.ArgumentParser, *, descent: bool = Tr
                    help="cap of the sweep's step count (default %(default)s)")
     a.add_argument("--workers", type=int, default=None,
                    help="inverses planned in parallel threads (default: one per core)")
-    add_constraint_arguments(parser)
+    add_constraint_arguments(parser, torque=torque)
     if descent:
         add_descent_arguments(parser)
     parser.set_defaults(check=check_problem_arguments)
@@ -145,15 +147,30 @@ def joint_range(value: str) -> tuple[str, float, float]:
 
 
 def rate_limit(value: str) -> tuple[str | None, float]:
-    """``--rate-limit R`` (every arm joint) or ``NAME=R`` [rad/s], R > 0."""
+    """``--rate-limit R`` (every arm joint) or ``NAME=R`` [rad/s], R > 0; the same form for
+    ``--torque-limit`` [N m]."""
     name, sep, number = value.rpartition("=")
     rate = positive(number)
     return (name if sep else None), rate
 
 
-def add_constraint_arguments(parser: argparse.ArgumentParser) -> None:
+def per_joint(values, option: str):
+    """A repeatable ``[NAME=]V`` option's values as one number (every arm joint), a
+    {name: number} table, or None; ValueError when both forms are given."""
+    table = dict(values or [])
+    every = table.pop(None, None)
+    if every is not None and table:
+        raise ValueError(f"give {option} either once for every joint or per joint by name")
+    return every if every is not None else (table or None)
+
+
+#: The options that ask for constraints (``--constraints auto`` needed).
+CONSTRAINT_OPTIONS = ("joint_range", "rate_limit", "joint_torque_limit", "clearance")
+
+
+def add_constraint_arguments(parser: argparse.ArgumentParser, *, torque: bool = True) -> None:
     """What a plan must respect (gljmpa.models.limits; docs/conventions.md §16)."""
-    c = parser.add_argument_group("constraints (joint ranges, joint rates, clearance)")
+    c = parser.add_argument_group("constraints (joint ranges, joint rates, torques, clearance)")
     c.add_argument("--constraints", choices=CONSTRAINT_MODES, default="auto",
                    help="auto: impose what the robot's MJCF and its example's [limits] declare "
                         "(joint ranges, rate limits, the clearance of the collision pairs; the "
@@ -168,6 +185,12 @@ def add_constraint_arguments(parser: argparse.ArgumentParser) -> None:
     c.add_argument("--clearance", type=positive_or_zero, default=None, metavar="D",
                    help="with --constraints auto: the distance [m] every collision pair "
                         "keeps (default: the example's)")
+    if torque:
+        c.add_argument("--torque-limit", type=rate_limit, action="append", default=None,
+                       metavar="[NAME=]T", dest="joint_torque_limit",
+                       help="with --constraints auto: |joint torque| <= T [N m], every arm "
+                            "joint or the one named (planned for a robot at rest, checked by "
+                            "MuJoCo's inverse dynamics for every plan)")
 
 
 def positive_or_zero(value: str) -> float:
@@ -184,12 +207,11 @@ def constrained(args: argparse.Namespace, problem):
     (:func:`gljmpa.models.robot_constraints.constrained_problem`, as a study's cases); ValueError
     naming a bad value, before any planning."""
     mode = getattr(args, "constraints", "none")
-    given = any(getattr(args, k, None) is not None for k in
-                ("joint_range", "rate_limit", "clearance"))
+    given = any(getattr(args, k, None) is not None for k in CONSTRAINT_OPTIONS)
     if mode == "none":
         if given:
-            raise ValueError("--joint-range, --rate-limit and --clearance need "
-                             "--constraints auto")
+            raise ValueError("--joint-range, --rate-limit, --torque-limit and --clearance "
+                             "need --constraints auto")
         return problem
     from gljmpa.models.robot_constraints import constrained_problem
 
@@ -198,12 +220,9 @@ def constrained(args: argparse.Namespace, problem):
     if not (given or problem.system.model.declares_limits):
         return problem  # nothing to read (and MuJoCo not loaded for it)
     ranges = {name: (lo, hi) for name, lo, hi in (args.joint_range or [])}
-    rates = dict(args.rate_limit or [])
-    rate = rates.pop(None, None)
-    if rate is not None and rates:
-        raise ValueError("give --rate-limit either once for every joint or per joint by name")
+    torque = per_joint(getattr(args, "joint_torque_limit", None), "--torque-limit")
     return constrained_problem(problem, mode, joint_range=ranges or None,
-                               rate=rate if rate is not None else (rates or None),
+                               rate=per_joint(args.rate_limit, "--rate-limit"), torque=torque,
                                clearance=args.clearance,
                                example=example_value(args, "limits") if getattr(
                                    args, "model", None) else None)

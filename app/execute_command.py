@@ -67,7 +67,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "execute", help="plan (default: GLJI_AB and JP), then run each plan on a mismatched "
                         "robot in MuJoCo, open loop and with replanning every --replan-period; "
                         "--runs N: a Monte Carlo on Dask")
-    add_problem_arguments(p)
+    add_problem_arguments(p, torque=False)  # its --torque-limit: the plant's motors
     for action in p._actions:  # execute's own default (run): say it
         if action.dest == "inverse":
             action.help = ("a Table I name, a comma-separated list, or 'all' (default: "

@@ -109,7 +109,7 @@ def constraints_lines(results: list[PlanResult]) -> str:
         c = r.constraints
         if c is None:
             continue
-        verdict = "all met" if c["admissible"] else "VIOLATED"
+        verdict = "all met" if c["admissible"] and not c["violations"] else "VIOLATED"
         lines.append(f"{r.inverse}: constraints {verdict} on {c['instants']} instants: joint "
                      f"margin {_figure(c['joint_margin'], ' rad')}, |rate|/limit "
                      f"{_figure(c['max_rate_ratio'], '')}, clearance "

@@ -91,9 +91,6 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
                    help="fast: arm torques computed along the plan, rollout in C, in threads "
                         "(default); exact: computed torque with PD at every RK4 stage, in a "
                         "Python callback (slow; --kp, --kd apply)")
-    g.add_argument("--torque-limit", type=finite, default=None,
-                   help="refuse a plan that needs more than this arm torque [N m] "
-                        "(default: no limit)")
     g.add_argument("--require-converged", action=argparse.BooleanOptionalAction, default=True,
                    help="exit 1 if a plan did not converge (default; --no-require-converged "
                         "replays and reports such plans without failing)")
@@ -124,8 +121,15 @@ def replay_options_from_args(args: argparse.Namespace, plans=None):
     return ReplayOptions(timestep=ReplayOptions.timestep if timestep is None else timestep,
                          integrator=args.mj_integrator, a1=args.a1,
                          a2=args.a2, kp=args.kp, kd=args.kd, max_steps=args.max_replay_steps,
-                         mode=args.replay_mode, torque_limit=args.torque_limit,
+                         mode=args.replay_mode, torque_limit=_every_joint_torque(args),
                          constraints=args.constraints)
+
+
+def _every_joint_torque(args: argparse.Namespace) -> float | None:
+    """``--torque-limit T`` given once for every joint: the replay also refuses a plan that
+    needs more (before MuJoCo runs); per joint, the audit names each joint beyond its limit."""
+    values = dict(getattr(args, "joint_torque_limit", None) or [])
+    return values.get(None) if len(values) == 1 else None
 
 
 def _labels(inverses: list[str]) -> list[str]:

@@ -43,7 +43,7 @@ def robot_limits(problem, *, mode: str = "auto", joint_range=None, rate=None, to
 
 
 def constrained_problem(problem, mode: str = "auto", *, joint_range=None, rate=None,
-                        clearance=None, example: dict | None = None):
+                        torque=None, clearance=None, example: dict | None = None):
     """``problem`` with the constraints ``mode`` asks for, as ``gljmpa plan --constraints``
     builds them (and a study's case): "auto" imposes the robot's declared limits, then the
     example's ``[limits]`` table (``example``), then the arguments (:func:`robot_limits`);
@@ -58,10 +58,10 @@ def constrained_problem(problem, mode: str = "auto", *, joint_range=None, rate=N
     if mode == "none":
         return problem
     robot = problem.system.model
-    given = any(value is not None for value in (joint_range, rate, clearance))
+    given = any(value is not None for value in (joint_range, rate, torque, clearance))
     if robot is None or not (given or robot.declares_limits):
         return problem  # nothing to read
-    limits = robot_limits(problem, mode=mode, joint_range=joint_range, rate=rate,
+    limits = robot_limits(problem, mode=mode, joint_range=joint_range, rate=rate, torque=torque,
                           clearance=clearance, example=example)
     constraints = constraints_of(problem, limits)
     if constraints is None:

@@ -123,8 +123,10 @@ def prioritized_step(J: np.ndarray, W: np.ndarray, main: np.ndarray, values: Con
 #: The task-first steps (N) give way to the constraints-first steps (N') when ‖e‖ has not
 #: halved in this many halving times of (13), ln 2 / γ iterations each.
 SWITCH_HALVINGS = 10
-#: The constraints-first iteration is ``blocked`` when ‖e‖ has not halved in this many.
+#: The constraints-first iteration is ``blocked`` when ‖e‖ has not halved in this many, or in
+#: BLOCKED_ITERATIONS iterations if fewer (a small γ's halving time is long).
 BLOCKED_HALVINGS = 1000
+BLOCKED_ITERATIONS = 2000
 
 
 def halving_window(halvings: int, gamma: float) -> int:
@@ -176,8 +178,16 @@ def with_constraints(problem, weights: LagrangianWeights, plain: PlanResult,
     objective; without constraints, :func:`with_descent`."""
     c = problem.constraints
     if c is None or c.empty:
-        return with_descent(problem, weights, plain, options, progress=progress,
-                            started=started)
+        result = with_descent(problem, weights, plain, options, progress=progress,
+                              started=started)
+        if c is None or c.source is None:
+            return result
+        # limits given, none of them planned (torques of a robot with momentum): the report
+        # still carries them, for the check of the torques
+        return dataclasses.replace(result, constraints=report(
+            fine_check(problem, result.lam, options), status="met",
+            detail="nothing to plan: the torque limits of a robot with momentum are checked, "
+                   "not planned"))
     if not plain.converged:
         values = fine_check(problem, plain.lam, options)
         return dataclasses.replace(plain, constraints=report(

@@ -15,6 +15,7 @@ import numpy as np
 from .compiled_iteration import compiles, plan_compiled
 from .constrained import (
     BLOCKED_HALVINGS,
+    BLOCKED_ITERATIONS,
     MAX_RETREATS,
     SWITCH_HALVINGS,
     deepened,
@@ -73,7 +74,8 @@ def plan(problem: PlanningProblem, inverse: str | LagrangianWeights = "GLJI_AB",
     options = options or PlanOptions()
     weights = resolve_weights(inverse, problem.system.n, problem.system.m)
     lam = problem.initial_guess(lambda0)
-    if options.loop == "compiled" and compiles(weights) and problem.constraints is None:
+    if options.loop == "compiled" and compiles(weights) and (
+            problem.constraints is None or problem.constraints.empty):
         plain = plan_compiled(problem, weights, options, lam, progress, started)
     else:
         plain = _plan_python(problem, weights, options, lam, progress, started)
@@ -95,7 +97,7 @@ def _plan_python(problem: PlanningProblem, weights: LagrangianWeights, options: 
     # ‖e‖ at the last halving and its iteration; whether the constraints' rows come first (N')
     mark_e, mark_it, rows_first = math.inf, 0, False
     switch_after = halving_window(SWITCH_HALVINGS, options.gamma)
-    blocked_after = halving_window(BLOCKED_HALVINGS, options.gamma)
+    blocked_after = min(halving_window(BLOCKED_HALVINGS, options.gamma), BLOCKED_ITERATIONS)
     while True:
         try:
             ev = grid.evaluate(lam, f"at iteration {iteration}")

@@ -177,6 +177,11 @@ def test_bad_limits_are_refused_naming_them():
     (["--model", "ssrms", "--clearance", "0.5"], "closer than the clearance 0.5 m"),
     (["--constraints", "none", "--joint-range", "theta2=-170:170"],
      "need --constraints auto"),
+    (["--constraints", "none", "--torque-limit", "1"], "need --constraints auto"),
+    (["--torque-limit", "-1"], "> 0"),
+    (["--model", "spot", "--torque-limit", "bogus=1"], "no arm joint 'bogus'"),
+    (["--model", "spot", "--torque-limit", "1", "--torque-limit", "theta1=2"],
+     "either once for every joint or per joint"),
 ])
 def test_bad_constraint_options_exit_2_naming_them(argv, words, tmp_path, capsys):
     code, out, err = run_cli(["plan", *argv, "--inverse", "JP", "--out", str(tmp_path / "o")],

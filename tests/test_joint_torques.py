@@ -117,3 +117,20 @@ def test_a_torque_range_without_zero_is_refused_naming_the_joint():
     limits = dataclasses.replace(limits, torque={**limits.torque, "theta2": (0.001, 0.02)})
     with pytest.raises(ValueError, match="joint theta2.*must hold 0"):
         constraints_of(problem, limits)
+
+
+def test_the_command_plans_within_a_torque_limit_it_is_given(tmp_path, capsys):
+    """`gljmpa plan --model spot --torque-limit theta3=3e-5`: the plan is made within it, and
+    MuJoCo's inverse dynamics along it (the command's own check) says so."""
+    import json
+
+    from gljmpa.app.cli import main
+
+    code = main(["plan", "--model", "spot", "--torque-limit", "theta3=3e-5", "--inverse",
+                 "GLJI_AB", "--no-figures", "--out", str(tmp_path / "o")])
+    capsys.readouterr()
+    assert code == 0
+    c = json.loads((tmp_path / "o" / "summary.json").read_text())["results"][0]["constraints"]
+    assert c["torque_planned"] and c["max_torque_joint"] == "theta3"
+    assert c["max_torque_ratio"] <= 1.0 and not c["violations"]
+    assert c["limits"]["torque"]["theta3"] == [-3e-5, 3e-5]
