@@ -375,3 +375,33 @@ def test_simulate_audits_against_the_plan_files_limits(plan_files, tmp_path, cap
                   summary=np.array(json.dumps(summary)))
     assert simulate(bad, tmp_path / "bad", "--constraints", "auto") == 2
     assert "no arm joint 'q9' to limit" in capsys.readouterr().err
+
+
+def test_the_torque_a_replay_reads_at_T_is_the_plans():
+    """SPOT's example replayed with its limits on: at every recorded instant, T included, the
+    torque the actuators ask and apply is the plan's own (MuJoCo's inverse dynamics along it,
+    the replay's feedforward) up to the hold of a step's command (the feedback adds only what
+    the tracking error asks, here ~1e-14 rad). Its largest ratio to the limit is then the
+    plan's, and no joint saturates (the last reading, at T, once read the feedback's bias
+    alone: 428 × the limit of joint 3)."""
+    from gljmpa.models.mjcf_example import mjcf_problem
+    from gljmpa.models.robot_constraints import constrained_problem
+    from gljmpa.planner import PlanOptions, plan
+
+    problem = mjcf_problem("spot")
+    robot = problem.system.model
+    problem = constrained_problem(problem, "auto", example={"rate": 0.5235987755982988,
+                                                            "clearance": 0.01})
+    result = plan(problem, "GLJI_AB", PlanOptions(gamma=0.5))
+    options = ReplayOptions()
+    r = replay(problem, result.lam, options)
+    # the actuators hold each step's command over the step: within h · max |τ'| of τ(t_k)
+    # (τ' from the recorded torques), twice for the feedback's share
+    rate = np.abs(np.diff(r.torque, axis=0) / np.diff(r.t)[:, None]).max()
+    bound = 2.0 * options.timestep * rate
+    np.testing.assert_allclose(r.commanded_torque, r.torque, rtol=0, atol=bound)
+    np.testing.assert_allclose(r.applied_torque, r.torque, rtol=0, atol=bound)
+    audit = audit_constraints(compiled(robot), robot, r, limits_of(robot, compiled(robot)))
+    assert not any("saturated" in line for line in audit["violations"])
+    assert audit["max_commanded_torque_ratio"] == pytest.approx(
+        result.constraints["max_torque_ratio"], rel=1e-3)

@@ -199,7 +199,8 @@ class Prepared:
 
     fast: FastModel
     state0: np.ndarray
-    control: np.ndarray  # (steps + 1, nu); the last row only serves the final sensor reading
+    control: np.ndarray  # (steps + 1, nu); the last row (the last held) serves only the final
+    # sensor reading
     reference: ReferenceMotion
     torque: np.ndarray  # the feedforward torques at the reference's nodes, (K, n)
     order: np.ndarray  # qpos indices of the base and arm joints, in the Replay's order
@@ -241,6 +242,9 @@ def prepare(problem, lam: np.ndarray, options, robot) -> Prepared:
     control = np.zeros((steps + 1, model.nu))
     control[:steps, fast.motors] = motor
     control[:steps, fast.ramps] = slope
+    # the last row serves only the reading at T: the last command held (zeros would read the
+    # feedback's bias alone, a pull of θ towards 0, as the force commanded and applied at T)
+    control[steps] = control[steps - 1]
     data = mujoco.MjData(model)
     data.qpos[:] = qpos0
     data.qvel[:] = initial_velocities(model, robot, qpos0,
