@@ -24,19 +24,15 @@ from gljmpa.studies.study import run_study
 from gljmpa.studies.table import read_table
 from gljmpa.studies.tasks import CONSTRAINT_COLUMNS
 
-#: SPOT's example problem (models/spot_robot.example.toml: x0, T, momentum), its target as a
-#: list point, the example's γ = 0.5 (gljmpa plan --model spot's default).
-SPOT = """
+#: A one-case study: one robot's problem, one list point, GLJI_AB with γ = 0.5.
+STUDY = """
 [study]
-name = "spot"
+name = "{name}"
 seed = 1
-
-[problem]
-model = "spot"{extra}
-
+{problem}
 [targets]
 kind = "list"
-points = [[0.1, 0.0, 0.9]]
+points = [{point}]
 
 [weightings]
 named = ["GLJI_AB"]
@@ -44,6 +40,20 @@ named = ["GLJI_AB"]
 [method]
 gamma = [0.5]
 """
+
+
+def spot_study(extra: str = "") -> str:
+    """SPOT's example problem (models/spot_robot.example.toml: x0, T, momentum), its target as
+    a list point, the example's γ = 0.5 (gljmpa plan --model spot's default); ``extra``: lines
+    appended to its [problem] table."""
+    return STUDY.format(name="spot", problem=f'[problem]\nmodel = "spot"{extra}\n',
+                        point="[0.1, 0.0, 0.9]")
+
+
+def src_study(problem: str = "") -> str:
+    """The paper's problem (the SRC's defaults), its target as a list point; ``problem``: a
+    [problem] table, or none."""
+    return STUDY.format(name="src", problem=problem, point="[0.0, 0.6, 0.0]")
 
 
 def _arm_ranges() -> np.ndarray:
@@ -64,7 +74,7 @@ def _cli_lambda(capsys, tmp_path, *extra: str) -> np.ndarray:
 
 
 def _study_row(tmp_path, extra: str = "") -> tuple[dict, object]:
-    spec = parse_study(SPOT.format(extra=extra))
+    spec = parse_study(spot_study(extra))
     run = run_study(spec, tmp_path / "study", in_process=True, progress=None)
     assert run.plans.failed == 0
     (row,) = read_table(tmp_path / "study" / "cases.csv")  # the table, as a reader sees it
@@ -102,14 +112,14 @@ def test_constraints_none_plans_the_unconstrained_plan(tmp_path, capsys):
 
 
 def test_the_mode_is_in_an_mjcf_problems_key():
-    auto = expand_cases(parse_study(SPOT.format(extra="")))[0]
-    none = expand_cases(parse_study(SPOT.format(extra='\nconstraints = "none"')))[0]
+    auto = expand_cases(parse_study(spot_study("")))[0]
+    none = expand_cases(parse_study(spot_study('\nconstraints = "none"')))[0]
     assert auto.problem_key != none.problem_key and auto.key != none.key
     assert "constraints" not in none.problem_parameters()  # the key it had before the mode
 
 
 def test_a_bad_constraints_mode_names_the_key_and_its_line():
-    text = SPOT.format(extra='\nconstraints = "off"')
+    text = spot_study('\nconstraints = "off"')
     with pytest.raises(StudyFileError, match=r"unknown constraints 'off' in \[problem\]; "
                                              "expected one of auto, none") as info:
         parse_study(text)
@@ -118,42 +128,25 @@ def test_a_bad_constraints_mode_names_the_key_and_its_line():
 
 
 def test_a_start_outside_the_joint_range_is_named_before_planning():
-    text = SPOT.format(extra="\nx0 = [0.0, 2.0, -0.8, -0.4]")
+    text = spot_study("\nx0 = [0.0, 2.0, -0.8, -0.4]")
     with pytest.raises(StudyFileError, match="x0 is outside the joint range of theta1") as info:
         parse_study(text)
     assert info.value.line == text.splitlines().index("x0 = [0.0, 2.0, -0.8, -0.4]") + 1
     parse_study(text.replace("x0 =", 'constraints = "none"\nx0 ='))  # no limits to break
 
 
-SRC = """
-[study]
-name = "src"
-seed = 1
-{problem}
-[targets]
-kind = "list"
-points = [[0.0, 0.6, 0.0]]
-
-[weightings]
-named = ["GLJI_AB"]
-
-[method]
-gamma = [0.5]
-"""
-
-
 def test_an_src_case_keeps_its_problem_and_its_key():
-    case = expand_cases(parse_study(SRC.format(problem="")))[0]
+    case = expand_cases(parse_study(src_study("")))[0]
     assert case.constraints == "auto"  # the default, as gljmpa plan's
     assert case.problem().constraints is None
     assert set(case.problem_parameters()) == {"model", "target", "x0", "a3", "T", "harmonics"}
     assert "constraints" not in case.parameters()
-    none = expand_cases(parse_study(SRC.format(problem='[problem]\nconstraints = "none"')))[0]
+    none = expand_cases(parse_study(src_study('[problem]\nconstraints = "none"')))[0]
     assert none.key == case.key and none.problem_key == case.problem_key
     # the SRC's problem is built without MuJoCo (a fresh process: this one may have it)
     code = ("import sys; from gljmpa.studies.cases import expand_cases; "
             "from gljmpa.studies.spec import parse_study; "
-            f"c = expand_cases(parse_study({SRC.format(problem='')!r}))[0]; "
+            f"c = expand_cases(parse_study({src_study('')!r}))[0]; "
             "assert c.problem().constraints is None; assert 'mujoco' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
 
@@ -162,7 +155,7 @@ def test_an_older_src_study_folder_resumes(tmp_path):
     """A folder written before the constraint columns (its journal's header without them)
     resumes: its row is reused, not planned again, and the journal is rewritten under the new
     header with every row kept."""
-    spec = parse_study(SRC.format(problem=""))
+    spec = parse_study(src_study(""))
     first = run_study(spec, tmp_path, in_process=True, progress=None)
     assert first.plans.finished == 1
     journal = tmp_path / "cases.journal.csv"
