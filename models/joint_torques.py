@@ -27,6 +27,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .floating_kinematics import quat_to_mat
+
 
 class Dual:
     """A batch of arrays v (K, …) with their tangents t (K, …, s) (None: constant)."""
@@ -67,15 +69,6 @@ class Dual:
         return Dual(np.swapaxes(self.v, -1, -2),
                     None if self.t is None else np.swapaxes(self.t, -2, -3))
 
-    def scale(self, c: Dual) -> Dual:
-        """self × c, c a batch of scalars (K,)."""
-        c = _dual(c)
-        shape = (-1,) + (1,) * (self.v.ndim - 1)
-        t = None if self.t is None else self.t * c.v.reshape(shape + (1,))
-        if c.t is not None:
-            t = _tsum(t, self.v[..., None] * c.t.reshape(shape + (c.t.shape[-1],)))
-        return Dual(self.v * c.v.reshape(shape), t)
-
 
 def _dual(o) -> Dual:
     return o if isinstance(o, Dual) else Dual(o)
@@ -107,14 +100,6 @@ def _skew(w: np.ndarray) -> np.ndarray:
     return np.stack([np.stack([z, -w[..., 2], w[..., 1]], -1),
                      np.stack([w[..., 2], z, -w[..., 0]], -1),
                      np.stack([-w[..., 1], w[..., 0], z], -1)], -2)
-
-
-def _quat_matrix(q: np.ndarray) -> np.ndarray:
-    """The rotation matrix of a unit quaternion q = (w, x, y, z)."""
-    w, x, y, z = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def _axis_rotation(axis: np.ndarray, angle: Dual) -> Dual:
@@ -162,6 +147,11 @@ def _cross_motion(v: Dual) -> Dual:
     return Dual(block(v.v), t)
 
 
+def at_rest(robot) -> bool:
+    """Whether ``robot``'s momentum is zero (its torques can be planned: module docstring)."""
+    return not np.any(np.asarray(robot.angular_momentum_vector, dtype=float))
+
+
 class JointTorques:
     """τ(t) and ∂τ/∂λ of ``robot``'s arm joints (module docstring), from its compiled MuJoCo
     model ``mj_model`` (one hinge per moving arm body; bodies without joints are welded), for
@@ -176,7 +166,7 @@ class JointTorques:
         m = mj_model
         self.spatial = bool(robot.spatial)
         self.n = len(robot.arm_joints)
-        if np.any(np.asarray(robot.angular_momentum_vector, dtype=float)):
+        if not at_rest(robot):
             raise ValueError("torque limits are planned for a robot at rest (zero momentum)")
         self.index = np.arange(self.n) if index is None else np.asarray(index, dtype=int)
         self.orientation = 4 if self.spatial else 1  # x = (base orientation, θ)
@@ -196,7 +186,7 @@ class JointTorques:
             index[b] = len(self.parent)
             self.parent.append(index[int(m.body_parentid[b])])
             self.pos.append(m.body_pos[b].copy())
-            self.rot.append(_quat_matrix(m.body_quat[b]))
+            self.rot.append(quat_to_mat(m.body_quat[b]))
             j = jnts[0] if jnts else None
             self.joint.append(arm_ids.index(j) if j is not None else None)
             self.axis.append(m.jnt_axis[j].copy() if j is not None else None)
@@ -232,7 +222,7 @@ class JointTorques:
     @staticmethod
     def _spatial_inertia(m, b: int) -> np.ndarray:
         """I (6, 6) of body b about its origin in its frame: [[Ī + m c×c×ᵀ, m c×], [m c×ᵀ, m]]."""
-        R = _quat_matrix(m.body_iquat[b])
+        R = quat_to_mat(m.body_iquat[b])
         Ic = R @ np.diag(m.body_inertia[b]) @ R.T
         c = _skew(m.body_ipos[b])
         mass = float(m.body_mass[b])
@@ -337,7 +327,8 @@ class JointTorques:
         zero = Dual(np.zeros((K, 6)))
         # the momentum of the arm's motion with the base held (the RNEA's velocity pass gives
         # it as the base wrench of I v summed; computed directly here)
-        h0 = self._momentum(X, rate)
+        # h⁰ = M_b,θ θ': the RNEA's base wrench at rest with accelerations θ' (M times them)
+        h0, _ = self._rnea(X, zero, zero, Dual(np.zeros_like(rate.v)), rate)
         nu = -_solve(M_bb, _c(S_b.T, K) @ h0)  # zero momentum
         v_b = _c(S_b, K) @ nu
         f0, _ = self._rnea(X, v_b, zero, rate, accel)
@@ -346,28 +337,6 @@ class JointTorques:
         armature = Dual(accel.v * self.armature,  # the rotors' inertia, on MuJoCo's diagonal
                         None if accel.t is None else accel.t * self.armature[None, :, None])
         return tau + armature
-
-    def _momentum(self, X, rate: Dual) -> Dual:
-        """h⁰ (K, 6): Σ_i X_{i←b}ᵀ I_i v_i with the base at rest, in the base's frame."""
-        nb = len(self.parent)
-        K = rate.v.shape[0]
-        v = [None] * nb
-        h = [None] * nb
-        for i in range(nb):
-            vp = Dual(np.zeros((K, 6))) if self.parent[i] < 0 else v[self.parent[i]]
-            vi = X[i] @ vp
-            if self.joint[i] is not None:
-                vi = vi + self._column(self._S(i), rate, self.joint[i])
-            v[i] = vi
-            h[i] = _c(self.inertia[i + 1], K) @ vi
-        total = Dual(np.zeros((K, 6)))
-        for i in reversed(range(nb)):
-            up = X[i].T @ h[i]
-            if self.parent[i] < 0:
-                total = total + up
-            else:
-                h[self.parent[i]] = h[self.parent[i]] + up
-        return total
 
 
 def _size(*duals) -> int:

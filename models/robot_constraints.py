@@ -117,19 +117,13 @@ def constraints_of(problem, limits: RobotLimits | None) -> Constraints | None:
     return constraints
 
 
-def torques_planned(robot) -> bool:
-    """Whether ``robot``'s torque limits are planned: its momentum is zero (module of
-    :mod:`gljmpa.models.joint_torques`)."""
-    return not np.any(np.asarray(robot.angular_momentum_vector, dtype=float))
-
-
 def _torque_rows(robot, mj_model, limits: RobotLimits):
     """(TorqueFunction or None, lo, hi, names) of the torque-limited arm joints."""
-    from .joint_torques import JointTorques
+    from .joint_torques import JointTorques, at_rest
 
     arm = list(robot.arm_joints)
     rows = [i for i, ref in enumerate(arm) if ref in limits.torque]
-    if not rows or not torques_planned(robot):
+    if not rows or not at_rest(robot):
         return None, np.zeros(0), np.zeros(0), ()
     lo = np.array([limits.torque[arm[i]][0] for i in rows], dtype=float)
     hi = np.array([limits.torque[arm[i]][1] for i in rows], dtype=float)
