@@ -270,11 +270,28 @@ def _deltas(c) -> list[float]:
     return out
 
 
+def _worst_row(values: ConstraintValues, limit: str) -> tuple[str, str]:
+    """("the <kind> <row>", "<its shortfall against ``limit``> at t = … s") of the row furthest
+    below its margin, for a verdict."""
+    kind, name, margin, t = values.worst()
+    return (f"the {KIND_NAMES[kind]} {name}",
+            f"{shortfall(kind, margin, values.constraints, limit)} at t = {t:.4g} s")
+
+
 def _cannot(values: ConstraintValues) -> str:
     """The verdict of a stalled descent: the row furthest below its margin."""
-    kind, name, margin, t = values.worst()
-    amount = shortfall(kind, margin, values.constraints, "it")
-    return f"the {KIND_NAMES[kind]} {name} cannot be met: {amount} at t = {t:.4g} s"
+    row, where = _worst_row(values, "it")
+    return f"{row} cannot be met: {where}"
+
+
+def blocked_detail(e_norm: float, iterations: int, values: ConstraintValues) -> str:
+    """The detail of a constraints-first iteration whose ‖e‖ no longer falls (``blocked``)."""
+    said = ""
+    if values.worst() is not None:
+        row, where = _worst_row(values, "the limit")
+        said = f"; {row} holds it back ({where})"
+    return (f"‖e‖ = {e_norm:.3g} has not halved in {iterations} iterations with the "
+            f"constraints first{said}: no admissible plan was reached from this start")
 
 
 def _verdict(result: PlanResult, fine: ConstraintValues, status: Status, detail: str

@@ -267,10 +267,7 @@ def margins(constraints: Constraints, problem, lam: np.ndarray, xs: np.ndarray,
         u = controls[:, c.input_index]
         dmu = None
         if Zs is not None:
-            dmu = np.zeros((K, len(c.input_index), m, basis.size))
-            for row, j in enumerate(c.input_index):
-                dmu[:, row, j, :] = -(np.sign(u[:, row]) / c.input_limit[row])[:, None] * phi
-            dmu = dmu.reshape(K, len(c.input_index), s)
+            dmu = -(np.sign(u) / c.input_limit)[:, :, None] * _blocks(phi, m)[:, c.input_index]
         out.append(("input", 1.0 - np.abs(u) / c.input_limit, dmu))
     # distances: μ = d − D, ∂μ/∂λ = (∂d/∂x) Z from the robot's geometry (D)
     if c.distance is not None:
@@ -283,14 +280,15 @@ def margins(constraints: Constraints, problem, lam: np.ndarray, xs: np.ndarray,
     if c.torque is not None:
         dphi = basis.derivative(t)
         rates = dphi @ np.asarray(lam, float).reshape(m, basis.size).T  # u' = Ṗ λ
-        tau, _ = c.torque.torques(xs, None, controls, None, rates, None)
+        every = Zs is not None and not sparse  # the gradient at every sample, in one pass
+        tau, dtau = c.torque.torques(xs, Zs if every else None, controls,
+                                     _blocks(phi, m) if every else None, rates,
+                                     _blocks(dphi, m) if every else None)
         bound = np.where(tau >= 0.0, c.torque_hi, c.torque_lo)
         mu = 1.0 - tau / bound
-        dmu = None
-        if Zs is not None:
-            # every sample, or (sparse) those where some row is short of 2δ
-            at = (np.flatnonzero(np.any(mu < 2.0 * c.safety("torque"), axis=1)) if sparse
-                  else np.arange(K))
+        dmu = None if dtau is None else -dtau / bound[:, :, None]
+        if Zs is not None and sparse:  # at the samples where some row is short of 2δ
+            at = np.flatnonzero(np.any(mu < 2.0 * c.safety("torque"), axis=1))
             dmu = np.zeros(mu.shape + (s,))
             if at.size:
                 _, dtau = c.torque.torques(xs[at], Zs[at], controls[at], _blocks(phi[at], m),

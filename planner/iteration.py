@@ -18,13 +18,14 @@ from .constrained import (
     BLOCKED_ITERATIONS,
     MAX_RETREATS,
     SWITCH_HALVINGS,
+    blocked_detail,
     deepened,
     halving_window,
     null_space_step,
     prioritized_step,
     with_constraints,
 )
-from .constraints import KIND_NAMES, evaluate_constraints, shortfall
+from .constraints import evaluate_constraints
 from .glji import SingularStepError, glji_step
 from .grid import SweepGrid
 from .history import HistoryRecorder, ProgressCallback
@@ -137,7 +138,8 @@ def _plan_python(problem: PlanningProblem, weights: LagrangianWeights, options: 
             if e_norm <= 0.5 * mark_e:
                 mark_e, mark_it = e_norm, iteration
             elif rows_first and iteration - mark_it > blocked_after:
-                status, detail = Status.BLOCKED, _blocked(e_norm, iteration - mark_it, values)
+                status, detail = Status.BLOCKED, blocked_detail(e_norm, iteration - mark_it,
+                                                                values)
                 break
             elif not rows_first and iteration - mark_it > switch_after:
                 rows_first, mark_e, mark_it = True, e_norm, iteration
@@ -163,14 +165,3 @@ def _plan_python(problem: PlanningProblem, weights: LagrangianWeights, options: 
     return plan_result(grid, history, last, status, detail, accuracy, options, method="euler",
                        started=started)
 
-
-def _blocked(e_norm: float, iterations: int, values) -> str:
-    """The detail of a constraints-first iteration whose ‖e‖ no longer falls."""
-    said = ""
-    worst = values.worst()
-    if worst is not None:
-        kind, name, margin, t = worst
-        said = (f"; the {KIND_NAMES[kind]} {name} holds it back "
-                f"({shortfall(kind, margin, values.constraints, 'the limit')} at t = {t:.4g} s)")
-    return (f"‖e‖ = {e_norm:.3g} has not halved in {iterations} iterations with the "
-            f"constraints first{said}: no admissible plan was reached from this start")
