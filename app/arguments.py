@@ -146,12 +146,11 @@ def joint_range(value: str) -> tuple[str, float, float]:
     return name, math.radians(lo), math.radians(hi)
 
 
-def rate_limit(value: str) -> tuple[str | None, float]:
-    """``--rate-limit R`` (every arm joint) or ``NAME=R`` [rad/s], R > 0; the same form for
+def joint_limit(value: str) -> tuple[str | None, float]:
+    """``V`` (every arm joint) or ``NAME=V``, V > 0: a value of ``--rate-limit`` [rad/s] or
     ``--torque-limit`` [N m]."""
     name, sep, number = value.rpartition("=")
-    rate = positive(number)
-    return (name if sep else None), rate
+    return (name if sep else None), positive(number)
 
 
 def per_joint(values, option: str):
@@ -179,14 +178,14 @@ def add_constraint_arguments(parser: argparse.ArgumentParser, *, torque: bool = 
     c.add_argument("--joint-range", type=joint_range, action="append", default=None,
                    metavar="NAME=LO:HI", help="with --constraints auto: limit an arm joint to "
                                                "[LO, HI] degrees (repeatable)")
-    c.add_argument("--rate-limit", type=rate_limit, action="append", default=None,
+    c.add_argument("--rate-limit", type=joint_limit, action="append", default=None,
                    metavar="[NAME=]R", help="with --constraints auto: |joint rate| <= R "
                                             "[rad/s], every arm joint or the one named")
     c.add_argument("--clearance", type=positive_or_zero, default=None, metavar="D",
                    help="with --constraints auto: the distance [m] every collision pair "
                         "keeps (default: the example's)")
     if torque:
-        c.add_argument("--torque-limit", type=rate_limit, action="append", default=None,
+        c.add_argument("--torque-limit", type=joint_limit, action="append", default=None,
                        metavar="[NAME=]T", dest="joint_torque_limit",
                        help="with --constraints auto: |joint torque| <= T [N m], every arm "
                             "joint or the one named (planned for a robot at rest, checked by "
