@@ -188,8 +188,8 @@ def add_constraint_arguments(parser: argparse.ArgumentParser, *, torque: bool = 
         c.add_argument("--torque-limit", type=joint_limit, action="append", default=None,
                        metavar="[NAME=]T", dest="joint_torque_limit",
                        help="with --constraints auto: |joint torque| <= T [N m], every arm "
-                            "joint or the one named (planned for a robot at rest, checked by "
-                            "MuJoCo's inverse dynamics for every plan)")
+                            "joint or the one named (planned, and checked by MuJoCo's inverse "
+                            "dynamics for every plan)")
 
 
 def positive_or_zero(value: str) -> float:

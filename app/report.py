@@ -90,15 +90,13 @@ def _figure(value, unit: str, digits: str = ".4g") -> str:
 
 
 def _torque_figure(c: dict) -> str:
-    """", |tau|/limit R (joint J, planned)" where the plan's torques were checked against
-    torque limits (by MuJoCo's inverse dynamics); "checked, not planned" where the planner did
-    not impose them (a robot with momentum, docs/conventions.md §16)."""
+    """", |tau|/limit R (joint J)" where the plan's torques, planned within their limits,
+    were checked against them by MuJoCo's inverse dynamics."""
     if "max_torque_ratio" not in c:
         return ""
     if c.get("max_torque_joint") is None:
         return ", torques: no torque limits to check"
-    how = "planned" if c.get("torque_planned") else "checked, not planned"
-    return f", |tau|/limit {_figure(c['max_torque_ratio'], '')} ({c['max_torque_joint']}, {how})"
+    return f", |tau|/limit {_figure(c['max_torque_ratio'], '')} ({c['max_torque_joint']})"
 
 
 def constraints_lines(results: list[PlanResult]) -> str:

@@ -91,9 +91,9 @@ def constraints_of(problem, limits: RobotLimits | None) -> Constraints | None:
     """The planner's constraints of ``limits`` for ``problem`` (None when there is nothing to
     impose): joint ranges as state bounds on x's joint coordinates, rate limits as input
     bounds on u = θ', with a clearance the distances of the collision pairs, and torque limits
-    as the torques of the robot's dynamics (:class:`~gljmpa.models.joint_torques.JointTorques`)
-    when the robot is at rest as a whole (zero momentum; else they are checked, not planned).
-    A torque range must hold 0 (a joint at rest needs none): ValueError naming the joint."""
+    as the torques of the robot's dynamics (:class:`~gljmpa.models.joint_torques.JointTorques`,
+    with the robot's momentum). A torque range must hold 0 (a joint at rest needs none):
+    ValueError naming the joint."""
     if limits is None or limits.empty:
         return None
     robot = problem.system.model
@@ -119,11 +119,11 @@ def constraints_of(problem, limits: RobotLimits | None) -> Constraints | None:
 
 def _torque_rows(robot, mj_model, limits: RobotLimits):
     """(TorqueFunction or None, lo, hi, names) of the torque-limited arm joints."""
-    from .joint_torques import JointTorques, at_rest
+    from .joint_torques import JointTorques
 
     arm = list(robot.arm_joints)
     rows = [i for i, ref in enumerate(arm) if ref in limits.torque]
-    if not rows or not at_rest(robot):
+    if not rows:
         return None, np.zeros(0), np.zeros(0), ()
     lo = np.array([limits.torque[arm[i]][0] for i in rows], dtype=float)
     hi = np.array([limits.torque[arm[i]][1] for i in rows], dtype=float)

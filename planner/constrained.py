@@ -167,7 +167,6 @@ def report(values: ConstraintValues, *, status: str, detail: str) -> dict:
     return {**values.summary(), "clearance": c.clearance if c.distance else None,
             "admissible": values.admissible(), "violations": values.violations(),
             "instants": int(values.t.size), "status": status, "detail": detail,
-            "torque_planned": c.torque is not None,
             **(c.source or {})}  # the mode and the limits it was planned with
 
 
@@ -178,16 +177,8 @@ def with_constraints(problem, weights: LagrangianWeights, plain: PlanResult,
     objective; without constraints, :func:`with_descent`."""
     c = problem.constraints
     if c is None or c.empty:
-        result = with_descent(problem, weights, plain, options, progress=progress,
-                              started=started)
-        if c is None or c.source is None:
-            return result
-        # limits given, none of them planned (torques of a robot with momentum): the report
-        # still carries them, for the check of the torques
-        return dataclasses.replace(result, constraints=report(
-            fine_check(problem, result.lam, options), status="met",
-            detail="nothing to plan: the torque limits of a robot with momentum are checked, "
-                   "not planned"))
+        return with_descent(problem, weights, plain, options, progress=progress,
+                            started=started)
     if not plain.converged:
         values = fine_check(problem, plain.lam, options)
         return dataclasses.replace(plain, constraints=report(

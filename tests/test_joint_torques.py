@@ -2,8 +2,9 @@
 
 Expected values: MuJoCo's own inverse dynamics (mass matrix, bias forces and the momentum rows
 of :func:`gljmpa.validation.feedforward.arm_torques`, a second computation of the same
-torques), central differences of the torques themselves for their gradients, and MuJoCo's
-inverse dynamics along the planned motion for the limit held."""
+torques), the compiled reduced model's drift (a second computation of f), central differences
+of the torques themselves for their gradients, and MuJoCo's inverse dynamics along the planned
+motion for the limit held."""
 
 from __future__ import annotations
 
@@ -24,33 +25,63 @@ from gljmpa.validation.feedforward import arm_torques
 from gljmpa.validation.planned_torque import max_torque_ratio
 from gljmpa.validation.reference import reference_motion
 
+#: SPOT's example is at rest; the momentum it is given here (kg m²/s, about a tenth of what
+#: its arm's motions carry) makes the drift move its joints.
+SPOT_MOMENTUM = (0.003,)
 
-def _at_rest(name):
-    """The shipped robot's example problem with zero momentum."""
+
+def _problem(name, moving):
+    """The shipped robot's example problem, with zero momentum or (``moving``) with its
+    example's momentum (SPOT: :data:`SPOT_MOMENTUM`)."""
     problem = mjcf_problem(name)
     robot = problem.system.model
-    if np.any(robot.angular_momentum_vector):
+    if moving and not np.any(robot.angular_momentum_vector):
+        robot = dataclasses.replace(robot, momentum=SPOT_MOMENTUM)
+    elif not moving and np.any(robot.angular_momentum_vector):
         robot = dataclasses.replace(robot, momentum=None)
-        problem = robot.problem(x0=problem.x0, y_d=problem.y_d, T=problem.T)
-    return problem
+    else:
+        return problem
+    return robot.problem(x0=problem.x0, y_d=problem.y_d, T=problem.T)
 
 
-@pytest.mark.parametrize("name", ["spot", "ssrms"])
-def test_the_torques_are_mujocos_inverse_dynamics(name):
-    problem = _at_rest(name)
+ROBOTS = [(name, moving) for name in ("spot", "ssrms", "src") for moving in (False, True)]
+
+
+@pytest.mark.parametrize(("name", "moving"), ROBOTS)
+def test_the_torques_are_mujocos_inverse_dynamics(name, moving):
+    problem = _problem(name, moving)
     robot = problem.system.model
+    assert bool(np.any(robot.angular_momentum_vector)) == moving
     lam = problem.lambda0 + 0.05 * np.random.default_rng(3).standard_normal(problem.s)
     ref = reference_motion(problem, lam, problem.T / 200)
     expected = arm_torques(robot.mujoco_model(target=problem.y_d), robot, ref, np.zeros(3),
-                           np.zeros(3))
-    o = 4 if robot.spatial else 1
+                           robot.angular_momentum_vector)
     m = problem.system.m
     u = problem.basis.controls(lam, ref.t, m)
     udot = problem.basis.control_rates(lam, ref.t, m)
     found = JointTorques(robot, robot.mujoco_model(target=problem.y_d)).along(
-        Dual(ref.x[:, o:]), Dual(u), Dual(udot))
+        Dual(ref.x), Dual(u), Dual(udot))
     # two O(ε)-accurate computations of the same dynamics: round-off of the largest torque
     np.testing.assert_allclose(found.v, expected, rtol=0, atol=1e-10 * np.abs(expected).max())
+
+
+@pytest.mark.parametrize("name", ["spot", "ssrms", "src"])
+def test_the_drift_is_the_reduced_models(name):
+    """f = Aᵀ (A Aᵀ)⁻¹ a_b from the composite inertias equals the compiled reduced model's
+    drift (the momentum map summed over bodies): two computations, round-off apart."""
+    problem = _problem(name, moving=True)
+    robot = problem.system.model
+    torques = JointTorques(robot, robot.mujoco_model(target=problem.y_d))
+    lam = problem.lambda0 + 0.05 * np.random.default_rng(6).standard_normal(problem.s)
+    x = reference_motion(problem, lam, problem.T / 50).x
+    expected = np.array([problem.system.f(xk) for xk in x])
+    found = torques._drift(Dual(x)).v
+    o, r = torques.orientation, torques.rotations
+    scale = np.abs(expected).max()
+    assert scale > 0
+    np.testing.assert_allclose(found[:, r:], expected[:, o:], rtol=0, atol=1e-10 * scale)
+    if not robot.spatial:  # planar: φ' itself (spatial: q' = E(q) ω)
+        np.testing.assert_allclose(found[:, 0], expected[:, 0], rtol=0, atol=1e-10 * scale)
 
 
 def _torque_rows(problem, constraints, lam, gradients=True):
@@ -61,11 +92,13 @@ def _torque_rows(problem, constraints, lam, gradients=True):
     return found["torque"]
 
 
-@pytest.mark.parametrize("name", ["spot", "ssrms"])
-def test_the_torque_margins_gradient_is_its_central_difference(name):
-    """∂μ/∂λ of the torque rows (forward-mode through the RNEA) against central differences
-    of μ: error O(h²) truncation + O(ε/h) round-off, below 1e-6 of the largest for h = 1e-6."""
-    problem = _at_rest(name)
+@pytest.mark.parametrize(("name", "moving"), ROBOTS)
+def test_the_torque_margins_gradient_is_its_central_difference(name, moving):
+    """∂μ/∂λ of the torque rows (forward-mode through the RNEA; with momentum through the
+    drift and its complex-step time derivative) against central differences of μ: error O(h²)
+    truncation + O(ε/h) round-off, below 1e-6 of the largest for h = 1e-6. (Leaving out the
+    drift's second derivatives errs by 2e-3 of the largest on the SRC, 6e-2 on SSRMS.)"""
+    problem = _problem(name, moving)
     robot = problem.system.model
     torque = {ref: 1.0 for ref in robot.arm_joints}
     constraints = constraints_of(problem, robot_limits(problem, torque=torque))
@@ -103,12 +136,23 @@ def test_a_torque_limited_plan_keeps_the_limit_mujoco_measures():
     assert result.constraints["max_torque_ratio"] == pytest.approx(found["ratio"], abs=1e-9)
 
 
-def test_with_momentum_torque_limits_are_checked_not_planned():
-    problem = mjcf_problem("ssrms")  # its example's momentum is not zero
-    robot = problem.system.model
-    assert np.any(robot.angular_momentum_vector)
-    limits = robot_limits(problem, torque={ref: 1.0 for ref in robot.arm_joints})
-    assert constraints_of(problem, limits).torque is None
+def test_with_momentum_a_torque_limited_plan_keeps_the_limit_mujoco_measures():
+    """The SRC through its MJCF with its momentum a3 = 0.02, joint 1 limited to 0.07 N m: the
+    unconstrained plan (γ = 0.5) needs many times that; the constrained plan keeps it, by
+    MuJoCo's inverse dynamics with the robot's momentum on 2001 instants."""
+    problem = mjcf_problem("src")
+    assert np.any(problem.system.model.angular_momentum_vector)
+    limits = robot_limits(problem, torque={"theta1": 0.07})
+    constrained = dataclasses.replace(problem, constraints=constraints_of(problem, limits))
+    assert constrained.constraints.torque is not None
+    options = PlanOptions(gamma=0.5)
+    plain = plan(problem, "GLJI_AB", options)
+    assert max_torque_ratio(constrained, plain.lam, limits)["ratio"] > 1.5
+    result = plan(constrained, "GLJI_AB", options)
+    assert result.converged and result.constraints["admissible"]
+    found = max_torque_ratio(constrained, result.lam, limits)
+    assert found["ratio"] <= 1.0
+    assert result.constraints["max_torque_ratio"] == pytest.approx(found["ratio"], abs=1e-9)
 
 
 def test_a_torque_range_without_zero_is_refused_naming_the_joint():
@@ -131,6 +175,6 @@ def test_the_command_plans_within_a_torque_limit_it_is_given(tmp_path, capsys):
     capsys.readouterr()
     assert code == 0
     c = json.loads((tmp_path / "o" / "summary.json").read_text())["results"][0]["constraints"]
-    assert c["torque_planned"] and c["max_torque_joint"] == "theta3"
+    assert c["max_torque_joint"] == "theta3"
     assert c["max_torque_ratio"] <= 1.0 and not c["violations"]
     assert c["limits"]["torque"]["theta3"] == [-3e-5, 3e-5]

@@ -1,11 +1,10 @@
 """The joint torques a plan needs, against the robot's torque limits, by MuJoCo.
 
-The planner imposes torque limits through its own dynamics (:mod:`gljmpa.models.joint_torques`,
-for a robot at rest as a whole; with momentum it does not) and this module checks every plan's
-torques apart from it. Along the plan λ on a grid of :data:`TORQUE_INSTANTS` + 1 instants,
-the arm torques τ(t) that make the robot follow it are MuJoCo's inverse dynamics
-(:func:`gljmpa.validation.feedforward.arm_torques`, the replay's feedforward), and each joint's
-ratio to its bound on the side τ lies,
+The planner imposes torque limits through its own dynamics (:mod:`gljmpa.models.joint_torques`)
+and this module checks every plan's torques apart from it. Along the plan λ on a grid of
+:data:`TORQUE_INSTANTS` + 1 instants, the arm torques τ(t) that make the robot follow it
+are MuJoCo's inverse dynamics (:func:`gljmpa.validation.feedforward.arm_torques`, the
+replay's feedforward), and each joint's ratio to its bound on the side τ lies,
 
     ρ_j(t) = τ_j / hi_j  (τ_j ≥ 0),        ρ_j(t) = τ_j / lo_j  (τ_j < 0),
 
@@ -75,8 +74,8 @@ def with_torque_check(problem, result):
     """``result`` (a :class:`~gljmpa.planner.result.PlanResult`) with its plan's torques checked
     into its ``constraints``: ``max_torque_ratio``, ``max_torque_joint``, ``max_torque_t``
     (None without torque limits) and, above the limit, a violation line. The plan's status and
-    ``admissible`` (the planned constraints', torques among them where planned) are left as they
-    are. A result without constraints is returned as it is."""
+    ``admissible`` (the planned constraints', torques among them) are left as they are. A
+    result without constraints is returned as it is."""
     import dataclasses
 
     from gljmpa.models.robot_constraints import limits_from_dict
@@ -92,8 +91,7 @@ def with_torque_check(problem, result):
         return dataclasses.replace(result, constraints=c)
     c.update(max_torque_ratio=found["ratio"], max_torque_joint=found["joint"],
              max_torque_t=found["t"])
-    note = ("(MuJoCo's inverse dynamics)" if c.get("torque_planned")
-            else "(torques are checked, not planned)")
+    note = "(MuJoCo's inverse dynamics)"
     if found["ratio"] is None:
         lo, hi = limits.torque[next(r for r in limits.torque if str(r) == found["joint"])]
         c["violations"] = [*c["violations"], f"torque limit {found['joint']}: τ = "
