@@ -7,7 +7,7 @@ import math
 import re
 
 from gljmpa.models import paper_values as paper
-from gljmpa.models.names import CONSTRAINT_MODES, WINDINGS, check_windings
+from gljmpa.models.names import BASES, CONSTRAINT_MODES, WINDINGS, check_windings
 from gljmpa.planner.names import INTEGRATORS, MAX_COEFFICIENTS, OBJECTIVES, TABLE_I
 from gljmpa.planner.options import PlanOptions
 
@@ -81,13 +81,18 @@ def add_problem_arguments(parser: argparse.ArgumentParser, *, descent: bool = Tr
     ``descent`` adds those of the null-space descent and the end branch, ``torque`` the
     constraints' ``--torque-limit`` (``execute`` has its own: the plant's motor limit)."""
     g = parser.add_argument_group("problem (defaults: the paper's experiment, Sec. V)")
-    g.add_argument("--model", metavar="FILE.xml|NAME", default=None,
-                   help="a free-floating robot's MJCF (or a shipped robot: src, ssrms, spot), its "
-                        "reduced model derived by gljmpa; with no other option its example "
-                        "problem (FILE.example.toml beside it). Default: the SRC's hand-derived "
-                        "model (17) and the paper's problem")
+    g.add_argument("--model", metavar="FILE.xml|FILE.urdf|NAME", default=None,
+                   help="a free-floating robot's MJCF or URDF (or a shipped robot: src, ssrms, "
+                        "spot), its reduced model derived by gljmpa; with no other option its "
+                        "example problem (FILE.example.toml beside it). Default: the SRC's "
+                        "hand-derived model (17) and the paper's problem")
+    g.add_argument("--base", choices=BASES, default=None,
+                   help="--model FILE.urdf: the floating base gljmpa gives the URDF's root "
+                        "link: a free joint, or planar (slide x, slide y, hinge z); default: "
+                        "the example's")
     g.add_argument("--ee-site", default=None,
-                   help="--model: the end-effector site (default: the example's, else 'ee')")
+                   help="--model: the end-effector site, for a URDF the link whose origin it "
+                        "is (default: the example's, else 'ee')")
     g.add_argument("--momentum", nargs="+", type=finite, default=None, metavar="A",
                    help="--model: the momentum about the centre of mass (planar: a3; spatial: "
                         "3 numbers; default: the example's, else 0)")
@@ -271,7 +276,7 @@ def problem_from_args(args: argparse.Namespace):
 
         problem = mjcf_problem(args.model, x0=args.x0, target=args.target,
                                momentum=args.momentum, horizon=args.horizon,
-                               ee_site=args.ee_site, harmonics=args.harmonics,
+                               ee_site=args.ee_site, base=args.base, harmonics=args.harmonics,
                                orthonormal=args.orthonormal,
                                max_coefficients=args.max_coefficients)
         fit_inverses(args, problem.system)
@@ -312,7 +317,8 @@ def check_problem_arguments(args: argparse.Namespace) -> None:
 
 def _check_src_arguments(args: argparse.Namespace) -> None:
     """The options that the SRC robot (no ``--model``) does not take, or takes 3 numbers of."""
-    for option, value in (("--ee-site", args.ee_site), ("--momentum", args.momentum)):
+    for option, value in (("--ee-site", args.ee_site), ("--momentum", args.momentum),
+                          ("--base", getattr(args, "base", None))):
         if value is not None:
             raise ValueError(f"{option} applies to --model robots (the SRC's momentum is --a3)")
     for option, value in (("--target", args.target), ("--x0", args.x0)):

@@ -33,8 +33,18 @@ import numpy as np
 from gljmpa.planner import strict_json
 from gljmpa.planner.atomic import write_json
 
-from .arguments import add_output_arguments, add_problem_arguments, finite, options_from_args
+from .arguments import (
+    add_output_arguments,
+    add_problem_arguments,
+    finite,
+    options_from_args,
+    positive_or_zero,
+)
 
+#: What a run's JSON says of its identification: model (17)'s (``moved`` per coefficient) or
+#: a tree's (``rank`` of ``parameters``, ``held`` directions, ``learnt`` and why not).
+IDENTIFICATION_KEYS = ("residual", "relative", "noise", "ratio", "moved", "moved_max", "rank",
+                       "parameters", "held", "learnt", "reason")
 #: The inverses executed when --inverse is not given.
 DEFAULT_INVERSES = ("GLJI_AB", "JP")
 #: Wall time of one plant's pair of runs (open loop, then replanned) of a 20 s horizon on one
@@ -87,9 +97,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="Δt of the closed loop [s] (default 1); must divide T")
     e.add_argument("--min-horizon", type=finite, default=None,
                    help="no replan with less of the horizon left [s] (default: Δt)")
+    e.add_argument("--replan-latency", type=_latency, default=0.0, metavar="measured|S",
+                   help="apply a replan only after its computation time has passed in simulated "
+                        "time, the old plan held meanwhile: 'measured' (its own wall time; not "
+                        "reproducible) or S seconds (default 0: at once)")
     e.add_argument("--no-identify", action="store_true",
-                   help="replan with the nominal model even where the plant's momentum law can "
-                        "be learnt from the motion (SRC-type robots)")
+                   help="replan with the nominal model, not the momentum law learnt from the "
+                        "motion (model (17)'s coefficients for the SRC; the identifiable "
+                        "inertial combinations and momentum for any MJCF robot)")
     e.add_argument("--video", action="store_true",
                    help="also write execute_<inverse>.mp4 (and .gif) of the first plant: open "
                         "loop and replanned side by side, the plan as made drawn as a ghost")
@@ -140,7 +155,20 @@ def execute_options_from_args(args: argparse.Namespace):
     from gljmpa.validation.execution import ExecuteOptions
 
     return ExecuteOptions(replan_period=args.replan_period, min_horizon=args.min_horizon,
-                          identify=not args.no_identify)
+                          identify=not args.no_identify, replan_latency=args.replan_latency)
+
+
+def _latency(value: str) -> float | str:
+    """``--replan-latency``: 'measured' or seconds >= 0 (argparse type)."""
+    from gljmpa.validation.execution import MEASURED
+
+    if value == MEASURED:
+        return MEASURED
+    try:
+        return positive_or_zero(value)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"{value!r} is neither {MEASURED!r} nor a number of "
+                                         f"seconds >= 0") from None
 
 
 def _checked(args: argparse.Namespace) -> None:
@@ -397,8 +425,9 @@ def _monte_carlo(args, problem, results, plants, options, out: Path, manifest) -
 _FLOATS = ("open_ee_error", "open_phi_error", "closed_ee_error", "closed_phi_error",
            "replan_seconds_median", "payload_mass", "torque_limit", "plan_peak_feedforward",
            "open_saturated_seconds", "closed_saturated_seconds", "open_peak_torque",
-           "closed_peak_torque", "closed_peak_applied", "max_switch_step", "angle_noise")
-_INTEGERS = ("seed", "replans", "rejected", "sweeps")
+           "closed_peak_torque", "closed_peak_applied", "max_switch_step", "angle_noise",
+           "replan_latency_median")
+_INTEGERS = ("seed", "replans", "rejected", "sweeps", "skipped_replans")
 _JSON = ("plant_momentum", "rejected_reasons", "identification")
 
 
@@ -439,8 +468,7 @@ def _json_run(row: dict, ee_tol: float, phi_tol: float, with_plant: bool = False
                             "rejected_replans": row["rejected_reasons"] or {},
                             "max_switch_step": row["max_switch_step"],
                             "identification": None if not fit else {
-                                key: fit[key] for key in ("residual", "relative", "noise",
-                                                          "ratio", "moved", "moved_max")}},
+                                key: fit[key] for key in IDENTIFICATION_KEYS if key in fit}},
             "torque_limit": row["torque_limit"],
             "findings": findings(row, ee_tol, phi_tol)}
 

@@ -38,7 +38,7 @@ from .mjcf_robot import MJCFRobot
 #: Shipped robots by name (``--model NAME``): their MJCF files in this folder.
 SHIPPED = {"src": "src_robot.xml", "ssrms": "ssrms_robot.xml", "spot": "spot_robot.xml"}
 _KEYS = {"name", "ee_site", "momentum", "x0", "target", "horizon", "gamma", "timestep",
-         "limits"}
+         "limits", "base"}
 #: Keys of an example's ``[limits]`` table.
 LIMIT_KEYS = {"rate", "clearance", "torque", "joint_range"}
 
@@ -72,7 +72,7 @@ def read_example(path: Path) -> dict:
     for key in ("horizon", "gamma", "timestep"):
         if key in data:
             data[key] = _number(data[key], f"{example}: {key}")
-    for key in ("name", "ee_site"):
+    for key in ("name", "ee_site", "base"):
         if key in data and not isinstance(data[key], str):
             raise ValueError(f"{example}: {key} must be a string")
     if "limits" in data:
@@ -132,16 +132,18 @@ def _number(value, what: str) -> float:
 
 
 def mjcf_problem(model: str, *, x0=None, target=None, momentum=None, horizon=None,
-                 ee_site=None, harmonics: int = 2, orthonormal: bool = False,
+                 ee_site=None, base=None, harmonics: int = 2, orthonormal: bool = False,
                  max_coefficients: int = MAX_COEFFICIENTS) -> PlanningProblem:
-    """The problem of the robot ``model`` (a shipped name or an MJCF path): its example, with
-    every argument given instead of the example's value."""
+    """The problem of the robot ``model`` (a shipped name, an MJCF path, or a URDF path with
+    its floating ``base``): its example, with every argument given instead of the example's
+    value."""
     path = model_path(model)
     example = read_example(path)
     ee, name = ee_site or example.get("ee_site", "ee"), example.get("name", path.stem)
     momentum = momentum if momentum is not None else example.get("momentum")
     robot = MJCFRobot.from_file(path, ee_site=ee, momentum=momentum, name=name,
-                                replay_timestep=example.get("timestep"))
+                                replay_timestep=example.get("timestep"),
+                                base=base or example.get("base"))
     system = robot.system
     target = target if target is not None else example.get("target")
     if target is None:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import base64
 import binascii
+import dataclasses
 import functools
 import math
 from collections.abc import Mapping
@@ -34,11 +35,12 @@ from .mjcf_files import (
     read_mjcf,
     spec_from_string,
 )
-from .mjcf_tree import Tree, tree_from_model
+from .mjcf_tree import BODY_ROW, HEADER, Tree, tree_from_model
 from .planar_codegen import planar_module
 from .reach import reach
 from .robot import RobotModel, register
 from .spec_names import compile_additions, element, name_of, unique_name
+from .urdf import BASES, float_base, is_urdf, links
 
 
 @register
@@ -62,6 +64,7 @@ class MJCFRobot(RobotModel):
     name: str = "MJCF robot"
     assets: Mapping[str, bytes] | None = None  # the files the MJCF names, by name (read_mjcf)
     replay_timestep: float | None = None  # MuJoCo replay step its example sets [s], > 0
+    base: str | None = None  # a URDF's floating base, "free" or "planar" (gljmpa.models.urdf)
 
     def __post_init__(self) -> None:
         if not isinstance(self.xml, str) or len(self.xml) > MAX_XML_CHARS:
@@ -81,7 +84,22 @@ class MJCFRobot(RobotModel):
             raise ValueError(f"a robot's replay time step must be a positive number of "
                              f"seconds, got {self.replay_timestep!r}")
         object.__setattr__(self, "assets", assets)
-        tree = tree_from_model(model_from_string(self.xml, self.assets), self.ee_site)
+        urdf = is_urdf(self.xml)
+        if urdf and self.base is None:
+            raise ValueError(f"a URDF robot needs its floating base: --base "
+                             f"{' or '.join(BASES)}")
+        if not urdf and self.base is not None:
+            raise ValueError("--base applies to a URDF robot; an MJCF declares its base's "
+                             "joints itself")
+        if urdf:
+            try:
+                compiled = self._spec().compile()
+            except ValueError as exc:
+                raise ValueError(f"MuJoCo rejected the URDF: {' '.join(str(exc).split())}"
+                                 ) from None
+        else:
+            compiled = model_from_string(self.xml, self.assets)
+        tree = tree_from_model(compiled, self.ee_site)
         size = 1 if tree.kind == "planar" else 3
         given = (0.0,) * size if self.momentum is None else self.momentum
         momentum = tuple(np.atleast_1d(np.asarray(given, dtype=float)).tolist())
@@ -142,6 +160,42 @@ class MJCFRobot(RobotModel):
             name=f"{self.name} ({tree.kind}, {tree.n_arm} joints)", model=self,
             target_check=self.reach.check)
 
+    def _spec(self):
+        """The robot's ``MjSpec``: the MJCF's, or the URDF's with its floating base
+        (:func:`~gljmpa.models.urdf.float_base`)."""
+        spec = spec_from_string(self.xml, self.assets)
+        if self.base is not None:
+            float_base(spec, self.base, self.ee_site, links(self.xml))
+        return spec
+
+    def system_with(self, params: np.ndarray) -> ControlAffineSystem:
+        """The reduced model with the parameter vector ``params`` in place of the tree's
+        (the same layout, :meth:`Tree.packed` then the momentum: other inertial parameters and
+        momentum, e.g. learnt from a motion), on the kernels that read the tree as data: a
+        planar robot's generated code has the nominal numbers folded in, so it is not used
+        (ValueError unless the layout and the kinematic part are this robot's)."""
+        params = np.asarray(params, dtype=float)
+        nominal = self.system.params
+        if params.shape != nominal.shape or not np.all(np.isfinite(params)):
+            raise ValueError(f"the parameters must be {nominal.size} finite numbers, got shape "
+                             f"{params.shape}")
+        tree = self.tree
+        nb, end = len(tree.body_rows), HEADER + tree.body_rows.size + tree.joint_rows.size
+        rows = params[HEADER:HEADER + tree.body_rows.size].reshape(nb, BODY_ROW)
+        if not (np.array_equal(params[:HEADER], nominal[:HEADER])
+                and np.array_equal(params[HEADER + tree.body_rows.size:end],
+                                   nominal[HEADER + tree.body_rows.size:end])
+                and np.array_equal(rows[:, :8], tree.body_rows[:, :8])):
+            raise ValueError("the parameters' kinematic part (header, bodies' poses, joints) is "
+                             "not this robot's")
+        system = dataclasses.replace(self.system, params=params,
+                                     name=self.system.name + " (learnt)")
+        if self.tree.kind != "planar":
+            return system
+        return dataclasses.replace(system, output=fk.output,
+                                   output_jacobian=fk.planar_output_jacobian,
+                                   stage=fk.planar_stage, stage_workspace=fk.stage_workspace)
+
     @property
     def spatial(self) -> bool:
         return self.tree.kind != "planar"
@@ -168,6 +222,8 @@ class MJCFRobot(RobotModel):
                               for k, v in self.assets.items()}
         if self.replay_timestep is not None:
             data["replay_timestep"] = self.replay_timestep
+        if self.base is not None:
+            data["base"] = self.base
         return data
 
     @classmethod
@@ -180,7 +236,7 @@ class MJCFRobot(RobotModel):
             return cls(xml=data["xml"], ee_site=data["ee_site"], momentum=data["momentum"],
                        name=data.get("name", "MJCF robot"),
                        assets={k: base64.b64decode(v, validate=True) for k, v in assets.items()},
-                       replay_timestep=data.get("replay_timestep"))
+                       replay_timestep=data.get("replay_timestep"), base=data.get("base"))
         except binascii.Error as exc:
             raise ValueError(f"an MJCF robot's asset is not base64: {exc}") from None
         except (KeyError, TypeError) as exc:
@@ -208,7 +264,7 @@ class MJCFRobot(RobotModel):
         if integrator not in INTEGRATORS:
             raise ValueError(f"unknown MuJoCo integrator {integrator!r}; choose one of "
                              f"{', '.join(INTEGRATORS)}")
-        spec = spec_from_string(self.xml, self.assets)
+        spec = self._spec()
         spec.compile()  # MuJoCo accepted the MJCF (__post_init__); this numbers its elements
         spec.option.timestep = float(timestep)
         spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")

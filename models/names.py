@@ -20,3 +20,6 @@ def check_windings(windings) -> int:
 
 #: ``--constraints``: ``auto`` imposes what the robot declares; ``none`` ignores it all.
 CONSTRAINT_MODES = ("auto", "none")
+#: The floating bases gljmpa can give a URDF robot's root link (``--base``,
+#: :mod:`gljmpa.models.urdf`): a free joint, or slide x, slide y and a hinge about z.
+BASES = ("free", "planar")

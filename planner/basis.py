@@ -186,5 +186,15 @@ class TailBasis:
     def control_rates(self, lam: np.ndarray, t: np.ndarray, m: int) -> np.ndarray:
         return self.basis.control_rates(lam, np.atleast_1d(t) + self.start, m)
 
+    def gram(self) -> np.ndarray:
+        """∫_0^T' P_bᵀ P_b dt over the tail (size, size), T' = T − start: Gauss–Legendre with
+        32 + 4·size nodes, exact to round-off for these trigonometric polynomials (of degree
+        2K in ωt, over at most a period: a rule of n nodes integrates them to e^{-n} and
+        better once n exceeds about πK)."""
+        nodes, weights = np.polynomial.legendre.leggauss(32 + 4 * self.size)
+        half = 0.5 * self.T
+        P = np.atleast_2d(self.evaluate(half * (nodes + 1.0)))
+        return half * (P.T * weights) @ P
+
     def to_dict(self) -> dict:
         return {"kind": "fourier_tail", "start": self.start, **self.basis.to_dict()}

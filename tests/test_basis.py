@@ -164,3 +164,21 @@ def test_iterates_do_not_depend_on_the_basis_scaling(paper_problem, scale, lam0,
     ua, ub = _controls(a, paper_problem), _controls(b, scaled)
     np.testing.assert_allclose(ub, ua, rtol=0, atol=1e-8 * max(1.0, np.abs(ua).max()))
     np.testing.assert_allclose(b.history.error_norm, a.history.error_norm, rtol=1e-8)
+
+
+def test_a_tail_bases_gram_matrix_is_the_integral_over_the_tail():
+    """TailBasis.gram: from t = 0 the whole basis's closed form diag(T, T/2, …); from a later
+    start, scipy's adaptive quadrature of P_i P_j over [start, T]."""
+    from scipy.integrate import quad
+
+    from gljmpa.planner.basis import TailBasis
+
+    basis = planner.FourierBasis(T=20.0, harmonics=4)
+    np.testing.assert_allclose(TailBasis(basis=basis, start=0.0).gram(), basis.gram(),
+                               rtol=0, atol=1e-12)
+    tail = TailBasis(basis=basis, start=7.3)
+    G = tail.gram()
+    for i, j in ((0, 0), (1, 5), (3, 3), (8, 2)):
+        want = quad(lambda s, i=i, j=j: basis.evaluate(s)[i] * basis.evaluate(s)[j], 7.3, 20.0,
+                    limit=200, epsabs=1e-13)[0]
+        assert abs(G[i, j] - want) <= 1e-11

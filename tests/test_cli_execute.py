@@ -80,6 +80,7 @@ def test_a_monte_carlo_runs_on_dask_and_resumes(tmp_path, capsys):
     (["--payload", "1e308"], "payload must lie in [0, 10]"),
     (["--base-drag", "1e300", "--base-angular-drag", "0"], "base_drag must lie in [0, 1000]"),
     (["--runs", "100000"], "give --yes to run it"),
+    (["--replan-latency", "20"], "the replan latency 20 s is not shorter than the horizon"),
 ])
 def test_bad_execution_input_fails_before_any_work(tmp_path, capsys, argv, message):
     out = tmp_path / "out"
@@ -180,3 +181,13 @@ def test_a_run_that_misses_says_why(tmp_path, capsys):
     assert {"saturation", "plan over the limit", "rejected replans"} <= causes
     assert "JP seed 0 replanned missed the tolerances" in captured.err
     assert "saturation: replanned: the commanded torque exceeded the limit 0.05 N m" in captured.err
+
+
+@pytest.mark.parametrize("value", ["soon", "-0.1", "nan"])
+def test_a_bad_replan_latency_is_refused_by_the_parser(tmp_path, capsys, value):
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as stop:
+        main(["execute", "--out", str(out), "--quiet", f"--replan-latency={value}"])
+    assert stop.value.code == 2
+    assert "is neither 'measured' nor a number of seconds >= 0" in capsys.readouterr().err
+    assert not out.exists()

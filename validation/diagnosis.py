@@ -9,14 +9,19 @@ turns them into findings, ``{"cause": …, "detail": …}``:
   gave the limit, not what the controller asked), and ``plan over the limit``: the plan as made
   already needs more feedforward than the limit.
 - ``rejected replans``: replans that left the plan in charge, counted by status (one whose
-  feedforward needs more than the limit is ``over the torque limit``).
+  feedforward needs more than the limit is ``over the torque limit``, one that would arrive
+  after T ``too late``).
+- ``latency``: replanning instants skipped because the last replan was still being computed
+  (``--replan-latency``).
 - ``model fit``: the momentum law learnt from the motion leaves a residual more than
   :data:`FIT_RATIO` times what the measurement noise explains
-  (:meth:`~gljmpa.validation.identification.MomentumIdentifier.fit`): the plant does something
-  model (17) has no term for (drag, a payload off the link's axis), and replans that
-  "converged" did so on a wrong model.
-- ``nominal model``: a miss with nothing learnt (``--no-identify``, or a robot whose reduced
-  model is not (17)): the replans planned on the nominal model.
+  (:meth:`~gljmpa.validation.identification.MomentumIdentifier.fit` for model (17),
+  :meth:`~gljmpa.validation.tree_identification.TreeIdentifier.fit` for any tree): the plant
+  does something the law has no term for (drag, a contact with the world, for model (17) a
+  payload off the link's axis), and replans that "converged" did so on a wrong model.
+- ``nominal model``: a miss with nothing learnt (``--no-identify``, a motion too short, or a
+  learnt tree with a body of no positive mass: the reason is given): the replans planned on the
+  nominal model.
 - ``noise``: :data:`NOISE_SIGMAS` σ of the measured base angle reach the tolerance: the last
   replan starts from a state measured about that far off, and nothing after it corrects that.
 
@@ -72,21 +77,33 @@ def findings(row: dict, ee_tol: float, phi_tol: float) -> list[dict]:
         out.append({"cause": "rejected replans", "detail":
                     f"{total} of {row.get('replans', total)} replans rejected ({listed}); the "
                     f"plan in charge stayed"})
+    skipped = row.get("skipped_replans") or 0
+    if skipped:
+        out.append({"cause": "latency", "detail":
+                    f"{skipped} replanning instants skipped while a replan was still being "
+                    f"computed (median latency {_g(row.get('replan_latency_median') or 0.0)} "
+                    f"s): the plan in charge stayed longer"})
     fit = row.get("identification")
+    tree = bool(fit) and "rank" in fit  # any tree's identification, else model (17)'s
     if fit and fit.get("ratio") is not None and fit["ratio"] > FIT_RATIO:
+        law = (f"the momentum law (its {fit['rank']} identifiable combinations of the inertial "
+               f"parameters and momentum)" if tree else "the momentum law (17)")
         out.append({"cause": "model fit", "detail":
-                    f"the momentum law (17) learnt from the motion leaves a residual "
+                    f"{law} learnt from the motion leaves a residual "
                     f"{_g(fit['ratio'])}× what the measurement noise explains "
-                    f"({_g(fit['relative'])} of a3), its coefficients moved up to "
+                    f"({_g(fit['relative'])} of the momentum), its coefficients moved up to "
                     f"{fit['moved_max']:.0%} from nominal: an effect the model lacks (base "
-                    f"drag, a payload off the link's axis), so the replans, converged or not, "
-                    f"planned on a model that is not the plant's"})
+                    f"drag, a contact, a payload off the link's axis), so the replans, converged "
+                    f"or not, planned on a model that is not the plant's"})
     missed = not within(row, ee_tol, phi_tol)
+    if missed and tree and not fit.get("learnt"):
+        out.append({"cause": "nominal model", "detail":
+                    f"the momentum law was not learnt ({fit.get('reason')}): the replans "
+                    f"planned on the nominal model, which is not the plant"})
     if missed and not fit and row.get("run_status", "ok") == "ok":
         out.append({"cause": "nominal model", "detail":
-                    "no momentum law was learnt (--no-identify, or a robot whose reduced model "
-                    "is not (17)): the replans planned on the nominal model, which is not the "
-                    "plant"})
+                    "no momentum law was learnt (--no-identify, or too short a motion): the "
+                    "replans planned on the nominal model, which is not the plant"})
     sigma = row.get("angle_noise") or 0.0
     if NOISE_SIGMAS * sigma >= phi_tol:
         out.append({"cause": "noise", "detail":

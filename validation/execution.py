@@ -21,8 +21,10 @@ was 2e-2 rad and dominated the closed loop's final error.
 - **Open loop** follows the plan made before the run to the end.
 - **Closed loop** replans every ``replan_period`` seconds, t = 0 included
   (:mod:`gljmpa.validation.replanning`): from the measured state over [t, T], warm-started from
-  the current plan, with the plant's momentum law learnt from the motion so far where the model
-  allows it (:mod:`gljmpa.validation.identification`; SRC-type robots), else the nominal model.
+  the current plan, with the plant's momentum law learnt from the motion so far: model (17)'s
+  coefficients for the SRC (:mod:`gljmpa.validation.identification`), the identifiable
+  combinations of the inertial parameters and momentum for any MJCF robot
+  (:mod:`gljmpa.validation.tree_identification`), the nominal model until they are determined.
   (Two estimates of the momentum alone were tried on issue 14's plant and dropped, both worse
   than the nominal value: the momentum of the measured velocities on the nominal model, and the
   one that explains the base's last turn. The momentum is a small difference of large terms,
@@ -32,7 +34,16 @@ was 2e-2 rad and dominated the closed loop's final error.
   nearly degenerate there (its functions look alike over a short window). A replan that fails,
   does not improve, or whose feedforward needs more than the plant's torque limit leaves the
   current plan in charge; the run goes on. An applied replan's plan takes over linearly in
-  ``blend_time``, so the command does not step (docs/conventions.md §15).
+  ``blend_time``, so the command does not step (docs/conventions.md §15). Replans plan with
+  the problem's constraints (joint, rate and torque limits, clearance: the robot's).
+- **Latency.** A replan takes time to compute; with ``replan_latency`` it is applied only
+  after that time has passed in simulated time: a number of seconds, or ``"measured"``, the
+  replan's own wall time (planning and its feedforward; not reproducible from run to run, as
+  any wall time). Its plan starts at the instant it was planned from, and takes over at the
+  first control instant at or after t + latency; until then the controller holds the plan in
+  charge, and a replanning instant that comes while one is pending is skipped (the computer
+  is busy). A replan that would arrive after T is not applied (status ``too late``). The
+  default, 0, applies it at once, as if it took no time.
 
 The result records, every ``record_interval``, the plant's true output y (base orientation, end
 effector in the base frame) and the reference's, the commanded torque and the applied one
@@ -48,11 +59,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from dataclasses import asdict, dataclass, field
 
 import mujoco
 import numpy as np
 from scipy.interpolate import CubicSpline
+
+from gljmpa.models import MJCFRobot
 
 from .base_state import (
     angular_momentum_of,
@@ -71,9 +85,13 @@ from .identification import MomentumIdentifier, supports
 from .momentum import initial_velocities, momentum_vectors
 from .plant import Perturbation, build_plant
 from .reference import reference_motion
-from .replanning import Replan, replan
+from .replanning import Replan, replan, warm_up
+from .tree_identification import IDENTIFY_PERIOD, TreeIdentifier
 
-__all__ = ["ExecuteOptions", "Execution", "execute"]
+__all__ = ["MEASURED", "ExecuteOptions", "Execution", "execute"]
+
+#: ``replan_latency`` of a replan applied after its own wall time.
+MEASURED = "measured"
 
 
 def _multiple(value: float, unit: float) -> bool:
@@ -96,10 +114,12 @@ class ExecuteOptions:
     gamma: float = 1.0  # γ of the replans (module docstring of gljmpa.validation.replanning)
     tol: float = 1e-6  # their ‖e‖ tolerance
     iterations: int = 5  # their iteration cap
-    identify: bool = True  # learn model (17)'s coefficients from the motion (SRC-type robots)
+    identify: bool = True  # learn the momentum law from the motion (model (17)'s, any tree's)
     linear_momentum: tuple = (0.0, 0.0, 0.0)  # the plant's p [kg m/s]
     blend_time: float = 0.05  # [s] a replan's plan takes over linearly in this time
     # (docs/conventions.md §15); 0: at once
+    replan_latency: float | str = 0.0  # [s] a replan applied this long after its instant, or
+    # "measured": after its own wall time (module docstring); 0: at once
 
     def __post_init__(self) -> None:
         for name in ("timestep", "control_period", "reference_dt", "record_interval",
@@ -119,6 +139,11 @@ class ExecuteOptions:
                              f"{self.blend_time!r}")
         if self.gamma > 1:
             raise ValueError(f"gamma must lie in (0, 1], got {self.gamma:g}")
+        latency = self.replan_latency
+        if latency != MEASURED and (isinstance(latency, bool) or not isinstance(
+                latency, int | float) or not (math.isfinite(latency) and latency >= 0)):
+            raise ValueError(f"replan_latency must be {MEASURED!r} or a finite number of "
+                             f"seconds >= 0, got {latency!r}")
         if self.min_horizon is not None and not (math.isfinite(self.min_horizon)
                                                  and self.min_horizon > 0):
             raise ValueError(f"min_horizon must be > 0 s, got {self.min_horizon!r}")
@@ -140,6 +165,9 @@ class ExecuteOptions:
         if not _multiple(T, self.replan_period):
             raise ValueError(f"the replanning period {self.replan_period:g} s does not divide the "
                              f"horizon T = {T:g} s")
+        if self.replan_latency != MEASURED and self.replan_latency >= T:
+            raise ValueError(f"the replan latency {self.replan_latency:g} s is not shorter than "
+                             f"the horizon T = {T:g} s: no replan would ever be applied")
         for name in ("control_period", "reference_dt", "record_interval"):
             unit = getattr(self, name)
             if not _multiple(self.replan_period, unit):
@@ -178,6 +206,7 @@ class Execution:
     applied_torque: np.ndarray | None = None  # (K, n_arm): MuJoCo's actuator_force
     saturation: dict = field(default_factory=dict)  # the torque limit and how it was met
     identification: dict | None = None  # the learnt law's fit (MomentumIdentifier.fit)
+    skipped_replans: int = 0  # replanning instants that came while a replan was pending
 
 
 
@@ -291,9 +320,16 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
     system = robot.system
     current, current_start, current_lam = problem, 0.0, lam
     replans: list[Replan] = []
-    identifier = (MomentumIdentifier(system, angle_noise=pert.angle_noise,
-                                     rate_noise=pert.rate_noise)
-                  if closed_loop and options.identify and supports(system) else None)
+    identifier = None
+    if closed_loop and options.identify and supports(system):  # model (17)
+        identifier = MomentumIdentifier(system, angle_noise=pert.angle_noise,
+                                        rate_noise=pert.rate_noise)
+    elif closed_loop and options.identify and isinstance(robot, MJCFRobot):  # any tree
+        identifier = TreeIdentifier(robot, nominal, angle_noise=pert.angle_noise,
+                                    rate_noise=pert.rate_noise)
+    identify_every = max(1, round(IDENTIFY_PERIOD / options.control_period))
+    if isinstance(identifier, TreeIdentifier):  # its learnt models' kernels compiled before
+        warm_up(identifier.robot.system_with(system.params), problem, lam, inverse)  # t = 0
     initial_peak = reference.peak
 
     def _reduced_rate(qvel: np.ndarray) -> np.ndarray:
@@ -353,36 +389,69 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
     tau = np.zeros(len(robot.arm_joints))
     saturated_steps, peak_commanded, peak_applied = 0, 0.0, 0.0
     status, message = "ok", ""
+    pending = None  # a replan computed, not yet applied: (control index, its record's index,
+    # tail problem, λ, its reference) (module docstring: latency)
+    skipped = 0  # replanning instants skipped while a replan was pending
+    def replan_at(k: int, t: float, x_m: np.ndarray):
+        """Replan from x_m at t; the replan to apply (a ``pending`` tuple), or None."""
+        started = time.perf_counter()
+        momentum, model_now = assumed, system
+        if identifier is not None:
+            model_now = identifier.learnt_system()
+            momentum = identifier.momentum_of(model_now)
+        record_, tail, new_lam = replan(model_now, current, current_start, t, x_m, momentum,
+                                        current_lam, inverse, gamma=options.gamma,
+                                        tol=options.tol, iterations=options.iterations)
+        record_ = dataclasses.replace(record_, learnt=model_now is not system)
+        out = None
+        if tail is not None:
+            fresh = _Reference(nominal, robot, tail, new_lam, t, options.reference_dt,
+                               momentum, p)
+            record_ = dataclasses.replace(record_, peak_feedforward=fresh.peak)
+            latency = (time.perf_counter() - started if options.replan_latency == MEASURED
+                       else float(options.replan_latency))
+            due = k + math.ceil(latency / options.control_period - 1e-9)
+            if limit is not None and fresh.peak > limit:
+                # not applied: its motion needs more than the motors give (§15)
+                record_ = dataclasses.replace(record_, status="over the torque limit",
+                                              accepted=False, step=0.0)
+            elif due >= controls:  # it would arrive after T
+                record_ = dataclasses.replace(record_, status="too late", accepted=False,
+                                              step=0.0, latency=latency)
+            else:
+                record_ = dataclasses.replace(record_, latency=latency,
+                                              applied_t=due * options.control_period)
+                out = (due, len(replans), tail, new_lam, fresh)
+        replans.append(record_)
+        return out
+
+    def take_over(due) -> None:
+        """The pending replan ``due`` becomes the plan in charge, blended in (§15)."""
+        nonlocal current, current_start, current_lam, reference, blend_from, w, switching
+        _, switching, current, current_lam, fresh = due
+        current_start = replans[switching].t  # its plan starts where it was planned from
+        blend_from = reference if blend_from is None else _Blend(blend_from, reference, w)
+        reference, w = fresh, 0.0
+
     for k in range(controls):
         t = k * options.control_period
         qpos_m, qvel_m = measured()
+        if pending is not None and k >= pending[0]:
+            take_over(pending)
+            pending = None
         if closed_loop and k % replan_every == 0 and (
                 problem.T - t) >= options.horizon_floor * (1 - 1e-9):
-            x_m = reduced_state(qpos_m)
-            momentum, model_now = assumed, system
-            if identifier is not None:
-                model_now = identifier.learnt_system()
-                momentum = (float(model_now.params[4]),)
-            record_, tail, new_lam = replan(model_now, current, current_start, t, x_m, momentum,
-                                            current_lam, inverse, gamma=options.gamma,
-                                            tol=options.tol, iterations=options.iterations)
-            record_ = dataclasses.replace(record_, learnt=model_now is not system)
-            if tail is not None:
-                fresh = _Reference(nominal, robot, tail, new_lam, t, options.reference_dt,
-                                   momentum, p)
-                record_ = dataclasses.replace(record_, peak_feedforward=fresh.peak)
-                if limit is not None and fresh.peak > limit:
-                    # not applied: its motion needs more than the motors give (§15)
-                    record_ = dataclasses.replace(record_, status="over the torque limit",
-                                                  accepted=False, step=0.0)
-                else:
-                    current, current_start, current_lam = tail, t, new_lam
-                    blend_from = reference if blend_from is None else _Blend(
-                        blend_from, reference, w)
-                    reference, w, switching = fresh, 0.0, len(replans)
-            replans.append(record_)
-        if identifier is not None:
+            if pending is not None:  # still computing the last one
+                skipped += 1
+            else:
+                pending = replan_at(k, t, reduced_state(qpos_m))
+                if pending is not None and pending[0] <= k:  # no latency: at once
+                    take_over(pending)
+                    pending = None
+        if isinstance(identifier, MomentumIdentifier):
             identifier.add(reduced_state(qpos_m), _reduced_rate(qvel_m))
+        elif identifier is not None and k % identify_every == 0:
+            identifier.add(qpos_m, qvel_m)  # the base's position and velocity too
         if k % inertia_every == 0 and k > 0:  # the gains follow the arm's inertia
             H = inertia_at(qpos_m)
         tau = command(reference, t, qpos_m, qvel_m)
@@ -432,4 +501,5 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
                      qpos=np.array(rows_qpos), plant_model=model, status=status,
                      message=message, applied_torque=np.array(rows_applied),
                      saturation=saturation,
-                     identification=identifier.fit() if identifier is not None else None)
+                     identification=identifier.fit() if identifier is not None else None,
+                     skipped_replans=skipped)

@@ -19,7 +19,8 @@ COLUMNS = ("inverse", "plant", "seed", "run_status", "message", "open_ee_error",
            "rejected_reasons", "replan_seconds_median", "sweeps", "plant_momentum",
            "payload_mass", "torque_limit", "plan_peak_feedforward", "open_saturated_seconds",
            "closed_saturated_seconds", "open_peak_torque", "closed_peak_torque",
-           "closed_peak_applied", "max_switch_step", "identification", "angle_noise")
+           "closed_peak_applied", "max_switch_step", "identification", "angle_noise",
+           "skipped_replans", "replan_latency_median")
 
 
 def payload(problem, lam, inverse: str, perturbation, seed: int, options, *,
@@ -45,6 +46,7 @@ def row_of(inverse: str, seed: int, open_run, closed_run, *, plant: str = "plant
     from .diagnosis import finite_or_none
 
     seconds = [r.seconds for r in closed_run.replans]
+    latencies = [r.latency for r in closed_run.replans if r.applied_t is not None]
     reasons: dict[str, int] = {}
     for r in closed_run.replans:
         if not r.accepted:
@@ -74,7 +76,9 @@ def row_of(inverse: str, seed: int, open_run, closed_run, *, plant: str = "plant
         "closed_peak_torque": sat_closed["peak_commanded"],
         "closed_peak_applied": sat_closed["peak_applied"],
         "max_switch_step": max((r.switch_step for r in closed_run.replans), default=0.0),
-        "identification": closed_run.identification, "angle_noise": float(angle_noise)})
+        "identification": closed_run.identification, "angle_noise": float(angle_noise),
+        "skipped_replans": int(closed_run.skipped_replans),
+        "replan_latency_median": float(np.median(latencies)) if latencies else 0.0})
 
 
 def run_execution(task: dict) -> dict:

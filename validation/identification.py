@@ -149,6 +149,10 @@ class MomentumIdentifier:
                 | {"a3": float(moved[3])},
                 "moved_max": float(np.max(np.abs(moved)))}
 
+    def momentum_of(self, system) -> tuple:
+        """The momentum ``system`` (of model (17)) assumes: (a3,)."""
+        return (float(system.params[4]),)
+
     def learnt_system(self, trust: float = 0.01):
         """The nominal system with the learnt parameters, once a3 is known to ``trust``
         (relative standard error, :meth:`relative_error`); until then the nominal system.

@@ -14,13 +14,16 @@ up to ``fallback_iterations``, and the better of the two is kept. The reduced mo
 uses is the caller's: the nominal one, or one learnt from the motion
 (:mod:`gljmpa.validation.identification`).
 
-A replan is **accepted** when it converged (‖e‖ ≤ tol), or when it did not but left a smaller
-error than the current plan has from x_m (status ``improved``). Otherwise (singular, diverged,
-no better) the controller keeps the current plan and the replan is recorded with its status;
-so is a replan whose sweep the planner itself doubted (a warning that its estimated error
-exceeds its target: status ``inaccurate``). The executor (:mod:`gljmpa.validation.execution`)
-also rejects a replan whose feedforward needs more than the plant's torque limit (status
-``over the torque limit``).
+A replan plans with the problem's constraints (the robot's joint, rate and torque limits and
+clearance, :mod:`gljmpa.planner.constrained`). It is **accepted** when it converged (‖e‖ ≤ tol,
+and with constraints every one met), or when it did not but left a smaller error than the
+current plan has from x_m with every constraint met (status ``improved``). Otherwise
+(singular, diverged, no better, ``infeasible``) the controller keeps the current plan and the
+replan is recorded with its status; so is a replan whose sweep the planner itself doubted (a
+warning that its estimated error exceeds its target: status ``inaccurate``). The executor
+(:mod:`gljmpa.validation.execution`) also rejects a replan whose feedforward needs more than
+the plant's torque limit (status ``over the torque limit``) and one that would be applied
+after T (``too late``).
 """
 
 from __future__ import annotations
@@ -54,6 +57,8 @@ class Replan:
     peak_feedforward: float | None = None  # max |τ_ff| of the new plan over [t, T] [N m]
     switch_step: float = 0.0  # max |Δτ| an immediate switch to it would command [N m]
     learnt: bool = False  # planned with the momentum law learnt from the motion
+    latency: float = 0.0  # [s] after which it was applied (gljmpa.validation.execution)
+    applied_t: float | None = None  # when its plan took over (None: not applied)
 
     def to_dict(self) -> dict:
         """JSON-ready (a value that is not finite, e.g. the error of a failed replan, is
@@ -66,14 +71,15 @@ class Replan:
                 "error_before": number(self.error_before), "error_after": number(self.error_after),
                 "momentum": [number(v) for v in self.momentum], "step": number(self.step),
                 "peak_feedforward": number(self.peak_feedforward),
-                "switch_step": number(self.switch_step), "learnt": self.learnt}
+                "switch_step": number(self.switch_step), "learnt": self.learnt,
+                "latency": number(self.latency), "applied_t": number(self.applied_t)}
 
 
 def tail_problem(system, problem: PlanningProblem, t: float, x: np.ndarray,
                  lam: np.ndarray) -> PlanningProblem:
     """``problem`` (its basis the whole horizon's) from state ``x`` at time ``t`` over [t, T],
     for the reduced model ``system``, warm-started from ``lam`` on the basis's tail (the same
-    controls, exactly)."""
+    controls, exactly), with ``problem``'s constraints."""
     if t == 0.0:
         basis = problem.basis
     else:
@@ -82,7 +88,15 @@ def tail_problem(system, problem: PlanningProblem, t: float, x: np.ndarray,
         basis = TailBasis(basis=full, start=start + float(t))
     return PlanningProblem(system=system, x0=x, y_d=problem.y_d, basis=basis,
                            lambda0=lam, name=f"{problem.name} from t = {t:g} s",
-                           max_coefficients=problem.max_coefficients)
+                           max_coefficients=problem.max_coefficients,
+                           constraints=problem.constraints)
+
+
+def warm_up(system, problem: PlanningProblem, lam: np.ndarray, inverse: str) -> None:
+    """Compile what replans on ``system`` need (a planar robot's learnt models run on kernels
+    of their own: :meth:`~gljmpa.models.MJCFRobot.system_with`), so that no replan's time
+    includes a compile: one sweep of ``problem`` on it."""
+    plan(tail_problem(system, problem, 0.0, problem.x0, lam), inverse, PlanOptions(max_iter=0))
 
 
 def replan(system, problem: PlanningProblem, start: float, t: float, x: np.ndarray, momentum,
@@ -131,7 +145,9 @@ def _replan(system, problem, start, t, x, momentum, lam, inverse, gamma, tol, it
     after = float(result.error_norm)
     status = result.status.value
     accepted = result.converged
-    if not accepted and np.isfinite(after) and after < before and np.all(
+    # a plan that breaks the constraints is not applied, however close it gets
+    admissible = result.constraints is None or bool(result.constraints.get("admissible"))
+    if not accepted and admissible and np.isfinite(after) and after < before and np.all(
             np.isfinite(result.lam)):
         status, accepted = "improved", True
     new = result.lam if accepted else lam
