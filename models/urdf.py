@@ -63,7 +63,8 @@ def float_base(spec, base: str, ee_link: str, links_named: list[str]) -> None:
         root.add_freejoint(name=unique_name(spec, "joint", "base_free"))
     else:
         for name, axis in PLANAR_JOINTS:
-            kind = mujoco.mjtJoint.mjJNT_HINGE if name == "base_yaw" else mujoco.mjtJoint.mjJNT_SLIDE
+            kind = (mujoco.mjtJoint.mjJNT_HINGE if name == "base_yaw"
+                    else mujoco.mjtJoint.mjJNT_SLIDE)
             root.add_joint(name=unique_name(spec, "joint", name), type=kind, axis=list(axis))
     spec.option.gravity = [0.0, 0.0, 0.0]
     body = next((b for b in spec.bodies if b.name == ee_link), None)

@@ -24,10 +24,12 @@ def urdf_of(model, ee_site: str) -> str:
     for b in range(1, model.nbody):
         name = model.body(b).name
         lines.append(f'  <link name="{name}">')
+        ixx, iyy, izz = (float(v) for v in model.body_inertia[b])
         lines.append(f'    <inertial><origin xyz="{_xyz(model.body_ipos[b])}" '
-                     f'rpy="{_rpy(model.body_iquat[b])}"/><mass value="{float(model.body_mass[b])!r}"/>'
-                     f'<inertia ixx="{float(model.body_inertia[b][0])!r}" iyy="{float(model.body_inertia[b][1])!r}"'
-                     f' izz="{float(model.body_inertia[b][2])!r}" ixy="0" ixz="0" iyz="0"/></inertial>')
+                     f'rpy="{_rpy(model.body_iquat[b])}"/>'
+                     f'<mass value="{float(model.body_mass[b])!r}"/>'
+                     f'<inertia ixx="{ixx!r}" iyy="{iyy!r}" izz="{izz!r}" ixy="0" ixz="0" '
+                     f'iyz="0"/></inertial>')
         for g in range(model.ngeom):
             if model.geom_bodyid[g] != b:
                 continue
@@ -50,10 +52,12 @@ def urdf_of(model, ee_site: str) -> str:
         j = joints[0]
         limited = bool(model.jnt_limited[j])
         kind = "revolute" if limited else "continuous"
-        limit = (f'<limit lower="{float(model.jnt_range[j][0])!r}" upper="{float(model.jnt_range[j][1])!r}" '
-                 f'effort="1000" velocity="10"/>' if limited else "")
-        lines.append(f'  <joint name="{model.joint(j).name}" type="{kind}"><parent link="{parent}"/>'
-                     f'<child link="{model.body(b).name}"/><origin xyz="{_xyz(model.body_pos[b])}" '
+        lo, hi = (float(v) for v in model.jnt_range[j])
+        limit = (f'<limit lower="{lo!r}" upper="{hi!r}" effort="1000" velocity="10"/>'
+                 if limited else "")
+        lines.append(f'  <joint name="{model.joint(j).name}" type="{kind}">'
+                     f'<parent link="{parent}"/><child link="{model.body(b).name}"/>'
+                     f'<origin xyz="{_xyz(model.body_pos[b])}" '
                      f'rpy="{_rpy(model.body_quat[b])}"/><axis xyz="{_xyz(model.jnt_axis[j])}"/>'
                      f'{limit}</joint>')
     site = model.site(ee_site)
