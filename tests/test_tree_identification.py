@@ -229,3 +229,23 @@ def test_the_src_is_a_special_case_of_the_tree():
     plant_ratios = np.array([Bp, Cp, Dp, plant_params[-1]]) / Ip
     np.testing.assert_allclose(tree_ratios, src_ratios, rtol=1e-4)
     np.testing.assert_allclose(tree_ratios, plant_ratios, rtol=1e-4)
+
+
+@pytest.mark.parametrize("name", ("spot", "ssrms"))
+def test_the_check_prefers_the_model_that_predicts_the_base(name):
+    """The check of the learnt model (its predicted base orientation over the replanning
+    intervals against the measured one): the plant's own reduced model predicts the measured
+    base better than the nominal one, and the learnt model, being the plant's, is chosen."""
+    problem, robot, model, samples, plant_params = _plant_motion(name)
+    ident = TreeIdentifier(robot, model)
+    every = round(1.0 / 0.005)  # a replan every second
+    chosen = []
+    for k, (qpos, qvel) in enumerate(samples):
+        if k % every == 0:
+            chosen.append(ident.learnt_system() is not ident.system)
+        ident.add(qpos, qvel)
+    ident.marks.append(len(ident.track))
+    plant = ident._prediction_error(plant_params)
+    nominal = ident._prediction_error(np.asarray(robot.system.params, dtype=float))
+    assert plant < 0.1 * nominal
+    assert chosen[-1] and sum(chosen) >= len(chosen) - 2  # the first ones have no estimate

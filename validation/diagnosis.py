@@ -11,6 +11,8 @@ turns them into findings, ``{"cause": …, "detail": …}``:
 - ``rejected replans``: replans that left the plan in charge, counted by status (one whose
   feedforward needs more than the limit is ``over the torque limit``, one that would arrive
   after T ``too late``).
+- ``learnt model not planned``: replans on the learnt model that failed and were made on the
+  nominal model instead.
 - ``latency``: replanning instants skipped because the last replan was still being computed
   (``--replan-latency``).
 - ``model fit``: the momentum law learnt from the motion leaves a residual more than
@@ -83,6 +85,12 @@ def findings(row: dict, ee_tol: float, phi_tol: float) -> list[dict]:
                     f"{skipped} replanning instants skipped while a replan was still being "
                     f"computed (median latency {_g(row.get('replan_latency_median') or 0.0)} "
                     f"s): the plan in charge stayed longer"})
+    fallbacks = row.get("learnt_fallbacks") or 0
+    if fallbacks:
+        out.append({"cause": "learnt model not planned", "detail":
+                    f"{fallbacks} replans on the learnt model failed (singular or inaccurate: "
+                    f"it asks for a larger correction than the nominal model) and were made on "
+                    f"the nominal model: those replans did not use what was learnt"})
     fit = row.get("identification")
     tree = bool(fit) and "rank" in fit  # any tree's identification, else model (17)'s
     if fit and fit.get("ratio") is not None and fit["ratio"] > FIT_RATIO:

@@ -25,6 +25,10 @@ was 2e-2 rad and dominated the closed loop's final error.
   coefficients for the SRC (:mod:`gljmpa.validation.identification`), the identifiable
   combinations of the inertial parameters and momentum for any MJCF robot
   (:mod:`gljmpa.validation.tree_identification`), the nominal model until they are determined.
+  A replan on the learnt model that fails (the learnt model asks for a larger correction than
+  the nominal one, and the planner may find it singular or doubt its sweep) is made again on
+  the nominal model, so learning never leaves the run with less than the nominal replans
+  (its status says both; its time is both).
   (Two estimates of the momentum alone were tried on issue 14's plant and dropped, both worse
   than the nominal value: the momentum of the measured velocities on the nominal model, and the
   one that explains the base's last turn. The momentum is a small difference of large terms,
@@ -85,7 +89,7 @@ from .identification import MomentumIdentifier, supports
 from .momentum import initial_velocities, momentum_vectors
 from .plant import Perturbation, build_plant
 from .reference import reference_motion
-from .replanning import Replan, replan, warm_up
+from .replanning import LEARNT_FAILED, Replan, replan, warm_up
 from .tree_identification import IDENTIFY_PERIOD, TreeIdentifier
 
 __all__ = ["MEASURED", "ExecuteOptions", "Execution", "execute"]
@@ -403,6 +407,18 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
                                         current_lam, inverse, gamma=options.gamma,
                                         tol=options.tol, iterations=options.iterations)
         record_ = dataclasses.replace(record_, learnt=model_now is not system)
+        if tail is None and model_now is not system:
+            # the learnt model's replan failed (a larger correction: singular, inaccurate):
+            # the nominal model's, as a replan without learning would have
+            momentum = assumed
+            again, tail, new_lam = replan(system, current, current_start, t, x_m, momentum,
+                                          current_lam, inverse, gamma=options.gamma,
+                                          tol=options.tol, iterations=options.iterations)
+            record_ = dataclasses.replace(
+                again, seconds=record_.seconds + again.seconds,
+                iterations=record_.iterations + again.iterations,
+                sweeps=record_.sweeps + again.sweeps,
+                status=f"{again.status} {LEARNT_FAILED} {record_.status})")
         out = None
         if tail is not None:
             fresh = _Reference(nominal, robot, tail, new_lam, t, options.reference_dt,

@@ -39,6 +39,10 @@ import numpy as np
 from gljmpa.planner import PlanningProblem, PlanOptions, plan
 from gljmpa.planner.basis import TailBasis
 
+#: What a replan's status says when its replan on the learnt model failed and the nominal
+#: model's was made instead (gljmpa.validation.execution).
+LEARNT_FAILED = "(nominal; learnt:"
+
 
 @dataclass(frozen=True)
 class Replan:

@@ -29,23 +29,38 @@ Y over all configurations and velocities. It is found once per robot from the re
 pivoting picks r independent parameters π_B (the **base parameters**; r the regressor's rank)
 and writes the others' effect through them, Y_D = Y_B K, so that only the combinations
 β = π_B + K π_D enter the equations (:meth:`TreeIdentifier.combinations` lists them). β is
-found by least squares over every sample so far, with the standard errors σ² (ΦᵀΦ)⁻¹ (σ² from
-the residual). A combination whose standard error exceeds :data:`TRUST` of its scale (the
-magnitude its leading parameter's kind has in this robot) is poorly excited by the motion so
-far and held at its nominal value; the others are re-estimated with those held.
+found by least squares over every sample so far (a QR factor is kept, not the normal matrix,
+whose conditioning is the square), in the singular vectors of the regressor in scaled
+combinations. A direction below :data:`SINGULAR_TOL` of the largest is one the motion does not
+see (a robot whose centre of mass is at rest hides one combination more than the rank); one
+whose standard error σ/s_j (σ from the residual, not below what the noise model leaves) would
+move some velocity's momentum column at generic configurations by more than :data:`TRUST` of
+the largest column is poorly excited so far; both are held at their nominal values, which
+leaves the others unchanged (the directions are orthogonal).
 
 **The learnt model.** Of the parameter vectors with the estimated β, the one nearest the
 nominal one (in the equilibrated metric) is taken: the part of the nominal model the motion
 cannot see is kept, and since it does not enter (M), it does not change the reduced model
 either (a test moves the nominal parameters along the null space and finds the same f and g).
 Each body's (m, h, J) becomes its mass, centre of mass and principal inertia about it
-(:meth:`Tree.packed`'s rows); a body whose learnt inertia is not physical (mass ≤ 0, the
-inertia about the centre of mass not positive definite or breaking the triangle inequality)
-keeps the nominal model in charge, said in :meth:`TreeIdentifier.fit`. The reduced model's
-momentum is the learnt angular momentum about the centre of mass, L_O − c × P, c from the
-learnt parameters at the last sample (constant: ċ × P = P × P / M = 0); planar: its z part.
-The learnt model is used once every combination is determined or held and the learnt bodies are
-physical; it runs on the tree-as-data kernels (:meth:`MJCFRobot.system_with`).
+(:meth:`Tree.packed`'s rows); the inertia about the centre of mass may come out indefinite (a
+point of the unidentifiable set need not be a rigid body, and has the same momentum law), a
+mass may not: while one is not positive, the weakest kept direction is held too (up to
+:data:`MASS_RETRIES`), then the nominal model stays. The reduced model's momentum is the learnt
+angular momentum about the centre of mass, L_O − c × P, c from the learnt parameters at the
+last sample (constant: ċ × P = P × P / M = 0); planar: its z part. It runs on the tree-as-data
+kernels (:meth:`MJCFRobot.system_with`).
+
+**The check.** Noise on the measured angles and rates enters the regressor itself, and least
+squares with noisy regressors is biased (errors in variables): on the SSRMS-type arm with
+σ = 1e-4 the learnt g was 10 % off where the nominal one is 2.5 % off, with a residual that the
+noise explains exactly (χ = 1.0), so no statistic of the fit can tell. What a replan needs is
+the model's prediction of the base's motion, and that can be checked: at each replan both the
+learnt and the nominal reduced models are integrated over each of the last
+:data:`PREDICTED_SEGMENTS` replanning intervals, from the measured state at its start with the
+measured joint rates, and the one whose predicted base orientation at the ends is nearer the
+measured one is used (:meth:`TreeIdentifier.fit` reports both errors and how often the learnt
+model won).
 
 **Fit.** As for model (17) (:mod:`gljmpa.validation.identification`): the residual's RMS
 against what the measurement noise alone would leave, χ = (Σ r² / Σ variance)^½. The variance
@@ -62,6 +77,7 @@ import mujoco
 import numpy as np
 import scipy.linalg
 
+from gljmpa.models import floating_kinematics as fk
 from gljmpa.models.mjcf_tree import HEADER
 
 __all__ = ["IDENTIFY_PERIOD", "STRUCTURE_SAMPLES", "TRUST", "TreeIdentifier", "regressor"]
@@ -72,7 +88,7 @@ STRUCTURE_SAMPLES = 64
 #: Structural zeros are round-off (1e-15 relative); the smallest genuine ones, 1e-6 or more.
 RANK_TOL = 1e-9
 #: A combination determined to this fraction of its scale is learnt; else held at nominal.
-TRUST = 0.05
+TRUST = 0.01
 #: Samples between two evaluations of the noise model of the fit.
 NOISE_EVERY = 25
 #: Parameters per body: m, h (3), J (xx, yy, zz, xy, xz, yz).
@@ -88,12 +104,18 @@ _PLANAR_ROWS = np.array([0, 1, 5])
 #: motion, exact measurements), the genuine ones at 4e-4 and above. It is held, and the plant's
 #: reduced model with it (the tests compare it with the plant's own).
 SINGULAR_TOL = 1e-6
+#: Replanning intervals over which the learnt and the nominal models' predictions are compared.
+PREDICTED_SEGMENTS = 5
+#: σ of the measured angles by which the nominal model must predict better to be used.
+CHECK_SIGMAS = 3.0
 #: Weakest directions held, one more each time, while a learnt body has no positive mass.
 MASS_RETRIES = 3
 #: Rows gathered before they are folded into the QR factor.
 FOLD_ROWS = 600
 #: Samples before any estimate is made.
 MIN_SAMPLES = 50
+#: Generic configurations at which each velocity's momentum column weighs a combination.
+COLUMN_SAMPLES = 8
 #: The seed of the generic instants of the structure.
 STRUCTURE_SEED = 20260
 #: The simulation's own error, relative to the bodies' momenta (the fit's floor).
@@ -220,6 +242,10 @@ class TreeIdentifier:
         self.noise_var, self.noise_n, self.size2 = 0.0, 0, 0.0
         self.last: np.ndarray | None = None  # the last sample's qpos
         self.extra_held = 0  # directions held for the learnt masses' sake (learnt_params)
+        self.track: list[tuple[np.ndarray, np.ndarray]] = []  # (x, u) of every sample
+        self.marks: list[int] = []  # the samples at which a replan asked for the model
+        self.predictions: list[tuple[float, float]] = []  # (learnt, nominal) at each ask
+        self.track_dt = IDENTIFY_PERIOD  # the samples' spacing [s] (the executor's)
 
     # ---- structure -------------------------------------------------------------------------
     def _rows(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
@@ -229,20 +255,8 @@ class TreeIdentifier:
         """The base parameters and K from seeded generic instants (module docstring)."""
         model = self.model
         rng = np.random.default_rng(STRUCTURE_SEED)
-        stacked = []
-        for _ in range(STRUCTURE_SAMPLES):
-            qpos = model.qpos0.copy()
-            for j in range(model.njnt):
-                a = int(model.jnt_qposadr[j])
-                if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
-                    qpos[a:a + 3] = rng.normal(size=3)
-                    q = rng.normal(size=4)
-                    qpos[a + 3:a + 7] = q / np.linalg.norm(q)
-                elif model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE:
-                    qpos[a] = rng.uniform(-math.pi, math.pi)
-                else:
-                    qpos[a] = rng.normal()
-            stacked.append(self._rows(qpos, rng.normal(size=model.nv)))
+        stacked = [self._rows(self._random_qpos(rng), rng.normal(size=model.nv))
+                   for _ in range(STRUCTURE_SAMPLES)]
         Phi = np.vstack(stacked)
         unknown = np.delete(np.arange(Phi.shape[1]), self.fixed)
         A = Phi[:, unknown]
@@ -258,6 +272,36 @@ class TreeIdentifier:
         self.beta_nominal = zeta[self.base] + self.K @ zeta[self.dependent]
         self.beta_scale = np.array([self._kind_scale(int(unknown[i])) * scale[i]
                                     for i in self.base])
+        # each velocity's momentum column at generic configurations, in β, and its RMS size:
+        # what a combination's uncertainty is weighed against (_estimate)
+        columns = [[] for _ in range(model.nv)]
+        for _ in range(COLUMN_SAMPLES):
+            qpos = self._random_qpos(rng)
+            for k in range(model.nv):
+                e = np.zeros(model.nv)
+                e[k] = 1.0
+                columns[k].append(self._rows(qpos, e))
+        self.columns = [np.vstack(c)[:, unknown[self.base]] / scale[self.base] for c in columns]
+        self.column_size = np.array([np.sqrt(np.mean((np.vstack(c)[:, :self.n_pi]
+                                                      @ self.pi_nominal) ** 2))
+                                     for c in columns])
+        self.inertial = unknown[self.base] < self.n_pi  # the combinations led by a π
+
+    def _random_qpos(self, rng) -> np.ndarray:
+        """A generic configuration: the base anywhere, any attitude, every hinge anywhere."""
+        model = self.model
+        qpos = model.qpos0.copy()
+        for j in range(model.njnt):
+            a = int(model.jnt_qposadr[j])
+            if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
+                qpos[a:a + 3] = rng.normal(size=3)
+                q = rng.normal(size=4)
+                qpos[a + 3:a + 7] = q / np.linalg.norm(q)
+            elif model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE:
+                qpos[a] = rng.uniform(-math.pi, math.pi)
+            else:
+                qpos[a] = rng.normal()
+        return qpos
 
     def _z_nominal(self) -> np.ndarray:
         """All parameters' nominal values, the momentum 0 (it is always identifiable)."""
@@ -336,6 +380,7 @@ class TreeIdentifier:
             self._fold()
         self.samples += 1
         self.last = np.array(qpos, dtype=float)
+        self.track.append(self._reduced(self.last, np.asarray(qvel, dtype=float)))
         if (self.samples - 1) % NOISE_EVERY == 0:
             self._noise(np.array(qpos, dtype=float), np.array(qvel, dtype=float), Y)
 
@@ -415,10 +460,19 @@ class TreeIdentifier:
         # the residual's variance, not below what the noise and the simulation's error leave
         # (below that the residual is round-off, and a direction it "determines" is not)
         floor = self.noise_var / max(self.noise_n, 1) / (self.rows / max(self.samples, 1))
+        # each direction's effect, per unit of η, on every velocity's momentum column at
+        # generic configurations, relative to that column's size: its uncertainty σ/s_j
+        # there must stay within TRUST of every column (a direction of the momentum alone is
+        # always learnt: every sample measures it directly)
+        directions = S[:, None] * Vt.T
+        reach = np.max([np.sqrt(np.mean((c @ directions) ** 2, axis=0)) for c in self.columns],
+                       axis=0) / max(float(np.max(self.column_size)), 1e-300)
+        inertial = np.abs(Vt[:, ~self.inertial]).max(axis=1, initial=0.0) < 1.0 - 1e-9
         while True:
             ssr = base_ssr + float(np.sum(d[~kept] ** 2))
             sigma2 = max(ssr / (self.rows - int(kept.sum())), floor)
-            poor = kept & ~(np.sqrt(sigma2) <= TRUST * np.where(kept, sv, 1.0))
+            effect = np.sqrt(sigma2) / np.where(kept, sv, 1.0) * reach
+            poor = kept & inertial & ~(effect <= TRUST)
             if not poor.any():
                 break
             kept &= ~poor
@@ -488,10 +542,67 @@ class TreeIdentifier:
         return first.sum(axis=0) / P[:, 0].sum()
 
     def learnt_system(self):
-        """The reduced model with the learnt parameters (:meth:`MJCFRobot.system_with`), or
-        the nominal system while they are not determined or not physical."""
+        """The reduced model with the learnt parameters (:meth:`MJCFRobot.system_with`) when
+        it predicts the measured base motion better than the nominal one (module docstring:
+        the check), else the nominal system (also while nothing is learnt yet)."""
+        self.marks.append(len(self.track))
         params, _ = self.learnt_params()
-        return self.system if params is None else self.robot.system_with(params)
+        if params is None:
+            return self.system
+        learnt = self._prediction_error(params)
+        nominal = self._prediction_error(np.asarray(self.system.params, dtype=float))
+        self.predictions.append((learnt, nominal))
+        # the nominal model only where it predicts better beyond what the noise of the two
+        # measured orientations compared could do
+        if learnt > nominal + CHECK_SIGMAS * math.sqrt(2.0) * self.angle_noise:
+            return self.system
+        return self.robot.system_with(params)
+
+    def _reduced(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(the reduced state x, the joint rates u) of a measurement."""
+        model, robot = self.model, self.robot
+        arm = [model.joint(j).id for j in robot.arm_joints]
+        theta = np.array([qpos[model.jnt_qposadr[j]] for j in arm])
+        u = np.array([qvel[model.jnt_dofadr[j]] for j in arm])
+        first = model.joint(robot.base_joints[-1]).id
+        a = int(model.jnt_qposadr[first])
+        orientation = qpos[a + 3:a + 7] if not self.planar else qpos[a:a + 1]
+        return np.concatenate([orientation, theta]), u
+
+    def _rate(self, x: np.ndarray, rates: np.ndarray, params: np.ndarray) -> np.ndarray:
+        """ẋ = f(x) + g(x) u of the reduced model with the measured joint rates: the joints'
+        part of f is not zero with a momentum (f = M# a), so u = θ' − f_θ(x)."""
+        f = fk.drift(x, params)
+        n_arm = rates.size
+        return f + fk.input_matrix(x, params) @ (rates - f[-n_arm:])
+
+    def _prediction_error(self, params: np.ndarray) -> float:
+        """RMS of the base's orientation at the ends of the last :data:`PREDICTED_SEGMENTS`
+        replanning intervals, predicted by the reduced model of ``params`` from the measured
+        state at the first one's start with the measured joint rates (Heun's steps between the
+        samples; the joints follow their measured rates exactly), against the measured one
+        [rad]: one integration, so a model's error grows along it and the measurement's noise
+        does not."""
+        marks = self.marks[-PREDICTED_SEGMENTS - 1:]
+        i0, ends = marks[0], {m - 1 for m in marks[1:]}
+        if marks[-1] - i0 < 2:
+            return math.inf
+        x, errors, h = self.track[i0][0].copy(), [], self.track_dt
+        for k in range(i0, marks[-1] - 1):
+            (_, r0), (_, r1) = self.track[k], self.track[k + 1]
+            k1 = self._rate(x, r0, params)
+            k2 = self._rate(x + h * k1, r1, params)
+            x = x + 0.5 * h * (k1 + k2)
+            if not self.planar:
+                x[:4] /= np.linalg.norm(x[:4])
+            if k + 1 in ends:
+                measured = self.track[k + 1][0]
+                if self.planar:
+                    errors.append(float(x[0] - measured[0]))
+                else:
+                    dot = abs(float(x[:4] @ measured[:4])) / float(np.linalg.norm(x[:4]))
+                    errors.append(2.0 * math.acos(min(1.0, dot)))
+        return math.sqrt(float(np.mean(np.square(errors)))) if errors else math.inf
 
     def momentum_of(self, system) -> tuple:
         """The momentum ``system`` assumes (a3, or L about the centre of mass)."""
@@ -522,6 +633,11 @@ class TreeIdentifier:
                 "ratio": math.sqrt(ssr / noise) if noise > 0 else math.inf,
                 "held": held, "moved_max": float(np.max(moved, initial=0.0)),
                 "learnt": params is not None, "reason": reason,
+                "prediction_learnt": self.predictions[-1][0] if self.predictions else None,
+                "prediction_nominal": self.predictions[-1][1] if self.predictions else None,
+                "learnt_chosen": sum(a <= b + CHECK_SIGMAS * math.sqrt(2.0) * self.angle_noise
+                                     for a, b in self.predictions),
+                "asked": len(self.marks),
                 "combinations": self.combinations(),
                 "standard_errors": [float(v) if math.isfinite(v) else None
                                     for v in se / self.scale[self.base]]}
