@@ -32,8 +32,11 @@ momentum away, a payload off the link's axis, which adds a sin θ2 term. (A floo
 closed loop on issue 14's plant without noise leaves 6e-7 |a3|.) χ above :data:`FIT_RATIO`
 is reported (:mod:`gljmpa.validation.diagnosis`); the law is still used.
 
-Only a model whose reduced form is (17) can be learnt this way (``supports``); other robots are
-replanned with the nominal model.
+Only a model whose reduced form is (17) can be learnt this way (``supports``); any other robot
+(an MJCF's or a URDF's tree, the SRC's own MJCF among them) is learnt through its momentum's
+barycentric regressor (:mod:`gljmpa.validation.tree_identification`), of which this is the
+special case: on the same data the tree's learnt model, read as (17)'s coefficients, gives
+these numbers (a test).
 """
 
 from __future__ import annotations
