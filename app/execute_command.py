@@ -427,7 +427,8 @@ _FLOATS = ("open_ee_error", "open_phi_error", "closed_ee_error", "closed_phi_err
            "open_saturated_seconds", "closed_saturated_seconds", "open_peak_torque",
            "closed_peak_torque", "closed_peak_applied", "max_switch_step", "angle_noise",
            "replan_latency_median")
-_INTEGERS = ("seed", "replans", "rejected", "sweeps", "skipped_replans", "learnt_fallbacks")
+_INTEGERS = ("seed", "replans", "rejected", "sweeps", "skipped_replans", "learnt_fallbacks",
+             "plan_over_limit")
 _JSON = ("plant_momentum", "rejected_reasons", "identification")
 
 

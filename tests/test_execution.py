@@ -386,3 +386,18 @@ def test_a_miss_without_learning_names_the_nominal_model():
     assert [f["cause"] for f in findings(row, 1e-3, 1e-3)] == ["nominal model"]
     row["closed_phi_error"] = 1e-4
     assert findings(row, 1e-3, 1e-3) == []
+
+
+def test_the_plants_own_motor_limits_are_the_mjcfs():
+    """SPOT's MJCF declares its source's torque limits, 0.02, 0.02 and 0.0002 N m (Hovell &
+    Ulrich's simulator): the executor counts saturation and rejects replans against them, as
+    MuJoCo clamps its motors to them; the SRC's declares none."""
+    from gljmpa.models.mjcf_example import mjcf_problem
+    from gljmpa.validation.controller import actuator_indices, motor_limits
+
+    for name, want in (("spot", [0.02, 0.02, 0.0002]), ("src", [math.inf, math.inf])):
+        problem = mjcf_problem(name)
+        robot = problem.system.model
+        model = robot.mujoco_model(target=problem.y_d)
+        got = motor_limits(model, actuator_indices(model, robot.arm_joints))
+        np.testing.assert_allclose(got, want, rtol=1e-12)

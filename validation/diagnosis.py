@@ -65,10 +65,14 @@ def findings(row: dict, ee_tol: float, phi_tol: float) -> list[dict]:
         if limit is not None and seconds > 0:
             out.append({"cause": "saturation", "detail":
                         f"{'replanned' if loop == 'closed' else 'open loop'}: the commanded "
-                        f"torque exceeded the limit {_g(limit)} N m for {_g(seconds)} s, peak "
-                        f"{_g(row.get(f'{loop}_peak_torque') or 0.0)} N m (applied: the limit)"})
+                        f"torque exceeded the limit {_g(limit)} N m (the tightest motor's) for "
+                        f"{_g(seconds)} s, peak {_g(row.get(f'{loop}_peak_torque') or 0.0)} N m "
+                        f"(applied: the limit)"})
     plan_peak = row.get("plan_peak_feedforward")
-    if limit is not None and plan_peak is not None and plan_peak > limit:
+    over = row.get("plan_over_limit")
+    if over is None:  # a row from before per-motor limits
+        over = limit is not None and plan_peak is not None and plan_peak > limit
+    if over:
         out.append({"cause": "plan over the limit", "detail":
                     f"the plan as made needs {_g(plan_peak)} N m of feedforward, above the "
                     f"limit {_g(limit)} N m"})

@@ -25,10 +25,13 @@ was 2e-2 rad and dominated the closed loop's final error.
   coefficients for the SRC (:mod:`gljmpa.validation.identification`), the identifiable
   combinations of the inertial parameters and momentum for any MJCF robot
   (:mod:`gljmpa.validation.tree_identification`), the nominal model until they are determined.
-  A replan on the learnt model that fails (the learnt model asks for a larger correction than
-  the nominal one, and the planner may find it singular or doubt its sweep) is made again on
-  the nominal model, so learning never leaves the run with less than the nominal replans
-  (its status says both; its time is both).
+  A replan on the learnt model can fail where the nominal one would not (the learnt model asks
+  for a larger correction, and the planner may find it singular or doubt its sweep). One such
+  failure keeps the plan in charge, as any rejected replan does; from the
+  :data:`FALLBACK_AFTER`-th in a row on, the replan is made again on the nominal model, so a
+  run whose learnt model cannot be planned on still replans (its status says both; its time
+  is both). Falling back at the first failure was tried: on SPOT it put nominal plans in
+  charge between learnt ones, and the end effector ended 2–13 mm off instead of 0.07 mm.
   (Two estimates of the momentum alone were tried on issue 14's plant and dropped, both worse
   than the nominal value: the momentum of the measured velocities on the nominal model, and the
   one that explains the base's last turn. The momentum is a small difference of large terms,
@@ -82,7 +85,7 @@ from .base_state import (
     orientation_to_target,
     qpos_of_states,
 )
-from .controller import actuator_indices
+from .controller import actuator_indices, motor_limits
 from .fast_replay import arm_inertia
 from .feedforward import arm_torques
 from .identification import MomentumIdentifier, supports
@@ -94,6 +97,8 @@ from .tree_identification import IDENTIFY_PERIOD, TreeIdentifier
 
 __all__ = ["MEASURED", "ExecuteOptions", "Execution", "execute"]
 
+#: Consecutive failed replans on the learnt model after which the nominal model's is made.
+FALLBACK_AFTER = 2
 #: ``replan_latency`` of a replan applied after its own wall time.
 MEASURED = "measured"
 
@@ -235,6 +240,7 @@ class _Reference:
         stacked = np.hstack([motion.x[:, first:], motion.xdot[:, first:], torque, motion.y])
         self.n = motion.x.shape[1] - first
         self.peak = float(np.max(np.abs(torque))) if torque.size else 0.0  # max |τ_ff| [N m]
+        self.peaks = np.max(np.abs(torque), axis=0) if torque.size else np.zeros(0)  # per joint
         self.start = start
         self.spline = CubicSpline(motion.t + start, stacked, axis=0)
 
@@ -334,7 +340,7 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
     identify_every = max(1, round(IDENTIFY_PERIOD / options.control_period))
     if isinstance(identifier, TreeIdentifier):  # its learnt models' kernels compiled before
         warm_up(identifier.robot.system_with(system.params), problem, lam, inverse)  # t = 0
-    initial_peak = reference.peak
+    initial_peak, initial_peaks = reference.peak, reference.peaks
 
     def _reduced_rate(qvel: np.ndarray) -> np.ndarray:
         return np.concatenate([qvel[base_dofs[2:3]], qvel[arm_dofs]])
@@ -380,7 +386,11 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
         rows_orientation.append(orientation_to_target(robot.spatial, x, problem.y_d))
         rows_qpos.append(data.qpos[order].copy())
 
-    limit = pert.torque_limit
+    # every motor's limit: the perturbation's, and what the plant's MJCF declares (MuJoCo
+    # clamps to both; inf: none)
+    limits = np.minimum(np.inf if pert.torque_limit is None else pert.torque_limit,
+                        motor_limits(model, motors))
+    limit = float(np.min(limits)) if np.any(np.isfinite(limits)) else None  # the tightest
     # the weight's step per control period, Δt_c / T_b (docs/conventions.md §15)
     dw = options.control_period / options.blend_time if options.blend_time > 0 else math.inf
     blend_from, w, switching = None, 1.0, None  # the command blended out, its weight, replan
@@ -396,6 +406,8 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
     pending = None  # a replan computed, not yet applied: (control index, its record's index,
     # tail problem, λ, its reference) (module docstring: latency)
     skipped = 0  # replanning instants skipped while a replan was pending
+    learnt_failures = 0  # consecutive replans on the learnt model that failed
+
     def replan_at(k: int, t: float, x_m: np.ndarray):
         """Replan from x_m at t; the replan to apply (a ``pending`` tuple), or None."""
         started = time.perf_counter()
@@ -407,9 +419,13 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
                                         current_lam, inverse, gamma=options.gamma,
                                         tol=options.tol, iterations=options.iterations)
         record_ = dataclasses.replace(record_, learnt=model_now is not system)
-        if tail is None and model_now is not system:
-            # the learnt model's replan failed (a larger correction: singular, inaccurate):
-            # the nominal model's, as a replan without learning would have
+        nonlocal learnt_failures
+        failed = tail is None and model_now is not system
+        learnt_failures = learnt_failures + 1 if failed else 0
+        if failed and learnt_failures >= FALLBACK_AFTER:
+            # the learnt model's replans keep failing (a larger correction: singular,
+            # inaccurate), and the plan in charge grows stale: the nominal model's replan, as
+            # a run without learning would have made
             momentum = assumed
             again, tail, new_lam = replan(system, current, current_start, t, x_m, momentum,
                                           current_lam, inverse, gamma=options.gamma,
@@ -427,7 +443,7 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
             latency = (time.perf_counter() - started if options.replan_latency == MEASURED
                        else float(options.replan_latency))
             due = k + math.ceil(latency / options.control_period - 1e-9)
-            if limit is not None and fresh.peak > limit:
+            if np.any(fresh.peaks > limits):
                 # not applied: its motion needs more than the motors give (§15)
                 record_ = dataclasses.replace(record_, status="over the torque limit",
                                               accepted=False, step=0.0)
@@ -481,7 +497,7 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
             tau = tau_old + w * (tau - tau_old)
             if w >= 1.0:
                 blend_from, w = None, 1.0
-        if limit is not None and np.any(np.abs(tau) > limit):
+        if np.any(np.abs(tau) > limits):
             saturated_steps += 1
         peak_commanded = max(peak_commanded, float(np.max(np.abs(tau))))
         data.ctrl[motors] = tau
@@ -505,6 +521,8 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
     final = errors[-1] if status == "ok" else (math.nan, math.nan)
     steps = k + 1
     saturation = {"limit": limit,
+                  "limits": [float(v) if math.isfinite(v) else None for v in limits],
+                  "plan_over_limit": bool(np.any(initial_peaks > limits)),
                   "seconds": saturated_steps * options.control_period,
                   "fraction": saturated_steps / steps,
                   "peak_commanded": peak_commanded, "peak_applied": peak_applied,

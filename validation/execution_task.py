@@ -22,7 +22,7 @@ COLUMNS = ("inverse", "plant", "seed", "run_status", "message", "open_ee_error",
            "payload_mass", "torque_limit", "plan_peak_feedforward", "open_saturated_seconds",
            "closed_saturated_seconds", "open_peak_torque", "closed_peak_torque",
            "closed_peak_applied", "max_switch_step", "identification", "angle_noise",
-           "skipped_replans", "replan_latency_median", "learnt_fallbacks")
+           "skipped_replans", "replan_latency_median", "learnt_fallbacks", "plan_over_limit")
 
 
 def payload(problem, lam, inverse: str, perturbation, seed: int, options, *,
@@ -80,6 +80,7 @@ def row_of(inverse: str, seed: int, open_run, closed_run, *, plant: str = "plant
         "max_switch_step": max((r.switch_step for r in closed_run.replans), default=0.0),
         "identification": closed_run.identification, "angle_noise": float(angle_noise),
         "skipped_replans": int(closed_run.skipped_replans),
+        "plan_over_limit": int(bool(sat_closed.get("plan_over_limit"))),
         "learnt_fallbacks": sum(LEARNT_FAILED in r.status for r in closed_run.replans),
         "replan_latency_median": float(np.median(latencies)) if latencies else 0.0})
 
