@@ -393,11 +393,11 @@ def test_the_plants_own_motor_limits_are_the_mjcfs():
     Ulrich's simulator): the executor counts saturation and rejects replans against them, as
     MuJoCo clamps its motors to them; the SRC's declares none."""
     from gljmpa.models.mjcf_example import mjcf_problem
-    from gljmpa.validation.controller import actuator_indices, motor_limits
+    from gljmpa.validation.controller import motor_limits
 
     for name, want in (("spot", [0.02, 0.02, 0.0002]), ("src", [math.inf, math.inf])):
         problem = mjcf_problem(name)
         robot = problem.system.model
         model = robot.mujoco_model(target=problem.y_d)
-        got = motor_limits(model, actuator_indices(model, robot.arm_joints))
+        got = motor_limits(robot, model)
         np.testing.assert_allclose(got, want, rtol=1e-12)

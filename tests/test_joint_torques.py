@@ -124,25 +124,13 @@ def test_a_torque_limited_plan_keeps_the_limit_mujoco_measures():
     limit = 3e-5
     limits = robot_limits(problem, rate=0.5235987755982988, clearance=0.01,
                           torque={"theta1": 0.02, "theta2": 0.02, "theta3": limit})
-    constrained = dataclasses.replace(problem, constraints=constraints_of(problem, limits))
-    options = PlanOptions(gamma=0.5)
-    plain = plan(problem, "GLJI_AB", options)
-    assert max_torque_ratio(constrained, plain.lam, limits)["ratio"] > 1.5
-    result = plan(constrained, "GLJI_AB", options)
-    assert result.converged and result.constraints["admissible"]
-    found = max_torque_ratio(constrained, result.lam, limits)
-    assert found["ratio"] <= 1.0
-    # the planner's own figure is MuJoCo's, up to round-off
-    assert result.constraints["max_torque_ratio"] == pytest.approx(found["ratio"], abs=1e-9)
+    _assert_the_limit_is_planned(problem, limits)
 
 
-def test_with_momentum_a_torque_limited_plan_keeps_the_limit_mujoco_measures():
-    """The SRC through its MJCF with its momentum a3 = 0.02, joint 1 limited to 0.07 N m: the
-    unconstrained plan (γ = 0.5) needs many times that; the constrained plan keeps it, by
-    MuJoCo's inverse dynamics with the robot's momentum on 2001 instants."""
-    problem = mjcf_problem("src")
-    assert np.any(problem.system.model.angular_momentum_vector)
-    limits = robot_limits(problem, torque={"theta1": 0.07})
+def _assert_the_limit_is_planned(problem, limits):
+    """The unconstrained plan (GLJI_AB, γ = 0.5) needs more than 1.5 × the torque limit, by
+    MuJoCo's inverse dynamics on 2001 instants; the constrained plan converges admissible
+    within it, and the planner's own figure is MuJoCo's, up to round-off."""
     constrained = dataclasses.replace(problem, constraints=constraints_of(problem, limits))
     assert constrained.constraints.torque is not None
     options = PlanOptions(gamma=0.5)
@@ -153,6 +141,15 @@ def test_with_momentum_a_torque_limited_plan_keeps_the_limit_mujoco_measures():
     found = max_torque_ratio(constrained, result.lam, limits)
     assert found["ratio"] <= 1.0
     assert result.constraints["max_torque_ratio"] == pytest.approx(found["ratio"], abs=1e-9)
+
+
+def test_with_momentum_a_torque_limited_plan_keeps_the_limit_mujoco_measures():
+    """The SRC through its MJCF with its momentum a3 = 0.02, joint 1 limited to 0.07 N m: the
+    unconstrained plan (γ = 0.5) needs many times that; the constrained plan keeps it, by
+    MuJoCo's inverse dynamics with the robot's momentum on 2001 instants."""
+    problem = mjcf_problem("src")
+    assert np.any(problem.system.model.angular_momentum_vector)
+    _assert_the_limit_is_planned(problem, robot_limits(problem, torque={"theta1": 0.07}))
 
 
 def test_a_torque_range_without_zero_is_refused_naming_the_joint():

@@ -27,19 +27,6 @@ def _robot(name):
     return problem, robot, robot.mujoco_model(target=problem.y_d)
 
 
-def _random_state(model, rng):
-    qpos = model.qpos0.copy()
-    for j in range(model.njnt):
-        a = int(model.jnt_qposadr[j])
-        if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
-            qpos[a:a + 3] = rng.normal(size=3)
-            q = rng.normal(size=4)
-            qpos[a + 3:a + 7] = q / np.linalg.norm(q)
-        else:
-            qpos[a] = rng.uniform(-2.0, 2.0)
-    return qpos, rng.normal(size=model.nv)
-
-
 @pytest.mark.parametrize("name", ROBOTS)
 def test_the_regressor_gives_mujocos_momentum(name):
     """Y(q, q')·π of the nominal parameters is the robot's (P, L_O) as MuJoCo computes it
@@ -50,7 +37,7 @@ def test_the_regressor_gives_mujocos_momentum(name):
     data = mujoco.MjData(model)
     rng = np.random.default_rng(0)
     for _ in range(5):
-        qpos, qvel = _random_state(model, rng)
+        qpos, qvel = ident._random_qpos(rng), rng.normal(size=model.nv)
         data.qpos[:], data.qvel[:] = qpos, qvel
         mujoco.mj_forward(model, data)
         mujoco.mj_subtreeVel(model, data)

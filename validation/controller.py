@@ -20,21 +20,15 @@ from .base_state import joint_dofs, joint_qpos, orientation_size
 from .reference import ReferenceMotion
 
 
-def motor_limits(model, motors) -> np.ndarray:
-    """|τ| each actuator in ``motors`` can apply to its joint [N m] (inf: unlimited), as
-    MuJoCo clamps it: the control range times the gear, the force range, and the joint's
-    ``actuatorfrcrange``; the smaller side of each range."""
-    out = np.full(len(motors), np.inf)
-    for i, a in enumerate(motors):
-        gear = abs(float(model.actuator_gear[a, 0]))
-        if model.actuator_ctrllimited[a]:
-            out[i] = min(out[i], gear * float(np.min(np.abs(model.actuator_ctrlrange[a]))))
-        if model.actuator_forcelimited[a]:
-            out[i] = min(out[i], float(np.min(np.abs(model.actuator_forcerange[a]))))
-        joint = int(model.actuator_trnid[a, 0])
-        if model.jnt_actfrclimited[joint]:
-            out[i] = min(out[i], float(np.min(np.abs(model.jnt_actfrcrange[joint]))))
-    return out
+def motor_limits(robot, model) -> np.ndarray:
+    """|τ| the motors can apply to each arm joint of ``robot`` in the compiled ``model`` [N m]
+    (inf: unlimited): the torque limits the planner reads from the MJCF
+    (:func:`gljmpa.models.limits.limits_of`), the smaller side of each range."""
+    from gljmpa.models.limits import limits_of
+
+    torque = limits_of(robot, model).torque
+    return np.array([min(abs(torque[ref][0]), abs(torque[ref][1])) if ref in torque
+                     else np.inf for ref in robot.arm_joints])
 
 
 def actuator_indices(model, joints) -> np.ndarray:

@@ -239,8 +239,8 @@ class _Reference:
         first = orientation_size(robot.spatial)
         stacked = np.hstack([motion.x[:, first:], motion.xdot[:, first:], torque, motion.y])
         self.n = motion.x.shape[1] - first
-        self.peak = float(np.max(np.abs(torque))) if torque.size else 0.0  # max |τ_ff| [N m]
         self.peaks = np.max(np.abs(torque), axis=0) if torque.size else np.zeros(0)  # per joint
+        self.peak = float(np.max(self.peaks, initial=0.0))  # max |τ_ff| [N m]
         self.start = start
         self.spline = CubicSpline(motion.t + start, stacked, axis=0)
 
@@ -389,7 +389,7 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
     # every motor's limit: the perturbation's, and what the plant's MJCF declares (MuJoCo
     # clamps to both; inf: none)
     limits = np.minimum(np.inf if pert.torque_limit is None else pert.torque_limit,
-                        motor_limits(model, motors))
+                        motor_limits(robot, model))
     limit = float(np.min(limits)) if np.any(np.isfinite(limits)) else None  # the tightest
     # the weight's step per control period, Δt_c / T_b (docs/conventions.md §15)
     dw = options.control_period / options.blend_time if options.blend_time > 0 else math.inf

@@ -282,9 +282,9 @@ class TreeIdentifier:
                 e[k] = 1.0
                 columns[k].append(self._rows(qpos, e))
         self.columns = [np.vstack(c)[:, unknown[self.base]] / scale[self.base] for c in columns]
-        self.column_size = np.array([np.sqrt(np.mean((np.vstack(c)[:, :self.n_pi]
-                                                      @ self.pi_nominal) ** 2))
-                                     for c in columns])
+        self.column_size = max(float(np.sqrt(np.mean((np.vstack(c)[:, :self.n_pi]
+                                                      @ self.pi_nominal) ** 2)))
+                               for c in columns)  # the largest column's RMS
         self.inertial = unknown[self.base] < self.n_pi  # the combinations led by a π
 
     def _random_qpos(self, rng) -> np.ndarray:
@@ -422,10 +422,15 @@ class TreeIdentifier:
         self.noise_n += 1
 
     # ---- estimate --------------------------------------------------------------------------
+    def _typical(self) -> float:
+        """The bodies' typical momentum in this motion: the RMS of Σ_b |their (P, L_O)| at the
+        noise model's samples."""
+        return math.sqrt(self.size2 / max(self.noise_n, 1))
+
     def _scales(self) -> np.ndarray:
         """Each combination's scale (module docstring); the momentum's: the bodies' typical
         momentum in this motion (RMS of Σ_b |their (P, L_O)| at the noise model's samples)."""
-        typical = math.sqrt(self.size2 / max(self.noise_n, 1)) or 1.0
+        typical = self._typical() or 1.0
         return np.where(np.isfinite(self.beta_scale), self.beta_scale,
                         typical * self.scale[self.base])
 
@@ -466,7 +471,7 @@ class TreeIdentifier:
         # always learnt: every sample measures it directly)
         directions = S[:, None] * Vt.T
         reach = np.max([np.sqrt(np.mean((c @ directions) ** 2, axis=0)) for c in self.columns],
-                       axis=0) / max(float(np.max(self.column_size)), 1e-300)
+                       axis=0) / max(self.column_size, 1e-300)
         inertial = np.abs(Vt[:, ~self.inertial]).max(axis=1, initial=0.0) < 1.0 - 1e-9
         while True:
             ssr = base_ssr + float(np.sum(d[~kept] ** 2))
@@ -624,7 +629,7 @@ class TreeIdentifier:
         noise = self.noise_var / max(self.noise_n, 1) * self.samples
         finite = np.isfinite(self.beta_scale)
         moved = np.where(finite, np.abs(delta) / np.where(finite, self.beta_scale, 1.0), 0.0)
-        typical = math.sqrt(self.size2 / max(self.noise_n, 1))
+        typical = self._typical()
         residual = math.sqrt(ssr / self.rows)
         return {"samples": self.samples, "rank": self.rank, "parameters": len(self.unknown) + 1,
                 "residual": residual,
