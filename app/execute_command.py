@@ -426,7 +426,8 @@ _FLOATS = ("open_ee_error", "open_phi_error", "closed_ee_error", "closed_phi_err
            "replan_seconds_median", "payload_mass", "torque_limit", "plan_peak_feedforward",
            "open_saturated_seconds", "closed_saturated_seconds", "open_peak_torque",
            "closed_peak_torque", "closed_peak_applied", "max_switch_step", "angle_noise",
-           "replan_latency_median")
+           "replan_latency_median", "open_scaled_seconds", "closed_scaled_seconds",
+           "gain_scale", "friction_over_limit")
 _INTEGERS = ("seed", "replans", "rejected", "sweeps", "skipped_replans", "learnt_fallbacks",
              "plan_over_limit")
 _JSON = ("plant_momentum", "rejected_reasons", "identification")
@@ -458,19 +459,22 @@ def _json_run(row: dict, ee_tol: float, phi_tol: float, with_plant: bool = False
             "status": row["run_status"],
             "open_loop": {"ee_error": row["open_ee_error"], "phi_error": row["open_phi_error"],
                           "saturated_seconds": row["open_saturated_seconds"],
+                          "scaled_seconds": row["open_scaled_seconds"],
                           "peak_torque": row["open_peak_torque"]},
             "closed_loop": {"ee_error": row["closed_ee_error"],
                             "phi_error": row["closed_phi_error"], "replans": row["replans"],
                             "replan_seconds_median": row["replan_seconds_median"],
                             "sweeps": row["sweeps"], "within": within(row, ee_tol, phi_tol),
                             "saturated_seconds": row["closed_saturated_seconds"],
+                            "scaled_seconds": row["closed_scaled_seconds"],
                             "peak_torque": row["closed_peak_torque"],
                             "peak_applied_torque": row["closed_peak_applied"],
                             "rejected_replans": row["rejected_reasons"] or {},
                             "max_switch_step": row["max_switch_step"],
                             "identification": None if not fit else {
                                 key: fit[key] for key in IDENTIFICATION_KEYS if key in fit}},
-            "torque_limit": row["torque_limit"],
+            "torque_limit": row["torque_limit"], "gain_scale": row["gain_scale"],
+            "friction_over_limit": row["friction_over_limit"],
             "findings": findings(row, ee_tol, phi_tol)}
 
 

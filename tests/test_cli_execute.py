@@ -28,15 +28,16 @@ def test_execute_prints_the_runs_schema(executed, capsys):
     assert [r["inverse"] for r in data["runs"]] == ["GLJI_AB", "JP"]
     for run in data["runs"]:
         assert set(run) == {"inverse", "seed", "status", "open_loop", "closed_loop",
-                            "torque_limit", "findings"}
+                            "torque_limit", "gain_scale", "friction_over_limit", "findings"}
         assert set(run["open_loop"]) == {"ee_error", "phi_error", "saturated_seconds",
-                                         "peak_torque"}
+                                         "scaled_seconds", "peak_torque"}
         assert set(run["closed_loop"]) == {
             "ee_error", "phi_error", "replans", "replan_seconds_median", "sweeps", "within",
-            "saturated_seconds", "peak_torque", "peak_applied_torque", "rejected_replans",
-            "max_switch_step", "identification"}
+            "saturated_seconds", "scaled_seconds", "peak_torque", "peak_applied_torque",
+            "rejected_replans", "max_switch_step", "identification"}
         assert run["status"] == "ok" and run["closed_loop"]["within"]
         assert run["torque_limit"] is None and run["closed_loop"]["saturated_seconds"] == 0
+        assert run["gain_scale"] == 1 and run["closed_loop"]["scaled_seconds"] == 0
         assert "saturation" not in {f["cause"] for f in run["findings"]}
         fit = run["closed_loop"]["identification"]
         assert set(fit) == {"residual", "relative", "noise", "ratio", "moved", "moved_max"}

@@ -245,28 +245,41 @@ def test_a_failed_replan_is_recorded_and_the_plan_kept(paper):
     np.testing.assert_array_equal(kept, lam)
 
 
-def test_saturation_is_reported_and_the_applied_torque_is_the_limit(paper):
-    """Issue 24: with a torque limit the stiff servo asks for more than the motors give. The run
-    says for how long and how much; the applied torque is MuJoCo's own (``actuator_force``),
-    never beyond the limit and equal to the commanded torque clipped to it (a motor's law);
-    with no limit nothing is saturated and the applied torque is the commanded one."""
+def test_the_feedback_is_scaled_within_the_limit_and_saturation_reported(paper):
+    """Issue 24/26: with a torque limit the feedback is cut to fit it (torque_budget): the
+    plan's feedforward (peak ~0.1 N m) fits 0.12 N m, so the commanded torque never exceeds
+    the limit, the motors give what was commanded (MuJoCo's ``actuator_force``) and the run
+    says for how long the feedback was cut. Under 0.05 N m the feedforward itself does not
+    fit: the commanded torque exceeds the limit, the applied one is it clipped (a motor's law),
+    and the run says so. With no limit nothing is cut and applied = commanded."""
     problem, lams = paper
-    limit = 0.15
+    limit = 0.12
     limited = execute(problem, lams["GLJI_AB"], "GLJI_AB",
                       dataclasses.replace(TARGET_PLANT, torque_limit=limit), 1, closed_loop=False)
     s = limited.saturation
-    assert s["limit"] == limit and s["seconds"] > 0 and s["peak_commanded"] > limit
-    assert np.abs(limited.applied_torque).max() <= limit * (1 + 1e-12)
-    assert s["peak_applied"] <= limit * (1 + 1e-12)
-    np.testing.assert_allclose(limited.applied_torque, np.clip(limited.torque, -limit, limit),
+    assert s["limit"] == limit and s["plan_peak_feedforward"] < limit and s["gain_scale"] < 1
+    assert s["seconds"] == 0 and s["scaled_seconds"] > 0 and s["peak_commanded"] <= limit * (
+        1 + 1e-12)
+    np.testing.assert_allclose(limited.applied_torque, limited.torque, rtol=1e-12, atol=1e-15)
+    causes = [f["cause"] for f in findings(row_of("GLJI_AB", 1, limited, limited), 1e-3, 1e-3)]
+    assert "limited feedback" in causes and "saturation" not in causes
+    weak = 0.05
+    over = execute(problem, lams["GLJI_AB"], "GLJI_AB",
+                   dataclasses.replace(TARGET_PLANT, torque_limit=weak), 1, closed_loop=False)
+    s = over.saturation
+    assert s["plan_peak_feedforward"] > weak and s["seconds"] > 0 and s["peak_commanded"] > weak
+    assert np.abs(over.applied_torque).max() <= weak * (1 + 1e-12)
+    assert s["peak_applied"] <= weak * (1 + 1e-12)
+    np.testing.assert_allclose(over.applied_torque, np.clip(over.torque, -weak, weak),
                                rtol=1e-12, atol=1e-15)
+    causes = [f["cause"] for f in findings(row_of("GLJI_AB", 1, over, over), 1e-3, 1e-3)]
+    assert "saturation" in causes and "plan over the limit" in causes
     free = execute(problem, lams["GLJI_AB"], "GLJI_AB", TARGET_PLANT, 1, closed_loop=False)
     assert free.saturation["limit"] is None and free.saturation["seconds"] == 0
+    assert free.saturation["scaled_seconds"] == 0 and free.saturation["gain_scale"] == 1
     np.testing.assert_allclose(free.applied_torque, free.torque, rtol=1e-12, atol=1e-15)
     assert not [f for f in findings(row_of("GLJI_AB", 1, free, free), 1e-3, 1e-3)
-                if f["cause"] == "saturation"]
-    causes = [f["cause"] for f in findings(row_of("GLJI_AB", 1, limited, limited), 1e-3, 1e-3)]
-    assert "saturation" in causes
+                if f["cause"] in ("saturation", "limited feedback")]
 
 
 def test_a_replan_whose_feedforward_exceeds_the_limit_is_not_applied(paper):

@@ -8,6 +8,12 @@ turns them into findings, ``{"cause": …, "detail": …}``:
 - ``saturation``: the commanded torque exceeded the torque limit for some time (the motors
   gave the limit, not what the controller asked), and ``plan over the limit``: the plan as made
   already needs more feedforward than the limit.
+- ``limited feedback``: the feedback was scaled down for some time to keep every motor within
+  its limit (:func:`~gljmpa.validation.torque_budget.feedback_scale`); on a miss, ``low gains``:
+  the PD gains were lowered so the sensors' noise fits the motors' limits
+  (:func:`~gljmpa.validation.torque_budget.gain_scale`), and the joints track more loosely.
+- ``friction``: the plant's joint friction at the plan's peak rates needs more than a motor's
+  limit: no controller within the limits follows the plan at its speed.
 - ``rejected replans``: replans that left the plan in charge, counted by status (one whose
   feedforward needs more than the limit is ``over the torque limit``, one that would arrive
   after T ``too late``).
@@ -68,6 +74,19 @@ def findings(row: dict, ee_tol: float, phi_tol: float) -> list[dict]:
                         f"torque exceeded the limit {_g(limit)} N m (the tightest motor's) for "
                         f"{_g(seconds)} s, peak {_g(row.get(f'{loop}_peak_torque') or 0.0)} N m "
                         f"(applied: the limit)"})
+    for loop in ("open", "closed"):
+        seconds = row.get(f"{loop}_scaled_seconds") or 0.0
+        if seconds > 0:
+            out.append({"cause": "limited feedback", "detail":
+                        f"{'replanned' if loop == 'closed' else 'open loop'}: the feedback was "
+                        f"scaled down for {_g(seconds)} s to keep every motor within its limit "
+                        f"(the commanded acceleration's direction kept, its size cut)"})
+    friction = row.get("friction_over_limit") or 0.0
+    if friction > 1:
+        out.append({"cause": "friction", "detail":
+                    f"the plant's joint friction at the plan's peak rates needs {_g(friction)}× "
+                    f"a motor's limit: no controller within the limits follows the plan at its "
+                    f"speed"})
     plan_peak = row.get("plan_peak_feedforward")
     over = row.get("plan_over_limit")
     if over is None:  # a row from before per-motor limits
@@ -108,6 +127,12 @@ def findings(row: dict, ee_tol: float, phi_tol: float) -> list[dict]:
                     f"drag, a contact, a payload off the link's axis), so the replans, converged "
                     f"or not, planned on a model that is not the plant's"})
     missed = not within(row, ee_tol, phi_tol)
+    gain = row.get("gain_scale")
+    if missed and gain is not None and gain < 1:
+        out.append({"cause": "low gains", "detail":
+                    f"the PD gains were lowered to {_g(gain)}² k_p and {_g(gain)} k_d so that "
+                    f"the sensors' noise keeps within the motors' limits: the joints track "
+                    f"more loosely"})
     if missed and tree and not fit.get("learnt"):
         out.append({"cause": "nominal model", "detail":
                     f"the momentum law was not learnt ({fit.get('reason')}): the replans "

@@ -93,6 +93,7 @@ from .momentum import initial_velocities, momentum_vectors
 from .plant import Perturbation, build_plant
 from .reference import reference_motion
 from .replanning import LEARNT_FAILED, Replan, replan, warm_up
+from .torque_budget import feedback_scale, gain_scale
 from .tree_identification import IDENTIFY_PERIOD, TreeIdentifier
 
 __all__ = ["MEASURED", "ExecuteOptions", "Execution", "execute"]
@@ -241,6 +242,8 @@ class _Reference:
         self.n = motion.x.shape[1] - first
         self.peaks = np.max(np.abs(torque), axis=0) if torque.size else np.zeros(0)  # per joint
         self.peak = float(np.max(self.peaks, initial=0.0))  # max |τ_ff| [N m]
+        self.x = motion.x  # the planned states on the grid
+        self.rate_peaks = np.max(np.abs(motion.xdot[:, first:]), axis=0)  # max |θ'_d| per joint
         self.start = start
         self.spline = CubicSpline(motion.t + start, stacked, axis=0)
 
@@ -391,17 +394,28 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
     limits = np.minimum(np.inf if pert.torque_limit is None else pert.torque_limit,
                         motor_limits(robot, model))
     limit = float(np.min(limits)) if np.any(np.isfinite(limits)) else None  # the tightest
+    # gains the sensors' noise cannot saturate (gljmpa.validation.torque_budget)
+    r = 1.0
+    if limit is not None and (pert.angle_noise > 0 or pert.rate_noise > 0):
+        planned = qpos_of_states(nominal, robot, reference.x)
+        norms = np.max([np.linalg.norm(inertia_at(q), axis=1) for q in planned], axis=0)
+        r = gain_scale(norms, limits, initial_peaks, options.kp, options.kd,
+                       pert.angle_noise, pert.rate_noise)
+    kp, kd = options.kp * r * r, options.kd * r
+    # the plant's joint friction at the plan's peak rates, in each motor's limit (an audit of
+    # the plant, never read by the controller): above 1 no controller within the limits follows
+    friction = (pert.viscous * reference.rate_peaks + pert.coulomb) / limits
     # the weight's step per control period, Δt_c / T_b (docs/conventions.md §15)
     dw = options.control_period / options.blend_time if options.blend_time > 0 else math.inf
     blend_from, w, switching = None, 1.0, None  # the command blended out, its weight, replan
 
-    def command(ref, t: float, qpos_m: np.ndarray, qvel_m: np.ndarray) -> np.ndarray:
+    def command(ref, t: float, qpos_m: np.ndarray, qvel_m: np.ndarray):
+        """(τ_ff, τ_fb) of the reference ``ref``."""
         theta_d, rate_d, tau_ff, _ = ref.at(t)
-        return tau_ff + H @ (options.kp * (theta_d - qpos_m[arm_qpos])
-                             + options.kd * (rate_d - qvel_m[arm_dofs]))
+        return tau_ff, H @ (kp * (theta_d - qpos_m[arm_qpos]) + kd * (rate_d - qvel_m[arm_dofs]))
 
     tau = np.zeros(len(robot.arm_joints))
-    saturated_steps, peak_commanded, peak_applied = 0, 0.0, 0.0
+    saturated_steps, scaled_steps, peak_commanded, peak_applied = 0, 0, 0.0, 0.0
     status, message = "ok", ""
     pending = None  # a replan computed, not yet applied: (control index, its record's index,
     # tail problem, λ, its reference) (module docstring: latency)
@@ -486,18 +500,26 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
             identifier.add(qpos_m, qvel_m)  # the base's position and velocity too
         if k % inertia_every == 0 and k > 0:  # the gains follow the arm's inertia
             H = inertia_at(qpos_m)
-        tau = command(reference, t, qpos_m, qvel_m)
+        ff, fb = command(reference, t, qpos_m, qvel_m)
+        tau = ff + fb
         if blend_from is not None:  # (§15): τ = τ_old + w (τ_new − τ_old), w += Δt_c / T_b
-            tau_old = command(blend_from, t, qpos_m, qvel_m)
+            ff_old, fb_old = command(blend_from, t, qpos_m, qvel_m)
+            tau_old = ff_old + fb_old
             D = float(np.max(np.abs(tau - tau_old)))
             if switching is not None:  # what switching at once would have commanded
                 replans[switching] = dataclasses.replace(replans[switching], switch_step=D)
                 switching = None
             w = min(1.0, w + dw)
             tau = tau_old + w * (tau - tau_old)
+            ff = ff_old + w * (ff - ff_old)
             if w >= 1.0:
                 blend_from, w = None, 1.0
-        if np.any(np.abs(tau) > limits):
+        if limit is not None:
+            s = feedback_scale(ff, tau - ff, limits)
+            if s < 1.0:  # the feedback cut to the motors' limits, its direction kept
+                scaled_steps += 1
+                tau = ff + s * (tau - ff)
+        if np.any(np.abs(tau) > limits * (1 + 1e-12)):
             saturated_steps += 1
         peak_commanded = max(peak_commanded, float(np.max(np.abs(tau))))
         data.ctrl[motors] = tau
@@ -524,6 +546,9 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
                   "limits": [float(v) if math.isfinite(v) else None for v in limits],
                   "plan_over_limit": bool(np.any(initial_peaks > limits)),
                   "seconds": saturated_steps * options.control_period,
+                  "scaled_seconds": scaled_steps * options.control_period,
+                  "gain_scale": r,
+                  "friction_over_limit": float(np.max(friction, initial=0.0)),
                   "fraction": saturated_steps / steps,
                   "peak_commanded": peak_commanded, "peak_applied": peak_applied,
                   "plan_peak_feedforward": initial_peak}
