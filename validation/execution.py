@@ -18,6 +18,12 @@ take (the system is nonholonomic), so the joint tracking error, which the nomina
 leaves at about Δτ/(H k_p), goes straight into the base angle; with the replays' k_p = 100 it
 was 2e-2 rad and dominated the closed loop's final error.
 
+Within the motors' limits (docs/conventions.md §19): the arm's angles θ_m are the Kalman
+estimate from the measured angles and rates (:mod:`gljmpa.validation.joint_estimator`); on a
+robot with limited motors the gains are lowered, k_p r² and k_d r, so that the sensors' noise
+cannot saturate them, and a command beyond a limit has its feedback scaled, direction kept,
+rather than each motor clipped (:mod:`gljmpa.validation.torque_budget`).
+
 - **Open loop** follows the plan made before the run to the end.
 - **Closed loop** replans every ``replan_period`` seconds, t = 0 included
   (:mod:`gljmpa.validation.replanning`): from the measured state over [t, T], warm-started from
@@ -89,6 +95,7 @@ from .controller import actuator_indices, motor_limits
 from .fast_replay import arm_inertia
 from .feedforward import arm_torques
 from .identification import MomentumIdentifier, supports
+from .joint_estimator import JointEstimator, settled_sigma
 from .momentum import initial_velocities, momentum_vectors
 from .plant import Perturbation, build_plant
 from .reference import reference_motion
@@ -400,8 +407,10 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
         planned = qpos_of_states(nominal, robot, reference.x)
         norms = np.max([np.linalg.norm(inertia_at(q), axis=1) for q in planned], axis=0)
         r = gain_scale(norms, limits, initial_peaks, options.kp, options.kd,
-                       pert.angle_noise, pert.rate_noise)
+                       settled_sigma(pert.angle_noise, pert.rate_noise, options.control_period),
+                       pert.rate_noise)
     kp, kd = options.kp * r * r, options.kd * r
+    estimator = JointEstimator(pert.angle_noise, pert.rate_noise, options.control_period)
     # the plant's joint friction at the plan's peak rates, in each motor's limit (an audit of
     # the plant, never read by the controller): above 1 no controller within the limits follows
     friction = (pert.viscous * reference.rate_peaks + pert.coulomb) / limits
@@ -482,6 +491,8 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
     for k in range(controls):
         t = k * options.control_period
         qpos_m, qvel_m = measured()
+        qpos_e = qpos_m.copy()  # the arm's angles estimated from both sensors
+        qpos_e[arm_qpos] = estimator.update(qpos_m[arm_qpos], qvel_m[arm_dofs])
         if pending is not None and k >= pending[0]:
             take_over(pending)
             pending = None
@@ -490,7 +501,7 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
             if pending is not None:  # still computing the last one
                 skipped += 1
             else:
-                pending = replan_at(k, t, reduced_state(qpos_m))
+                pending = replan_at(k, t, reduced_state(qpos_e))
                 if pending is not None and pending[0] <= k:  # no latency: at once
                     take_over(pending)
                     pending = None
@@ -499,11 +510,11 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
         elif identifier is not None and k % identify_every == 0:
             identifier.add(qpos_m, qvel_m)  # the base's position and velocity too
         if k % inertia_every == 0 and k > 0:  # the gains follow the arm's inertia
-            H = inertia_at(qpos_m)
-        ff, fb = command(reference, t, qpos_m, qvel_m)
+            H = inertia_at(qpos_e)
+        ff, fb = command(reference, t, qpos_e, qvel_m)
         tau = ff + fb
         if blend_from is not None:  # (§15): τ = τ_old + w (τ_new − τ_old), w += Δt_c / T_b
-            ff_old, fb_old = command(blend_from, t, qpos_m, qvel_m)
+            ff_old, fb_old = command(blend_from, t, qpos_e, qvel_m)
             tau_old = ff_old + fb_old
             D = float(np.max(np.abs(tau - tau_old)))
             if switching is not None:  # what switching at once would have commanded
