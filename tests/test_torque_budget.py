@@ -121,3 +121,38 @@ def test_spot_runs_within_its_motors_and_its_friction_is_audited(spot):
     assert s["friction_over_limit"] == pytest.approx(ratio / 10, rel=1e-12)
     causes = {f["cause"] for f in findings(row_of("JP", 0, heavy, heavy), 1e-3, 1e-3)}
     assert "friction" in causes
+
+
+def test_the_switch_time_is_the_slowest_motors_at_its_margin():
+    """T_s = max_i |(H Δu)_i| / (limit_i − |τ_ff,i|): by hand on a 2-joint arm."""
+    from gljmpa.validation.torque_budget import switch_time
+
+    H = np.array([[2.0, 0.5], [0.5, 1.0]])
+    du = np.array([0.1, -0.2])  # H du = (0.1, -0.15)
+    ff = np.array([0.3, -0.05])
+    limits = np.array([0.5, 0.2])  # margins 0.2 and 0.15: 0.5 s and 1 s
+    assert switch_time(H, du, ff, limits) == pytest.approx(1.0)
+    assert switch_time(H, du, ff, np.full(2, math.inf)) == 0.0
+    assert switch_time(H, np.zeros(2), ff, limits) == 0.0
+    assert switch_time(H, du, np.array([0.3, 0.2]), limits) == math.inf  # no margin left
+
+
+def test_spot_replans_within_its_motors(spot):
+    """Closed loop on the same plant: the commanded torque never exceeds a motor's limit, and
+    every applied replan's switch takes the motors at most CATCH_UP_SHARE of what was left,
+    every one rejected as ``switch too slow`` more."""
+    from gljmpa.validation.execution import execute
+    from gljmpa.validation.plant import TARGET_PLANT
+    from gljmpa.validation.torque_budget import CATCH_UP_SHARE
+
+    problem, lam = spot
+    limits = np.array([0.02, 0.02, 0.0002])
+    run = execute(problem, lam, "JP", dataclasses.replace(TARGET_PLANT, viscous=0.001), 0,
+                  closed_loop=True)
+    assert run.saturation["seconds"] == 0
+    assert np.all(np.abs(run.torque) <= limits * (1 + 1e-12))
+    np.testing.assert_allclose(run.applied_torque, run.torque, rtol=1e-12, atol=1e-15)
+    applied = [r for r in run.replans if r.applied_t is not None]
+    assert applied and all(r.switch_time <= CATCH_UP_SHARE * (problem.T - r.applied_t)
+                           for r in applied)
+    assert all(r.switch_time > 0 for r in run.replans if r.status == "switch too slow")

@@ -15,8 +15,9 @@ turns them into findings, ``{"cause": …, "detail": …}``:
 - ``friction``: the plant's joint friction at the plan's peak rates needs more than a motor's
   limit: no controller within the limits follows the plan at its speed.
 - ``rejected replans``: replans that left the plan in charge, counted by status (one whose
-  feedforward needs more than the limit is ``over the torque limit``, one that would arrive
-  after T ``too late``).
+  feedforward needs more than the limit is ``over the torque limit``, one whose rates the motors
+  would take too long to reach ``switch too slow``, one that would arrive after T
+  ``too late``).
 - ``learnt model not planned``: replans on the learnt model that failed and were made on the
   nominal model instead.
 - ``latency``: replanning instants skipped because the last replan was still being computed

@@ -100,7 +100,7 @@ from .momentum import initial_velocities, momentum_vectors
 from .plant import Perturbation, build_plant
 from .reference import reference_motion
 from .replanning import LEARNT_FAILED, Replan, replan, warm_up
-from .torque_budget import feedback_scale, gain_scale
+from .torque_budget import CATCH_UP_SHARE, feedback_scale, gain_scale, switch_time
 from .tree_identification import IDENTIFY_PERIOD, TreeIdentifier
 
 __all__ = ["MEASURED", "ExecuteOptions", "Execution", "execute"]
@@ -431,6 +431,14 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
     skipped = 0  # replanning instants skipped while a replan was pending
     learnt_failures = 0  # consecutive replans on the learnt model that failed
 
+    def catch_up(fresh, t_s: float) -> float:
+        """[s] the motors need at their limits to bring the joints from the plan in charge's
+        rates to ``fresh``'s at t_s (0 without limits; docs/conventions.md §19)."""
+        if limit is None:
+            return 0.0
+        _, rate_new, ff_new, _ = fresh.at(t_s)
+        return switch_time(H, rate_new - reference.at(t_s)[1], ff_new, limits)
+
     def replan_at(k: int, t: float, x_m: np.ndarray):
         """Replan from x_m at t; the replan to apply (a ``pending`` tuple), or None."""
         started = time.perf_counter()
@@ -466,16 +474,22 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
             latency = (time.perf_counter() - started if options.replan_latency == MEASURED
                        else float(options.replan_latency))
             due = k + math.ceil(latency / options.control_period - 1e-9)
+            t_due = due * options.control_period
+            slow = catch_up(fresh, t_due) if due < controls else 0.0
             if np.any(fresh.peaks > limits):
                 # not applied: its motion needs more than the motors give (§15)
                 record_ = dataclasses.replace(record_, status="over the torque limit",
                                               accepted=False, step=0.0)
+            elif slow > CATCH_UP_SHARE * (problem.T - t_due):
+                # the motors would take too much of what is left to reach its rates (§19)
+                record_ = dataclasses.replace(record_, status="switch too slow",
+                                              accepted=False, step=0.0, switch_time=slow)
             elif due >= controls:  # it would arrive after T
                 record_ = dataclasses.replace(record_, status="too late", accepted=False,
                                               step=0.0, latency=latency)
             else:
-                record_ = dataclasses.replace(record_, latency=latency,
-                                              applied_t=due * options.control_period)
+                record_ = dataclasses.replace(record_, latency=latency, applied_t=t_due,
+                                              switch_time=slow)
                 out = (due, len(replans), tail, new_lam, fresh)
         replans.append(record_)
         return out

@@ -22,8 +22,9 @@ current plan has from x_m with every constraint met (status ``improved``). Other
 replan is recorded with its status; so is a replan whose sweep the planner itself doubted (a
 warning that its estimated error exceeds its target: status ``inaccurate``). The executor
 (:mod:`gljmpa.validation.execution`) also rejects a replan whose feedforward needs more than
-the plant's torque limit (status ``over the torque limit``) and one that would be applied
-after T (``too late``).
+the plant's torque limit (status ``over the torque limit``), one whose rates its motors would
+take too long to reach (``switch too slow``, :mod:`gljmpa.validation.torque_budget`) and one
+that would be applied after T (``too late``).
 """
 
 from __future__ import annotations
@@ -63,6 +64,7 @@ class Replan:
     learnt: bool = False  # planned with the momentum law learnt from the motion
     latency: float = 0.0  # [s] after which it was applied (gljmpa.validation.execution)
     applied_t: float | None = None  # when its plan took over (None: not applied)
+    switch_time: float = 0.0  # [s] the motors need to reach its rates (torque_budget)
 
     def to_dict(self) -> dict:
         """JSON-ready (a value that is not finite, e.g. the error of a failed replan, is
@@ -76,7 +78,8 @@ class Replan:
                 "momentum": [number(v) for v in self.momentum], "step": number(self.step),
                 "peak_feedforward": number(self.peak_feedforward),
                 "switch_step": number(self.switch_step), "learnt": self.learnt,
-                "latency": number(self.latency), "applied_t": number(self.applied_t)}
+                "latency": number(self.latency), "applied_t": number(self.applied_t),
+                "switch_time": number(self.switch_time)}
 
 
 def tail_problem(system, problem: PlanningProblem, t: float, x: np.ndarray,

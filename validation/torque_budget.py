@@ -26,6 +26,15 @@ on SPOT with issue 14's plant (docs/conventions.md §19):
   (:func:`feedback_scale`): the commanded acceleration keeps its direction, only its size
   is cut. A joint whose feedforward alone exceeds its limit cannot be helped by s and is left
   to MuJoCo's clipping (the run says ``plan over the limit``).
+- **A replan the motors cannot switch to.** A replan's plan starts with rates u_new(t) where
+  the plan in charge has u(t); the arm reaches them no faster than its motors allow, in
+  T_s = max_i |(H Δu)_i| / (limit_i − |τ_ff,i|) (:func:`switch_time`), and meanwhile it does
+  not follow the new plan. A replan with T_s above :data:`CATCH_UP_SHARE` of the horizon left
+  is not applied (status ``switch too slow``). Measured on SPOT (GLJI_AB, seed 5): the
+  replans of its last 2 s, on a 40 s plan's Fourier tail that is nearly degenerate over so short
+  a window, stepped λ by 4 and 18 to correct errors of 2e-4 and 1e-3, needed T_s = 16 % and
+  35 % of what was left, held the wrist at its limit to the end and left the end effector 1 cm
+  off; every earlier replan needed at most 3.4 %.
 """
 
 from __future__ import annotations
@@ -34,12 +43,16 @@ import math
 
 import numpy as np
 
-__all__ = ["NOISE_SHARE", "NOISE_SIGMAS", "feedback_scale", "gain_scale"]
+__all__ = ["CATCH_UP_SHARE", "NOISE_SHARE", "NOISE_SIGMAS", "feedback_scale", "gain_scale",
+           "switch_time"]
 
 #: The noise's feedback torque counted at this many σ (99.7 % of control periods within).
 NOISE_SIGMAS = 3.0
 #: The share of each motor's margin (limit − peak feedforward) the noise may take.
 NOISE_SHARE = 0.5
+#: A replan is not applied when the motors need more than this share of the horizon left to
+#: bring the joints to its rates (:func:`switch_time`).
+CATCH_UP_SHARE = 0.1
 
 
 def gain_scale(row_norms: np.ndarray, limits: np.ndarray, peaks: np.ndarray, kp: float,
@@ -61,6 +74,18 @@ def gain_scale(row_norms: np.ndarray, limits: np.ndarray, peaks: np.ndarray, kp:
         root = b2 / B if A == 0 else (-B + math.sqrt(B * B + 4.0 * A * b2)) / (2.0 * A)
         z = min(z, root)
     return math.sqrt(z)
+
+
+def switch_time(H: np.ndarray, rate_change: np.ndarray, tau_ff: np.ndarray,
+                limits: np.ndarray) -> float:
+    """T_s [s] (module docstring): the time the motors need at their limits, beyond the new
+    plan's feedforward ``tau_ff``, to change the joints' rates by ``rate_change`` through the
+    arm's inertia ``H``; inf when a motor has no margin left, 0 for unlimited motors."""
+    need = np.abs(H @ rate_change)
+    margin = limits - np.abs(tau_ff)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        times = np.where(need == 0, 0.0, np.where(margin > 0, need / margin, math.inf))
+    return float(np.max(times, initial=0.0))
 
 
 def feedback_scale(tau_ff: np.ndarray, tau_fb: np.ndarray, limits: np.ndarray) -> float:

@@ -58,9 +58,14 @@ noise explains exactly (χ = 1.0), so no statistic of the fit can tell. What a r
 the model's prediction of the base's motion, and that can be checked: at each replan both the
 learnt and the nominal reduced models are integrated over each of the last
 :data:`PREDICTED_SEGMENTS` replanning intervals, from the measured state at its start with the
-measured joint rates, and the one whose predicted base orientation at the ends is nearer the
-measured one is used (:meth:`TreeIdentifier.fit` reports both errors and how often the learnt
-model won).
+measured joint rates. The learnt model is used only where its predicted base orientation at
+the ends is nearer the measured one than the nominal model's by more than
+:data:`CHECK_SIGMAS` √2 σ (what the noise of the two measured orientations compared could do):
+the nominal model stays until the motion shows it wrong. (The other way round, the learnt model
+unless the nominal one was better by as much, was tried: on the SSRMS-type arm the learnt model
+won after 1 s of motion and its replans asked for corrections of 0.7–3.8 where the nominal
+model saw 2e-3, and the run ended 3.8e-3 rad off.) :meth:`TreeIdentifier.fit` reports both
+errors and how often the learnt model won.
 
 **Fit.** As for model (17) (:mod:`gljmpa.validation.identification`): the residual's RMS
 against what the measurement noise alone would leave, χ = (Σ r² / Σ variance)^½. The variance
@@ -106,7 +111,7 @@ _PLANAR_ROWS = np.array([0, 1, 5])
 SINGULAR_TOL = 1e-6
 #: Replanning intervals over which the learnt and the nominal models' predictions are compared.
 PREDICTED_SEGMENTS = 5
-#: σ of the measured angles by which the nominal model must predict better to be used.
+#: σ of the measured angles by which the learnt model must predict better to be used.
 CHECK_SIGMAS = 3.0
 #: Weakest directions held, one more each time, while a learnt body has no positive mass.
 MASS_RETRIES = 3
@@ -557,11 +562,12 @@ class TreeIdentifier:
         learnt = self._prediction_error(params)
         nominal = self._prediction_error(np.asarray(self.system.params, dtype=float))
         self.predictions.append((learnt, nominal))
-        # the nominal model only where it predicts better beyond what the noise of the two
-        # measured orientations compared could do
-        if learnt > nominal + CHECK_SIGMAS * math.sqrt(2.0) * self.angle_noise:
-            return self.system
-        return self.robot.system_with(params)
+        return self.robot.system_with(params) if self._wins(learnt, nominal) else self.system
+
+    def _wins(self, learnt: float, nominal: float) -> bool:
+        """Whether the learnt model's prediction error beats the nominal one's by more than the
+        noise of the two measured orientations compared could (module docstring: the check)."""
+        return learnt < nominal - CHECK_SIGMAS * math.sqrt(2.0) * self.angle_noise
 
     def _reduced(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(the reduced state x, the joint rates u) of a measurement."""
@@ -640,8 +646,7 @@ class TreeIdentifier:
                 "learnt": params is not None, "reason": reason,
                 "prediction_learnt": self.predictions[-1][0] if self.predictions else None,
                 "prediction_nominal": self.predictions[-1][1] if self.predictions else None,
-                "learnt_chosen": sum(a <= b + CHECK_SIGMAS * math.sqrt(2.0) * self.angle_noise
-                                     for a, b in self.predictions),
+                "learnt_chosen": sum(self._wins(a, b) for a, b in self.predictions),
                 "asked": len(self.marks),
                 "combinations": self.combinations(),
                 "standard_errors": [float(v) if math.isfinite(v) else None
