@@ -427,7 +427,8 @@ _FLOATS = ("open_ee_error", "open_phi_error", "closed_ee_error", "closed_phi_err
            "open_saturated_seconds", "closed_saturated_seconds", "open_peak_torque",
            "closed_peak_torque", "closed_peak_applied", "max_switch_step", "angle_noise",
            "replan_latency_median", "open_scaled_seconds", "closed_scaled_seconds",
-           "gain_scale", "friction_over_limit")
+           "gain_scale", "friction_over_limit", "open_joint_margin", "closed_joint_margin",
+           "open_rate_ratio", "closed_rate_ratio")
 _INTEGERS = ("seed", "replans", "rejected", "sweeps", "skipped_replans", "learnt_fallbacks",
              "plan_over_limit")
 _JSON = ("plant_momentum", "rejected_reasons", "identification")
@@ -460,6 +461,8 @@ def _json_run(row: dict, ee_tol: float, phi_tol: float, with_plant: bool = False
             "open_loop": {"ee_error": row["open_ee_error"], "phi_error": row["open_phi_error"],
                           "saturated_seconds": row["open_saturated_seconds"],
                           "scaled_seconds": row["open_scaled_seconds"],
+                          "joint_margin": row["open_joint_margin"],
+                          "rate_ratio": row["open_rate_ratio"],
                           "peak_torque": row["open_peak_torque"]},
             "closed_loop": {"ee_error": row["closed_ee_error"],
                             "phi_error": row["closed_phi_error"], "replans": row["replans"],
@@ -467,6 +470,8 @@ def _json_run(row: dict, ee_tol: float, phi_tol: float, with_plant: bool = False
                             "sweeps": row["sweeps"], "within": within(row, ee_tol, phi_tol),
                             "saturated_seconds": row["closed_saturated_seconds"],
                             "scaled_seconds": row["closed_scaled_seconds"],
+                            "joint_margin": row["closed_joint_margin"],
+                            "rate_ratio": row["closed_rate_ratio"],
                             "peak_torque": row["closed_peak_torque"],
                             "peak_applied_torque": row["closed_peak_applied"],
                             "rejected_replans": row["rejected_reasons"] or {},

@@ -30,10 +30,12 @@ def test_execute_prints_the_runs_schema(executed, capsys):
         assert set(run) == {"inverse", "seed", "status", "open_loop", "closed_loop",
                             "torque_limit", "gain_scale", "friction_over_limit", "findings"}
         assert set(run["open_loop"]) == {"ee_error", "phi_error", "saturated_seconds",
-                                         "scaled_seconds", "peak_torque"}
+                                         "scaled_seconds", "joint_margin", "rate_ratio",
+                                         "peak_torque"}
         assert set(run["closed_loop"]) == {
             "ee_error", "phi_error", "replans", "replan_seconds_median", "sweeps", "within",
-            "saturated_seconds", "scaled_seconds", "peak_torque", "peak_applied_torque",
+            "saturated_seconds", "scaled_seconds", "joint_margin", "rate_ratio", "peak_torque",
+            "peak_applied_torque",
             "rejected_replans", "max_switch_step", "identification"}
         assert run["status"] == "ok" and run["closed_loop"]["within"]
         assert run["torque_limit"] is None and run["closed_loop"]["saturated_seconds"] == 0

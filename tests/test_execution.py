@@ -414,3 +414,21 @@ def test_the_plants_own_motor_limits_are_the_mjcfs():
         model = robot.mujoco_model(target=problem.y_d)
         got = motor_limits(robot, model)
         np.testing.assert_allclose(got, want, rtol=1e-12)
+
+
+def test_the_plants_limits_and_the_controllers_budget_are_findings():
+    """A row whose plant left a joint range, turned too fast, had its feedback cut and met
+    friction beyond a motor says each; the same row within every limit says none of them."""
+    row = {"run_status": "ok", "closed_ee_error": 3e-3, "closed_phi_error": 1e-4,
+           "torque_limit": 2e-4, "identification": None, "rejected_reasons": {},
+           "angle_noise": 0.0, "closed_joint_margin": -0.01, "open_joint_margin": 0.2,
+           "closed_rate_ratio": 1.3, "open_rate_ratio": 0.4, "closed_scaled_seconds": 2.5,
+           "friction_over_limit": 4.2, "gain_scale": 0.35}
+    causes = [f["cause"] for f in findings(row, 1e-3, 1e-3)]
+    assert {"joint limit", "rate limit", "limited feedback", "friction", "low gains"} <= set(
+        causes)
+    assert causes.count("joint limit") == 1 and causes.count("rate limit") == 1
+    row.update(closed_joint_margin=0.01, closed_rate_ratio=0.9, closed_scaled_seconds=0.0,
+               friction_over_limit=0.4, closed_ee_error=1e-5)
+    assert not {"joint limit", "rate limit", "limited feedback", "friction", "low gains"} & {
+        f["cause"] for f in findings(row, 1e-3, 1e-3)}

@@ -155,4 +155,12 @@ def test_spot_replans_within_its_motors(spot):
     applied = [r for r in run.replans if r.applied_t is not None]
     assert applied and all(r.switch_time <= CATCH_UP_SHARE * (problem.T - r.applied_t)
                            for r in applied)
+    # the plant's joints against the ranges (±π/2) and the rate limit (30°/s): audited every
+    # step, so no larger than the recorded samples' smallest margin, and within what the
+    # joints move between two samples (0.02 s at up to 0.52 rad/s) of it
+    theta = run.qpos[:, -3:]
+    recorded = float(np.min(np.minimum(theta + math.pi / 2, math.pi / 2 - theta)))
+    margin = run.limits["joint_margin"]
+    assert recorded - 0.02 * 0.5236 <= margin <= recorded
+    assert margin > 0 and 0 < run.limits["rate_ratio"] < 1
     assert all(r.switch_time > 0 for r in run.replans if r.status == "switch too slow")

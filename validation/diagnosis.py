@@ -14,6 +14,8 @@ turns them into findings, ``{"cause": …, "detail": …}``:
   (:func:`~gljmpa.validation.torque_budget.gain_scale`), and the joints track more loosely.
 - ``friction``: the plant's joint friction at the plan's peak rates needs more than a motor's
   limit: no controller within the limits follows the plan at its speed.
+- ``joint limit``, ``rate limit``: the plant's joints left the problem's ranges, or turned
+  faster than its rate limits (what the plant did, not what was planned).
 - ``rejected replans``: replans that left the plan in charge, counted by status (one whose
   feedforward needs more than the limit is ``over the torque limit``, one whose rates the motors
   would take too long to reach ``switch too slow``, one that would arrive after T
@@ -88,6 +90,15 @@ def findings(row: dict, ee_tol: float, phi_tol: float) -> list[dict]:
                     f"the plant's joint friction at the plan's peak rates needs {_g(friction)}× "
                     f"a motor's limit: no controller within the limits follows the plan at its "
                     f"speed"})
+    for loop in ("open", "closed"):
+        run = "replanned" if loop == "closed" else "open loop"
+        margin, ratio = row.get(f"{loop}_joint_margin"), row.get(f"{loop}_rate_ratio")
+        if margin is not None and margin < 0:
+            out.append({"cause": "joint limit", "detail":
+                        f"{run}: a joint went {_g(-margin)} rad beyond its range"})
+        if ratio is not None and ratio > 1:
+            out.append({"cause": "rate limit", "detail":
+                        f"{run}: a joint turned at {_g(ratio)}× its rate limit"})
     plan_peak = row.get("plan_peak_feedforward")
     over = row.get("plan_over_limit")
     if over is None:  # a row from before per-motor limits

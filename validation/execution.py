@@ -224,6 +224,8 @@ class Execution:
     saturation: dict = field(default_factory=dict)  # the torque limit and how it was met
     identification: dict | None = None  # the learnt law's fit (MomentumIdentifier.fit)
     skipped_replans: int = 0  # replanning instants that came while a replan was pending
+    limits: dict = field(default_factory=dict)  # the plant's joints against the problem's
+    # joint ranges and rate limits (joint_margin [rad], rate_ratio; None: no such limit)
 
 
 
@@ -270,6 +272,22 @@ class _Blend:
     def at(self, t: float):
         return tuple((1.0 - self.w) * a + self.w * b
                      for a, b in zip(self.old.at(t), self.new.at(t), strict=True))
+
+
+def _joint_limits(problem, robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per arm joint: the problem's range (lo, hi) and rate limit [rad, rad/s]; ±inf where it
+    has none. The rate limit bounds the joint's rate θ' (the plant's, audited)."""
+    n = len(robot.arm_joints)
+    lo, hi, rate = np.full(n, -math.inf), np.full(n, math.inf), np.full(n, math.inf)
+    c = problem.constraints
+    if c is not None:
+        first = orientation_size(robot.spatial)
+        for i, low, high in zip(c.state_index, c.state_lo, c.state_hi, strict=True):
+            if i >= first:  # an arm joint's angle
+                lo[i - first], hi[i - first] = low, high
+        for i, limit in zip(c.input_index, c.input_limit, strict=True):
+            rate[i] = limit
+    return lo, hi, rate
 
 
 def execute(problem, lam: np.ndarray, inverse: str, perturbation: Perturbation, seed: int,
@@ -328,6 +346,8 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
     substeps = round(options.control_period / options.timestep)
     inertia_every = max(1, round(0.01 / options.control_period))  # H every 10 ms
     scratch = mujoco.MjData(nominal)
+    lo, hi, rate_limit = _joint_limits(problem, robot)
+    joint_margin, rate_ratio = math.inf, 0.0  # over the run, of the plant's true joints
 
     def inertia_at(qpos: np.ndarray) -> np.ndarray:
         return arm_inertia(nominal, robot, qpos, scratch)
@@ -559,6 +579,9 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
                        f"{said}: no final errors")
             break
         peak_applied = max(peak_applied, float(np.max(np.abs(data.actuator_force[motors]))))
+        theta = data.qpos[arm_qpos]
+        joint_margin = min(joint_margin, float(np.min(np.minimum(theta - lo, hi - theta))))
+        rate_ratio = max(rate_ratio, float(np.max(np.abs(data.qvel[arm_dofs]) / rate_limit)))
     if status == "ok":
         record(problem.T, tau)
     y = np.array(rows_y)
@@ -586,4 +609,8 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
                      message=message, applied_torque=np.array(rows_applied),
                      saturation=saturation,
                      identification=identifier.fit() if identifier is not None else None,
-                     skipped_replans=skipped)
+                     skipped_replans=skipped,
+                     limits={"joint_margin": joint_margin if np.any(np.isfinite(lo + hi))
+                             else None,
+                             "rate_ratio": rate_ratio if np.any(np.isfinite(rate_limit))
+                             else None})

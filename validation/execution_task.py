@@ -15,7 +15,9 @@ from .replanning import LEARNT_FAILED
 #: The columns of a row, after the engine's own (key, status, error). Errors are None when a
 #: run diverged; saturation: seconds the commanded torque exceeded the limit, peaks [N m],
 #: seconds the feedback was scaled to the limits, the gains' scale r, the plant's friction at
-#: the plan's peak rates in the motors' limits (gljmpa.validation.torque_budget);
+#: the plan's peak rates in the motors' limits (gljmpa.validation.torque_budget); the plant's
+#: joints' smallest distance to their ranges [rad] (< 0: beyond) and largest rate over its
+#: limit (None: the problem has no such limit);
 #: ``rejected_reasons`` counts the closed loop's rejected replans by status; ``identification``
 #: the learnt law's fit (:meth:`~gljmpa.validation.identification.MomentumIdentifier.fit`).
 COLUMNS = ("inverse", "plant", "seed", "run_status", "message", "open_ee_error",
@@ -25,7 +27,8 @@ COLUMNS = ("inverse", "plant", "seed", "run_status", "message", "open_ee_error",
            "closed_saturated_seconds", "open_peak_torque", "closed_peak_torque",
            "closed_peak_applied", "max_switch_step", "identification", "angle_noise",
            "skipped_replans", "replan_latency_median", "learnt_fallbacks", "plan_over_limit",
-           "open_scaled_seconds", "closed_scaled_seconds", "gain_scale", "friction_over_limit")
+           "open_scaled_seconds", "closed_scaled_seconds", "gain_scale", "friction_over_limit",
+           "open_joint_margin", "closed_joint_margin", "open_rate_ratio", "closed_rate_ratio")
 
 
 def payload(problem, lam, inverse: str, perturbation, seed: int, options, *,
@@ -88,6 +91,10 @@ def row_of(inverse: str, seed: int, open_run, closed_run, *, plant: str = "plant
         "closed_scaled_seconds": sat_closed["scaled_seconds"],
         "gain_scale": sat_closed["gain_scale"],
         "friction_over_limit": sat_closed["friction_over_limit"],
+        "open_joint_margin": open_run.limits.get("joint_margin"),
+        "closed_joint_margin": closed_run.limits.get("joint_margin"),
+        "open_rate_ratio": open_run.limits.get("rate_ratio"),
+        "closed_rate_ratio": closed_run.limits.get("rate_ratio"),
         "learnt_fallbacks": sum(LEARNT_FAILED in r.status for r in closed_run.replans),
         "replan_latency_median": float(np.median(latencies)) if latencies else 0.0})
 
