@@ -610,7 +610,7 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
                      saturation=saturation,
                      identification=identifier.fit() if identifier is not None else None,
                      skipped_replans=skipped,
-                     limits={"joint_margin": joint_margin if np.any(np.isfinite(lo + hi))
-                             else None,
+                     limits={"joint_margin": joint_margin if np.any(
+                                 np.isfinite(lo) | np.isfinite(hi)) else None,
                              "rate_ratio": rate_ratio if np.any(np.isfinite(rate_limit))
                              else None})
