@@ -45,8 +45,10 @@ rather than each motor clipped (:mod:`gljmpa.validation.torque_budget`).
   last one with at least ``min_horizon`` left (default one replanning period): over a shorter
   horizon the same correction needs controls growing like 1/τ², and the tail of the basis is
   nearly degenerate there (its functions look alike over a short window). A replan that fails,
-  does not improve, or whose feedforward needs more than the plant's torque limit leaves the
-  current plan in charge; the run goes on. An applied replan's plan takes over linearly in
+  does not improve, whose feedforward needs more than the plant's torque limit, or whose rates
+  the motors would take more than a tenth of the horizon left to reach (``switch too slow``,
+  :mod:`gljmpa.validation.torque_budget`) leaves the current plan in charge; the run goes on.
+  An applied replan's plan takes over linearly in
   ``blend_time``, so the command does not step (docs/conventions.md §15). Replans plan with
   the problem's constraints (joint, rate and torque limits, clearance: the robot's).
 - **Latency.** A replan takes time to compute; with ``replan_latency`` it is applied only
