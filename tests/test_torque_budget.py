@@ -160,7 +160,7 @@ def test_spot_replans_within_its_motors(spot):
     # joints move between two samples (0.02 s at up to 0.52 rad/s) of it
     theta = run.qpos[:, -3:]
     recorded = float(np.min(np.minimum(theta + math.pi / 2, math.pi / 2 - theta)))
-    margin = run.limits["joint_margin"]
+    margin = run.joint_audit["joint_margin"]
     assert recorded - 0.02 * 0.5236 <= margin <= recorded
-    assert margin > 0 and 0 < run.limits["rate_ratio"] < 1
+    assert margin > 0 and 0 < run.joint_audit["rate_ratio"] < 1
     assert all(r.switch_time > 0 for r in run.replans if r.status == "switch too slow")

@@ -226,7 +226,7 @@ class Execution:
     saturation: dict = field(default_factory=dict)  # the torque limit and how it was met
     identification: dict | None = None  # the learnt law's fit (MomentumIdentifier.fit)
     skipped_replans: int = 0  # replanning instants that came while a replan was pending
-    limits: dict = field(default_factory=dict)  # the plant's joints against the problem's
+    joint_audit: dict = field(default_factory=dict)  # the plant's joints against the problem's
     # joint ranges and rate limits (joint_margin [rad], rate_ratio; None: no such limit)
 
 
@@ -349,6 +349,8 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
     inertia_every = max(1, round(0.01 / options.control_period))  # H every 10 ms
     scratch = mujoco.MjData(nominal)
     lo, hi, rate_limit = _joint_limits(problem, robot)
+    ranged = bool(np.any(np.isfinite(lo) | np.isfinite(hi)))  # what the joint audit watches
+    rated = bool(np.any(np.isfinite(rate_limit)))
     joint_margin, rate_ratio = math.inf, 0.0  # over the run, of the plant's true joints
 
     def inertia_at(qpos: np.ndarray) -> np.ndarray:
@@ -581,9 +583,12 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
                        f"{said}: no final errors")
             break
         peak_applied = max(peak_applied, float(np.max(np.abs(data.actuator_force[motors]))))
-        theta = data.qpos[arm_qpos]
-        joint_margin = min(joint_margin, float(np.min(np.minimum(theta - lo, hi - theta))))
-        rate_ratio = max(rate_ratio, float(np.max(np.abs(data.qvel[arm_dofs]) / rate_limit)))
+        if ranged:
+            theta = data.qpos[arm_qpos]
+            joint_margin = min(joint_margin, float(np.min(np.minimum(theta - lo, hi - theta))))
+        if rated:
+            rate_ratio = max(rate_ratio,
+                             float(np.max(np.abs(data.qvel[arm_dofs]) / rate_limit)))
     if status == "ok":
         record(problem.T, tau)
     y = np.array(rows_y)
@@ -612,7 +617,5 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
                      saturation=saturation,
                      identification=identifier.fit() if identifier is not None else None,
                      skipped_replans=skipped,
-                     limits={"joint_margin": joint_margin if np.any(
-                                 np.isfinite(lo) | np.isfinite(hi)) else None,
-                             "rate_ratio": rate_ratio if np.any(np.isfinite(rate_limit))
-                             else None})
+                     joint_audit={"joint_margin": joint_margin if ranged else None,
+                                  "rate_ratio": rate_ratio if rated else None})

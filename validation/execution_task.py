@@ -91,10 +91,10 @@ def row_of(inverse: str, seed: int, open_run, closed_run, *, plant: str = "plant
         "closed_scaled_seconds": sat_closed["scaled_seconds"],
         "gain_scale": sat_closed["gain_scale"],
         "friction_over_limit": sat_closed["friction_over_limit"],
-        "open_joint_margin": open_run.limits.get("joint_margin"),
-        "closed_joint_margin": closed_run.limits.get("joint_margin"),
-        "open_rate_ratio": open_run.limits.get("rate_ratio"),
-        "closed_rate_ratio": closed_run.limits.get("rate_ratio"),
+        "open_joint_margin": open_run.joint_audit.get("joint_margin"),
+        "closed_joint_margin": closed_run.joint_audit.get("joint_margin"),
+        "open_rate_ratio": open_run.joint_audit.get("rate_ratio"),
+        "closed_rate_ratio": closed_run.joint_audit.get("rate_ratio"),
         "learnt_fallbacks": sum(LEARNT_FAILED in r.status for r in closed_run.replans),
         "replan_latency_median": float(np.median(latencies)) if latencies else 0.0})
 
