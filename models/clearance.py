@@ -78,18 +78,26 @@ class Clearance:
         name = self.model.body(int(b)).name
         return name or f"#{int(b)}"
 
-    def _pose(self, x: np.ndarray, *, shift: bool = True) -> None:
-        """Pose the robot at x (kinematics current): qpos from x, the base at qpos0's position,
-        then, with obstacles (and ``shift``), moved so that the centre of mass is c0 (and the
-        centre of mass current, ``mj_comPos``)."""
-        mj, m, d = self._mujoco, self.model, self.data
-        d.qpos[:] = m.qpos0
+    def _qpos(self, xs: np.ndarray) -> np.ndarray:
+        """MuJoCo's qpos (K, nq) of the states xs (K, n): qpos0 with the base's orientation
+        and the arm's joints from x (the base at qpos0's position)."""
+        Q = np.tile(self.model.qpos0, (xs.shape[0], 1))
         if self.spatial:
-            d.qpos[self.ang_qpos] = x[:4] / np.linalg.norm(x[:4])
-            d.qpos[self.arm_qpos] = x[4:]
+            Q[:, self.ang_qpos] = xs[:, :4] / np.linalg.norm(xs[:, :4], axis=1, keepdims=True)
+            Q[:, self.arm_qpos] = xs[:, 4:]
         else:
-            d.qpos[self.ang_qpos] = x[:1]
-            d.qpos[self.arm_qpos] = x[1:]
+            Q[:, self.ang_qpos] = xs[:, :1]
+            Q[:, self.arm_qpos] = xs[:, 1:]
+        return Q
+
+    def _pose(self, x: np.ndarray, *, shift: bool = True, qpos: np.ndarray | None = None
+              ) -> None:
+        """Pose the robot at x (kinematics current): qpos from x (``qpos``, its
+        :meth:`_qpos`, when known), the base at qpos0's position, then, with obstacles (and
+        ``shift``), moved so that the centre of mass is c0 (and the centre of mass current,
+        ``mj_comPos``)."""
+        mj, m, d = self._mujoco, self.model, self.data
+        d.qpos[:] = self._qpos(x[None, :])[0] if qpos is None else qpos
         mj.mj_kinematics(m, d)
         if shift and self.obstacles:
             mj.mj_comPos(m, d)
@@ -123,32 +131,37 @@ class Clearance:
 
     def distances(self, xs: np.ndarray, Zs: np.ndarray | None, band: float,
                   active: float | None = None):
-        """(d (K, P), ∂d/∂λ (K, P, s) or None, computed (K, P) bool): pairs whose bounding
-        spheres are farther apart than ``band`` get d = band; gradients only for distances
-        below ``active`` (default ``band``), zero elsewhere."""
+        """(d (K, P), ∂d/∂λ (K, P, s) or None, computed (K, P) bool): pairs farther apart
+        than ``band`` get d = band (MuJoCo's ``distmax``); gradients only for distances below
+        ``active`` (default ``band``), zero elsewhere. The loop over the samples is MuJoCo's
+        calls and little else (a fine check's 2001 samples are most of a replan's time)."""
         mj, m, d = self._mujoco, self.model, self.data
         K, P = xs.shape[0], len(self.pairs)
+        band = float(band)
         active = band if active is None else active
-        dist = np.full((K, P), float(band))
-        near = np.zeros((K, P), dtype=bool)
+        dist = np.empty((K, P))
         grad = np.zeros((K, P, Zs.shape[2])) if Zs is not None else None
         fromto = np.zeros(6)
         jac1, jac2 = np.zeros((3, m.nv)), np.zeros((3, m.nv))
-        g1, g2 = self.pairs[:, 0], self.pairs[:, 1]
-        bounds = self.rbound[:, 0] + self.rbound[:, 1]
+        g1, g2 = self.pairs[:, 0].tolist(), self.pairs[:, 1].tolist()
+        pairs = tuple(zip(range(P), g1, g2, strict=True))
+        Q, qpos = self._qpos(xs), d.qpos
+        distance, kinematics = mj.mj_geomDistance, mj.mj_kinematics
         for k in range(K):
-            x = xs[k]
-            self._pose(x)
-            gap = d.geom_xpos[g1] - d.geom_xpos[g2]
-            centres = np.sqrt(np.einsum("pi,pi->p", gap, gap))
-            V = None
-            for p in np.flatnonzero(centres - bounds < band):
-                value = mj.mj_geomDistance(m, d, int(g1[p]), int(g2[p]), float(band), fromto)
-                if value >= band:
-                    continue
-                dist[k, p], near[k, p] = value, True
-                if grad is None or value >= active:
-                    continue
+            if self.obstacles:
+                self._pose(xs[k], qpos=Q[k])
+            else:  # _pose without the shift, inline
+                qpos[:] = Q[k]
+                kinematics(m, d)
+            row = dist[k]
+            for p, a, b in pairs:
+                row[p] = distance(m, d, a, b, band, None)
+            if grad is None or not np.any(row < active):
+                continue
+            x, V = xs[k], None
+            for p in np.flatnonzero(row < active):
+                value = row[p]
+                distance(m, d, g1[p], g2[p], band, fromto)  # its witnesses
                 p1, p2 = fromto[:3].copy(), fromto[3:].copy()
                 between = p2 - p1
                 length = float(np.linalg.norm(between))
@@ -161,4 +174,6 @@ class Clearance:
                 mj.mj_jac(m, d, jac1, None, p1, int(self.bodies[p, 0]))
                 mj.mj_jac(m, d, jac2, None, p2, int(self.bodies[p, 1]))
                 grad[k, p] = (normal @ (jac2 - jac1)) @ V @ Zs[k]  # (D)
+        near = dist < band
+        dist[~near] = band
         return dist, grad, near
