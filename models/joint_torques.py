@@ -37,6 +37,7 @@ from __future__ import annotations
 import numpy as np
 
 from .floating_kinematics import quat_to_mat
+from .rnea_kernel import torques_at_rest
 
 
 class Dual:
@@ -291,8 +292,27 @@ class JointTorques:
             self.rows = a[None, :]
             self.a_b = float((quat_to_mat(m.body_quat[root]) @ a) @ momentum)
         self.rotations = self.rows.shape[0]  # the base's rotation rates in ν
+        # the tree as the compiled kernel's arrays (rnea_kernel.torques_at_rest)
+        nb = len(self.parent)
+        jointed = [i for i in range(nb) if self.joint[i] is not None]
+        axis, anchor, S = np.zeros((nb, 3)), np.zeros((nb, 3)), np.zeros((nb, 6))
+        for i in jointed:
+            axis[i], anchor[i], S[i] = self.axis[i], self.anchor[i], self._S(i)
+        self._packed = (np.array(self.parent, dtype=np.int64),
+                        np.array([-1 if j is None else j for j in self.joint], dtype=np.int64),
+                        np.array(self.rot, dtype=float).reshape(nb, 3, 3),
+                        np.array(self.pos, dtype=float).reshape(nb, 3), axis, anchor, S,
+                        np.array(self.inertia, dtype=float), np.ascontiguousarray(self.S_b),
+                        np.asarray(self.armature, dtype=float))
     def torques(self, xs, Zs, u, du, udot, dudot):
-        """(τ (K, c), ∂τ/∂λ (K, c, s) or None) of the joints ``index`` (the protocol's)."""
+        """(τ (K, c), ∂τ/∂λ (K, c, s) or None) of the joints ``index`` (the protocol's); a
+        robot at rest without gradients on the compiled kernel
+        (:mod:`~gljmpa.models.rnea_kernel`)."""
+        if self.at_rest and Zs is None and du is None and dudot is None:
+            tau = torques_at_rest(np.ascontiguousarray(xs[:, self.orientation:], dtype=float),
+                                  np.ascontiguousarray(u, dtype=float),
+                                  np.ascontiguousarray(udot, dtype=float), *self._packed)
+            return tau[:, self.index], None
         tau = self.along(Dual(xs, Zs), Dual(u, du), Dual(udot, dudot))
         return tau.v[:, self.index], None if tau.t is None else tau.t[:, self.index]
 

@@ -66,6 +66,26 @@ def test_the_torques_are_mujocos_inverse_dynamics(name, moving):
 
 
 @pytest.mark.parametrize("name", ["spot", "ssrms", "src"])
+def test_the_compiled_torques_at_rest_are_mujocos_inverse_dynamics(name):
+    """Without gradients a robot at rest runs on the compiled kernel (rnea_kernel): the same
+    torques as MuJoCo's inverse dynamics, to the round-off of the largest."""
+    problem = _problem(name, moving=False)
+    robot = problem.system.model
+    lam = problem.lambda0 + 0.05 * np.random.default_rng(7).standard_normal(problem.s)
+    ref = reference_motion(problem, lam, problem.T / 200)
+    expected = arm_torques(robot.mujoco_model(target=problem.y_d), robot, ref, np.zeros(3),
+                           robot.angular_momentum_vector)
+    m = problem.system.m
+    u = problem.basis.controls(lam, ref.t, m)
+    udot = problem.basis.control_rates(lam, ref.t, m)
+    torques = JointTorques(robot, robot.mujoco_model(target=problem.y_d))
+    assert torques.at_rest
+    found, gradient = torques.torques(ref.x, None, u, None, udot, None)
+    assert gradient is None
+    np.testing.assert_allclose(found, expected, rtol=0, atol=1e-10 * np.abs(expected).max())
+
+
+@pytest.mark.parametrize("name", ["spot", "ssrms", "src"])
 def test_the_drift_is_the_reduced_models(name):
     """f = Aᵀ (A Aᵀ)⁻¹ a_b from the composite inertias equals the compiled reduced model's
     drift (the momentum map summed over bodies): two computations, round-off apart."""
