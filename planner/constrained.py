@@ -16,7 +16,10 @@ iteration (13) (or the flow's limit) has reached ‖e‖ ≤ tol:
    is kept, ``stalled``).
 3. **Check on a fine grid.** The plan's states at :data:`~gljmpa.planner.constraints.CHECK_SAMPLES`
    + 1 instants must keep every margin ≥ 0; if not, the samples of steps 1 and 2 are doubled
-   and both are run again from the plan.
+   and both are run again from the plan. A replan's problem (a
+   :class:`~gljmpa.planner.basis.TailBasis`, the plan's tail over [start, T]) is checked at the
+   whole horizon's spacing, T / CHECK_SAMPLES, not CHECK_SAMPLES instants on its shorter tail
+   (:func:`check_steps`).
 
 The constraints' samples are the states at the steps of the sweep, with at least
 :data:`~gljmpa.planner.constraints.MIN_SAMPLES` steps on [0, T]. The figures (``constraints`` of
@@ -31,6 +34,7 @@ import math
 
 import numpy as np
 
+from .basis import TailBasis
 from .constraints import (
     CHECK_SAMPLES,
     KIND_NAMES,
@@ -152,9 +156,21 @@ def deepened(before: ConstraintValues, after: ConstraintValues) -> bool:
     return False
 
 
-def fine_check(problem, lam: np.ndarray, options: PlanOptions, steps: int = CHECK_SAMPLES
+def check_steps(problem) -> int:
+    """Steps of the fine check (module docstring, step 3): CHECK_SAMPLES on the whole horizon
+    [0, T]; on a tail [start, T] (a replan's) the whole horizon's spacing, with at least
+    MIN_SAMPLES steps."""
+    basis = problem.basis
+    if isinstance(basis, TailBasis):
+        return max(MIN_SAMPLES, math.ceil(CHECK_SAMPLES * basis.T / basis.basis.T - 1e-9))
+    return CHECK_SAMPLES
+
+
+def fine_check(problem, lam: np.ndarray, options: PlanOptions, steps: int | None = None
                ) -> ConstraintValues:
-    """The constraints at ``steps`` + 1 instants of the plan λ (no gradients)."""
+    """The constraints at ``steps`` + 1 instants of the plan λ (no gradients; default
+    :func:`check_steps`)."""
+    steps = check_steps(problem) if steps is None else steps
     sw = run_sweep(problem, None, lam, steps=steps,
                    tableau=get_tableau(options.integrator), sensitivities=False, record=True)
     return evaluate_constraints(problem.constraints, problem, lam, sw.xs, None)
@@ -187,15 +203,15 @@ def with_constraints(problem, weights: LagrangianWeights, plain: PlanResult,
     def values_at(ev) -> ConstraintValues:
         return evaluate_constraints(c, problem, ev.lam, ev.sweep.xs, ev.sweep.Zs)
 
-    steps = max(plain.steps, MIN_SAMPLES)
+    steps, fine_steps = max(plain.steps, MIN_SAMPLES), check_steps(problem)
     result, detail = plain, "the plain plan meets them"
     for _ in range(REFINEMENTS + 1):
         result, values, detail, ok = _meet(problem, weights, result, options, values_at,
                                            steps, progress, started, detail)
         if not ok:
             return result
-        fine = fine_check(problem, result.lam, options)
-        if fine.admissible() or steps >= CHECK_SAMPLES:
+        fine = fine_check(problem, result.lam, options, fine_steps)
+        if fine.admissible() or steps >= fine_steps:
             break
         steps *= 2  # a violation between the samples: sample twice as finely
         detail = f"refined to {steps} samples"
