@@ -22,6 +22,29 @@ import threading
 
 import numpy as np
 
+from gljmpa.planner.constraints import FAR
+
+from .spec_names import compile_additions, name_of, unique_name
+
+
+def sensed_model(robot, target: np.ndarray, pairs):
+    """``robot``'s MuJoCo model (:meth:`~gljmpa.models.MJCFRobot.mujoco_model`'s) with one
+    distance sensor (``geomdist``: ``mj_geomDistance`` with the cutoff FAR) per geom pair, in
+    order: a check then needs one ``mj_sensorPos`` per instant, not one call per pair. The
+    sensors add no body, joint or geom (the ids are the robot's), and sensors are switched on
+    in it whatever the MJCF says."""
+    import mujoco
+
+    spec = robot.mjcf_spec(target=target)
+    for a, b in np.asarray(pairs, dtype=int).reshape(-1, 2):
+        first, second = name_of(spec, "geom", int(a)), name_of(spec, "geom", int(b))
+        spec.add_sensor(name=unique_name(spec, "sensor", "gljmpa_clearance"),
+                        type=mujoco.mjtSensor.mjSENS_GEOMDIST,
+                        objtype=mujoco.mjtObj.mjOBJ_GEOM, objname=first,
+                        reftype=mujoco.mjtObj.mjOBJ_GEOM, refname=second, cutoff=FAR)
+    spec.option.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+    return compile_additions(spec, f"the clearance model of {robot.name}")
+
 
 class Clearance:
     """The :class:`~gljmpa.planner.constraints.DistanceFunction` of ``robot``'s geom
@@ -55,6 +78,7 @@ class Clearance:
         self.rest_dofs = np.setdiff1d(np.arange(mj_model.nv), self.lin_dofs)
         self.root = int(mj_model.body(robot.base_body).id)
         self.rbound = mj_model.geom_rbound[self.pairs]
+        self.sensors = self._distance_sensors()
         # a pair with a geom of the world (an obstacle) sees where the robot is: only then is
         # the base moved to keep the centre of mass (for the robot's own pairs it cancels)
         weld = mj_model.body_weldid
@@ -65,6 +89,23 @@ class Clearance:
         self._pose(np.asarray(x0, dtype=float), shift=False)
         mujoco.mj_comPos(mj_model, self.data)
         self.c0 = self.data.subtree_com[self.root, self.com_rows].copy()
+
+    def _distance_sensors(self) -> np.ndarray | None:
+        """Each pair's address in ``sensordata`` of a distance sensor with the cutoff FAR
+        (:func:`sensed_model`), or None when the model lacks one or disables sensors."""
+        import mujoco
+
+        m = self.model
+        if m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_SENSOR):
+            return None
+        geom = int(mujoco.mjtObj.mjOBJ_GEOM)
+        found = {(int(m.sensor_objid[s]), int(m.sensor_refid[s])): int(m.sensor_adr[s])
+                 for s in range(m.nsensor)
+                 if int(m.sensor_type[s]) == int(mujoco.mjtSensor.mjSENS_GEOMDIST)
+                 and int(m.sensor_objtype[s]) == geom and int(m.sensor_reftype[s]) == geom
+                 and m.sensor_cutoff[s] >= FAR}
+        rows = [found.get((int(a), int(b))) for a, b in self.pairs]
+        return None if any(r is None for r in rows) else np.array(rows, dtype=int)
 
     @property
     def data(self):
@@ -147,6 +188,19 @@ class Clearance:
         pairs = tuple(zip(range(P), g1, g2, strict=True))
         Q, qpos = self._qpos(xs), d.qpos
         distance, kinematics = mj.mj_geomDistance, mj.mj_kinematics
+        if Zs is None and band >= FAR and self.sensors is not None:
+            # every distance, no gradients (a check): one sensor call per instant
+            data, sense = np.empty((K, m.nsensordata)), mj.mj_sensorPos
+            for k in range(K):
+                if self.obstacles:
+                    self._pose(xs[k], qpos=Q[k])
+                else:
+                    qpos[:] = Q[k]
+                    kinematics(m, d)
+                sense(m, d)
+                data[k] = d.sensordata
+            dist = np.minimum(data[:, self.sensors], band)
+            return dist, None, dist < band
         for k in range(K):
             if self.obstacles:
                 self._pose(xs[k], qpos=Q[k])

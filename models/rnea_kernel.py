@@ -23,49 +23,6 @@ import numpy as np
 
 
 @numba.njit(cache=True, nogil=True)
-def _mv(M, v, out):
-    """out = M v (small dense loops: numba's ``@`` calls BLAS, slow at 6 × 6)."""
-    for r in range(M.shape[0]):
-        acc = 0.0
-        for c in range(M.shape[1]):
-            acc += M[r, c] * v[c]
-        out[r] = acc
-
-
-@numba.njit(cache=True, nogil=True)
-def _mtv(M, v, out):
-    """out = Mᵀ v."""
-    for c in range(M.shape[1]):
-        acc = 0.0
-        for r in range(M.shape[0]):
-            acc += M[r, c] * v[r]
-        out[c] = acc
-
-
-@numba.njit(cache=True, nogil=True)
-def _cross_motion_add(v, w, out):
-    """out += v ×ₘ w of motion vectors (ω; u): (ω × w_ω; u × w_ω + ω × w_u)."""
-    out[0] += v[1] * w[2] - v[2] * w[1]
-    out[1] += v[2] * w[0] - v[0] * w[2]
-    out[2] += v[0] * w[1] - v[1] * w[0]
-    out[3] += v[4] * w[2] - v[5] * w[1] + v[1] * w[5] - v[2] * w[4]
-    out[4] += v[5] * w[0] - v[3] * w[2] + v[2] * w[3] - v[0] * w[5]
-    out[5] += v[3] * w[1] - v[4] * w[0] + v[0] * w[4] - v[1] * w[3]
-
-
-@numba.njit(cache=True, nogil=True)
-def _cross_force_add(v, f, out):
-    """out += v ×_f f = −(v ×ₘ)ᵀ f of a motion v = (ω; u), a force f = (n; f):
-    (ω × n + u × f; ω × f)."""
-    out[0] += v[1] * f[2] - v[2] * f[1] + v[4] * f[5] - v[5] * f[4]
-    out[1] += v[2] * f[0] - v[0] * f[2] + v[5] * f[3] - v[3] * f[5]
-    out[2] += v[0] * f[1] - v[1] * f[0] + v[3] * f[4] - v[4] * f[3]
-    out[3] += v[1] * f[5] - v[2] * f[4]
-    out[4] += v[2] * f[3] - v[0] * f[5]
-    out[5] += v[0] * f[4] - v[1] * f[3]
-
-
-@numba.njit(cache=True, nogil=True)
 def _transforms(theta, joint, E0, r0, axis, anchor, X):
     """X_i (nb, 6, 6) = [[Eᵀ, 0], [−Eᵀ [r×], Eᵀ]], E = E0 R(a, θ), r = r0 + E0 (p − R p),
     R(a, θ) = I + sin θ [a×] + (1 − cos θ) [a×]²."""
@@ -112,42 +69,70 @@ def _transforms(theta, joint, E0, r0, axis, anchor, X):
 
 
 @numba.njit(cache=True, nogil=True)
-def _rnea(X, parent, joint, S, inertia, v_b, a_b, rate, accel, tau, v, a, f, work):
-    """(RNEA) of :mod:`gljmpa.models.joint_torques` with base twist v_b and acceleration a_b:
-    the base wrench (returned), τ without armature (into ``tau``); v, a, f (nb, 6) and work
-    (6,) are scratch."""
+def _spatial(inertia, ri, V, rv, A, ra, F, rf, work):
+    """F[rf] = I A[ra] + V[rv] ×_f (I V[rv]), I = inertia[ri]: a body's wrench (rows of
+    2-D arrays, indexed rather than sliced: a view costs more than the 6 × 6 product here).
+    v ×_f f = −(v ×ₘ)ᵀ f = (ω × n + u × f; ω × f) for v = (ω; u), f = (n; f)."""
+    for r in range(6):
+        acc, acc_v = 0.0, 0.0
+        for c in range(6):
+            acc += inertia[ri, r, c] * A[ra, c]
+            acc_v += inertia[ri, r, c] * V[rv, c]
+        F[rf, r] = acc
+        work[r] = acc_v
+    w0, w1, w2, u0, u1, u2 = V[rv, 0], V[rv, 1], V[rv, 2], V[rv, 3], V[rv, 4], V[rv, 5]
+    F[rf, 0] += w1 * work[2] - w2 * work[1] + u1 * work[5] - u2 * work[4]
+    F[rf, 1] += w2 * work[0] - w0 * work[2] + u2 * work[3] - u0 * work[5]
+    F[rf, 2] += w0 * work[1] - w1 * work[0] + u0 * work[4] - u1 * work[3]
+    F[rf, 3] += w1 * work[5] - w2 * work[4]
+    F[rf, 4] += w2 * work[3] - w0 * work[5]
+    F[rf, 5] += w0 * work[4] - w1 * work[3]
+
+
+@numba.njit(cache=True, nogil=True)
+def _rnea(X, parent, joint, S, inertia, rate, accel, tau, V, A, F, work):
+    """(RNEA) of :mod:`gljmpa.models.joint_torques`: row 0 of V, A (nb + 1, 6) holds the
+    base's twist and acceleration, row i + 1 body i's; the base's wrench ends in F[0] and the
+    joints' torques (without armature) in ``tau``."""
     nb = joint.size
-    f_b = np.empty(6)
-    _mv(inertia[0], a_b, f_b)
-    _mv(inertia[0], v_b, work)
-    _cross_force_add(v_b, work, f_b)
+    _spatial(inertia, 0, V, 0, A, 0, F, 0, work)
     for i in range(nb):
-        vp = v_b if parent[i] < 0 else v[parent[i]]
-        ap = a_b if parent[i] < 0 else a[parent[i]]
-        _mv(X[i], vp, v[i])
-        _mv(X[i], ap, a[i])
+        b, p = i + 1, parent[i] + 1
+        for r in range(6):  # v_i = X_i v_p, a_i = X_i a_p
+            acc_v, acc_a = 0.0, 0.0
+            for c in range(6):
+                acc_v += X[i, r, c] * V[p, c]
+                acc_a += X[i, r, c] * A[p, c]
+            V[b, r], A[b, r] = acc_v, acc_a
         j = joint[i]
-        if j >= 0:
-            for m in range(6):
-                v[i, m] += S[i, m] * rate[j]
-                a[i, m] += S[i, m] * accel[j]
-                work[m] = S[i, m] * rate[j]
-            _cross_motion_add(v[i], work, a[i])
-        _mv(inertia[i + 1], a[i], f[i])
-        _mv(inertia[i + 1], v[i], work)
-        _cross_force_add(v[i], work, f[i])
-    for i in range(nb - 1, -1, -1):
+        if j >= 0:  # + S θ', + S θ'' + v_i ×ₘ S θ'
+            q, qa = rate[j], accel[j]
+            for r in range(6):
+                V[b, r] += S[i, r] * q
+                A[b, r] += S[i, r] * qa
+            s0, s1, s2 = S[i, 0] * q, S[i, 1] * q, S[i, 2] * q
+            s3, s4, s5 = S[i, 3] * q, S[i, 4] * q, S[i, 5] * q
+            w0, w1, w2, u0, u1, u2 = V[b, 0], V[b, 1], V[b, 2], V[b, 3], V[b, 4], V[b, 5]
+            A[b, 0] += w1 * s2 - w2 * s1
+            A[b, 1] += w2 * s0 - w0 * s2
+            A[b, 2] += w0 * s1 - w1 * s0
+            A[b, 3] += u1 * s2 - u2 * s1 + w1 * s5 - w2 * s4
+            A[b, 4] += u2 * s0 - u0 * s2 + w2 * s3 - w0 * s5
+            A[b, 5] += u0 * s1 - u1 * s0 + w0 * s4 - w1 * s3
+        _spatial(inertia, b, V, b, A, b, F, b, work)
+    for i in range(nb - 1, -1, -1):  # τ_i = S_iᵀ f_i, f_p += X_iᵀ f_i
+        b, p = i + 1, parent[i] + 1
         j = joint[i]
         if j >= 0:
             acc = 0.0
-            for m in range(6):
-                acc += S[i, m] * f[i, m]
+            for r in range(6):
+                acc += S[i, r] * F[b, r]
             tau[j] = acc
-        _mtv(X[i], f[i], work)
-        target = f_b if parent[i] < 0 else f[parent[i]]
-        for m in range(6):
-            target[m] += work[m]
-    return f_b
+        for c in range(6):
+            acc = 0.0
+            for r in range(6):
+                acc += X[i, r, c] * F[b, r]
+            F[p, c] += acc
 
 
 @numba.njit(cache=True, nogil=True)
@@ -210,14 +195,12 @@ def torques_at_rest(theta, u, udot, parent, joint, E0, r0, axis, anchor, S, iner
     out = np.empty((K, n))
     tau = np.zeros(n)
     zero_rate = np.zeros(n)
-    zero = np.zeros(6)
-    v, a, f = np.zeros((nb, 6)), np.zeros((nb, 6)), np.zeros((nb, 6))
+    V, A, F = np.zeros((nb + 1, 6)), np.zeros((nb + 1, 6)), np.zeros((nb + 1, 6))
     work = np.zeros(6)
     Ic = np.empty((nb, 6, 6))
     total = np.empty((6, 6))
     XtI = np.empty((6, 6))
     L = np.zeros((S_b.shape[1], S_b.shape[1]))
-    v_b, a_b = np.empty(6), np.empty(6)
     for k in range(K):
         _transforms(theta[k], joint, E0, r0, axis, anchor, X)
         total[:, :] = inertia[0]
@@ -237,12 +220,13 @@ def torques_at_rest(theta, u, udot, parent, joint, E0, r0, axis, anchor, S, iner
                         acc += XtI[r, m] * X[i, m, c]
                     target[r, c] += acc
         _cholesky(total, S_b, L)
-        h0 = _rnea(X, parent, joint, S, inertia, zero, zero, zero_rate, u[k], tau, v, a, f,
-                   work)
-        _base_motion(L, S_b, h0, v_b)  # zero momentum
-        f0 = _rnea(X, parent, joint, S, inertia, v_b, zero, u[k], udot[k], tau, v, a, f, work)
-        _base_motion(L, S_b, f0, a_b)  # no wrench on the base
-        _rnea(X, parent, joint, S, inertia, v_b, a_b, u[k], udot[k], tau, v, a, f, work)
+        V[0, :] = 0.0
+        A[0, :] = 0.0
+        _rnea(X, parent, joint, S, inertia, zero_rate, u[k], tau, V, A, F, work)
+        _base_motion(L, S_b, F[0], V[0])  # zero momentum: h⁰ = F[0]
+        _rnea(X, parent, joint, S, inertia, u[k], udot[k], tau, V, A, F, work)
+        _base_motion(L, S_b, F[0], A[0])  # no wrench on the base: f⁰ = F[0]
+        _rnea(X, parent, joint, S, inertia, u[k], udot[k], tau, V, A, F, work)
         for j in range(n):
             out[k, j] = tau[j] + armature[j] * udot[k, j]
     return out

@@ -9,7 +9,7 @@ import numpy as np
 
 from gljmpa.planner.constraints import Constraints
 
-from .clearance import Clearance
+from .clearance import Clearance, sensed_model
 from .limits import (
     CONSTRAINT_MODES,
     RobotLimits,
@@ -103,7 +103,8 @@ def constraints_of(problem, limits: RobotLimits | None) -> Constraints | None:
     u_index, u_limit = input_bounds(robot, limits)
     distance = None
     if limits.clearance is not None and limits.pairs:
-        distance = Clearance(robot, mj_model, limits.pairs, np.asarray(problem.x0, dtype=float))
+        distance = Clearance(robot, sensed_model(robot, problem.y_d, limits.pairs),
+                             limits.pairs, np.asarray(problem.x0, dtype=float))
     torque, t_lo, t_hi, t_names = _torque_rows(robot, mj_model, limits)
     constraints = Constraints(state_index=index, state_lo=lo, state_hi=hi,
                               state_names=tuple(str(names[i]) for i in index),
