@@ -60,7 +60,7 @@ def _transforms(theta, joint, E0, r0, axis, anchor, X):
             for n in range(3):
                 X[i, m, n] = E[n, m]
                 X[i, 3 + m, 3 + n] = E[n, m]
-        # −Eᵀ [r×]: row m is −(E[:, m] × r)ᵀ... entry (m, n) = −Σ_l E[l, m] [r×]_{l n}
+        # −Eᵀ [r×]: its row m is −(e_m × r)ᵀ, e_m = E[:, m]
         for m in range(3):
             e0, e1, e2 = E[0, m], E[1, m], E[2, m]
             X[i, 3 + m, 0] = -(e1 * r[2] - e2 * r[1])
