@@ -15,7 +15,8 @@ uses is the caller's: the nominal one, or one learnt from the motion
 (:mod:`gljmpa.validation.identification`).
 
 A replan plans with the problem's constraints (the robot's joint, rate and torque limits and
-clearance, :mod:`gljmpa.planner.constrained`). It is **accepted** when it converged (‖e‖ ≤ tol,
+clearance, :mod:`gljmpa.planner.constrained`), checked on its tail at the whole plan's spacing
+(:func:`~gljmpa.planner.constrained.check_steps`). It is **accepted** when it converged (‖e‖ ≤ tol,
 and with constraints every one met), or when it did not but left a smaller error than the
 current plan has from x_m with every constraint met (status ``improved``). Otherwise
 (singular, diverged, no better, ``infeasible``) the controller keeps the current plan and the
