@@ -236,3 +236,74 @@ def test_the_check_prefers_the_model_that_predicts_the_base(name):
     nominal = ident._prediction_error(np.asarray(robot.system.params, dtype=float))
     assert plant < 0.1 * nominal
     assert chosen[-1] and sum(chosen) >= len(chosen) - 2  # the first ones have no estimate
+
+
+def _noisy(robot, model, qpos, qvel, sigma, rng):
+    """The executor's measurement (validation.execution): a turn of σ per axis of a spatial
+    base (σ on a planar one's angle), σ on every joint's angle and on every rotation rate."""
+    qpos, qvel = qpos.copy(), qvel.copy()
+    base_qpos, base_dofs = joint_qpos(model, robot.base_joints), joint_dofs(model,
+                                                                           robot.base_joints)
+    if robot.spatial:
+        turn = np.array([1.0, *(0.5 * rng.normal(scale=sigma, size=3))])
+        q = np.empty(4)
+        mujoco.mju_mulQuat(q, qpos[base_qpos[3:7]], turn)
+        qpos[base_qpos[3:7]] = q / np.linalg.norm(q)
+        rotational = base_dofs[3:]
+    else:
+        qpos[base_qpos[2]] += rng.normal(scale=sigma)
+        rotational = base_dofs[2:]
+    arm_qpos, arm_dofs = joint_qpos(model, robot.arm_joints), joint_dofs(model, robot.arm_joints)
+    qpos[arm_qpos] += rng.normal(scale=sigma, size=arm_qpos.size)
+    qvel[rotational] += rng.normal(scale=sigma, size=rotational.size)
+    qvel[arm_dofs] += rng.normal(scale=sigma, size=arm_dofs.size)
+    return qpos, qvel
+
+
+@pytest.mark.parametrize("name", ("spot", "ssrms"))
+def test_the_noise_correction_is_the_rows_own_noise_covariance(name):
+    """The corrected least squares subtract E[ΔAᵀ ΔA] of a sample's rows A = [B | rhs] from
+    the normal matrix: the identifier's (from the rows' derivatives in each noisy measurement)
+    against the mean of ΔAᵀ ΔA over M = 4000 simulated noisy measurements of one instant.
+    (M) is linear in the rates and the angles' σ = 1e-4 leaves second-order terms of 1e-4
+    relative, so the two differ by the Monte Carlo's error, ~√(2/M) = 2 % of ‖E[ΔAᵀ ΔA]‖: 10 %
+    is five of it."""
+    problem, robot, model, samples, _ = _plant_motion(name, seconds=1.0)
+    qpos, qvel = samples[-1]
+    sigma = 1e-4
+    ident = TreeIdentifier(robot, model, angle_noise=sigma, rate_noise=sigma)
+    Y = ident._rows(qpos, qvel)
+    ident._noise(qpos, qvel, Y)
+    expected = ident.correction
+    exact = ident._equations(Y)
+    rng = np.random.default_rng(11)
+    M = 4000
+    found = np.zeros_like(expected)
+    for _ in range(M):
+        delta = ident._equations(ident._rows(*_noisy(robot, model, qpos, qvel, sigma, rng))) \
+            - exact
+        found += delta.T @ delta / M
+    assert np.linalg.norm(found - expected) <= 0.1 * np.linalg.norm(expected)
+
+
+def test_the_corrected_least_squares_learn_the_ssrms_better_than_plain_ones():
+    """On the SSRMS-type arm, 30 s of a perturbed plant's motion measured with issue 26's noise
+    (σ = 1e-4 on angles and rates): the plain least squares' learnt model is biased (errors in
+    variables: the base's rate, 1e-4 on some 1e-2 rad/s, is in every row), the corrected one
+    much less. Measured over 4 noise draws: 1.1–1.4e-2 corrected, 1.4–2.8e-2 plain, 1.07 the
+    nominal model's; asserted per draw: the corrected one within the plain one's, and both
+    far better than the nominal."""
+    problem, robot, model, samples, plant_params = _plant_motion("ssrms", seconds=30.0)
+    n = robot.system.n
+    nominal = _reduced_difference(robot.system.params, plant_params, n, True,
+                                  np.random.default_rng(2))
+    rng = np.random.default_rng(100)
+    ident = TreeIdentifier(robot, model, angle_noise=1e-4, rate_noise=1e-4)
+    for qpos, qvel in samples:
+        ident.add(*_noisy(robot, model, qpos, qvel, 1e-4, rng))
+    corrected, _ = ident.learnt_params()
+    ident.correction[:] = 0.0  # the plain least squares on the same rows
+    plain, _ = ident.learnt_params()
+    errors = [_reduced_difference(p, plant_params, n, True, np.random.default_rng(2))
+              for p in (corrected, plain)]
+    assert errors[0] < errors[1] < 0.1 * nominal

@@ -51,10 +51,21 @@ angular momentum about the centre of mass, L_O − c × P, c from the learnt par
 last sample (constant: ċ × P = P × P / M = 0); planar: its z part. It runs on the tree-as-data
 kernels (:meth:`MJCFRobot.system_with`).
 
-**The check.** Noise on the measured angles and rates enters the regressor itself, and least
-squares with noisy regressors is biased (errors in variables): on the SSRMS-type arm with
-σ = 1e-4 the learnt g was 10 % off where the nominal one is 2.5 % off, with a residual that the
-noise explains exactly (χ = 1.0), so no statistic of the fit can tell. What a replan needs is
+**Errors in variables.** Noise on the measured angles and rates enters the regressor itself,
+and plain least squares with noisy regressors is biased: the noise adds E[ΔAᵀ ΔA] to the normal
+matrix AᵀA of the rows A = [B | rhs]. With noise, that term is subtracted (corrected least
+squares, :meth:`TreeIdentifier._corrected`): it is Σ σ_i² G_iᵀ G_i over the noisy
+measurements i (the base's rotation rate and attitude, every joint's rate and angle), G_i the
+rows' derivative in i, exact for the rates ((M) is linear in them) and to first order for the
+angles, evaluated with the noise model every :data:`NOISE_EVERY` samples. On the SSRMS-type arm
+with σ = 1e-4 (the base's 1e-4 rad/s against its 1e-2 rad/s is in every row) plain least
+squares learnt a model 1.4–2.8e-2 off the plant's reduced model over 30 s (4 noise draws), the
+corrected one 1.1–1.4e-2, the nominal 1.07; on SPOT, where the rows are well conditioned, both
+learn to 1e-4.
+
+**The check.** Before the correction, the learnt g of the SSRMS-type arm was 10 % off where
+the nominal one is 2.5 % off, with a residual that the noise explains exactly (χ = 1.0): no
+statistic of the fit can tell a biased model. What a replan needs is
 the model's prediction of the base's motion, and that can be checked: at each replan both the
 learnt and the nominal reduced models are integrated over each of the last
 :data:`PREDICTED_SEGMENTS` replanning intervals, from the measured state at its start with the
@@ -245,6 +256,9 @@ class TreeIdentifier:
         self.pending: list[np.ndarray] = []  # rows not yet folded into R
         self.rows, self.samples = 0, 0
         self.noise_var, self.noise_n, self.size2 = 0.0, 0, 0.0
+        # Σ over the noise model's samples of E[ΔAᵀ ΔA], ΔA the noise's part of the rows
+        # [B | rhs] (the errors-in-variables correction, _estimate)
+        self.correction = np.zeros((r + 1, r + 1))
         self.last: np.ndarray | None = None  # the last sample's qpos
         self.extra_held = 0  # directions held for the learnt masses' sake (learnt_params)
         self.track: list[tuple[np.ndarray, np.ndarray]] = []  # (x, u) of every sample
@@ -376,10 +390,7 @@ class TreeIdentifier:
         """One measured configuration and velocity (MuJoCo's qpos and qvel of the nominal
         model, the base's position and velocity included)."""
         Y = self._rows(qpos, qvel)
-        B = Y[:, self.unknown[self.base]] / self.scale[self.base]
-        # B β = −Y_fixed m_base (Y_D = Y_B K): the equations in β, relative to β_nominal
-        rhs = -Y[:, self.fixed] * self.pi_nominal[self.fixed] - B @ self.beta_nominal
-        self.pending.append(np.column_stack([B, rhs]))
+        self.pending.append(self._equations(Y))
         self.rows += Y.shape[0]
         if len(self.pending) * Y.shape[0] >= FOLD_ROWS:
             self._fold()
@@ -389,6 +400,13 @@ class TreeIdentifier:
         if (self.samples - 1) % NOISE_EVERY == 0:
             self._noise(np.array(qpos, dtype=float), np.array(qvel, dtype=float), Y)
 
+    def _equations(self, Y: np.ndarray) -> np.ndarray:
+        """[B | rhs] of the regressor's rows Y: B β = −Y_fixed m_base (Y_D = Y_B K), the
+        equations in β relative to β_nominal."""
+        B = Y[:, self.unknown[self.base]] / self.scale[self.base]
+        rhs = -Y[:, self.fixed] * self.pi_nominal[self.fixed] - B @ self.beta_nominal
+        return np.column_stack([B, rhs])
+
     def _momentum(self, Y: np.ndarray) -> np.ndarray:
         """(P, L_O) of the nominal parameters from the regressor's rows Y."""
         return Y[:, :self.n_pi] @ self.pi_nominal
@@ -397,12 +415,17 @@ class TreeIdentifier:
         """The first-order variance of a residual from the measurement noise, and the floor
         (module docstring), with the nominal parameters."""
         variance = 0.0
+        correction = np.zeros_like(self.correction)
         if self.rate_noise > 0:
+            at_rest = self._equations(self._rows(qpos, np.zeros(self.model.nv)))
             for dof in self._rate_dofs():  # (M) is linear in the rates
                 e = np.zeros(self.model.nv)
                 e[dof] = 1.0
-                column = self._momentum(self._rows(qpos, e))
+                rows = self._rows(qpos, e)
+                column = self._momentum(rows)
                 variance += self.rate_noise ** 2 * float(column @ column)
+                G = self._equations(rows) - at_rest  # ∂[B | rhs]/∂ν_dof
+                correction += self.rate_noise ** 2 * (G.T @ G)
         if self.angle_noise > 0:
             here, eps = self._momentum(Y), 1e-7
             for kind, a in self.angles:
@@ -416,13 +439,17 @@ class TreeIdentifier:
                     out = np.empty(4)
                     mujoco.mju_mulQuat(out, q[a:a + 4], dq)
                     q[a:a + 4] = out / np.linalg.norm(out)
-                d = (self._momentum(self._rows(q, qvel)) - here) / eps
+                moved = self._rows(q, qvel)
+                d = (self._momentum(moved) - here) / eps
                 variance += self.angle_noise ** 2 * float(d @ d)
+                G = (self._equations(moved) - self._equations(Y)) / eps
+                correction += self.angle_noise ** 2 * (G.T @ G)
         size = 0.0  # Σ_b |the body's (P, L_O)|: the floor's scale
         for b in range(len(self.bodies)):
             cols = slice(PER_BODY * b, PER_BODY * (b + 1))
             size += float(np.linalg.norm(Y[:, cols] @ self.pi_nominal[cols]))
         self.noise_var += variance + (FLOOR * size) ** 2
+        self.correction += correction
         self.size2 += size * size
         self.noise_n += 1
 
@@ -461,9 +488,12 @@ class TreeIdentifier:
         S = self._scales()
         R = np.zeros((r + 1, r + 1))
         R[:len(self.R)] = self.R
-        U, sv, Vt = np.linalg.svd(R[:r, :r] * S)  # in η = δ / scale: ‖R_B S η − d‖
-        d = U.T @ R[:r, r]
-        base_ssr = float(R[r, r] ** 2)  # what no β explains
+        if not self.correction.any():
+            U, sv, Vt = np.linalg.svd(R[:r, :r] * S)  # in η = δ / scale: ‖R_B S η − d‖
+            d = U.T @ R[:r, r]
+            base_ssr = float(R[r, r] ** 2)  # what no β explains
+        else:
+            sv, Vt, d, base_ssr = self._corrected(R, S)
         kept = sv > SINGULAR_TOL * sv[0]
         if weakest:  # the weakest kept directions held too (learnt_params)
             kept[np.nonzero(kept)[0][-weakest:]] = False
@@ -489,6 +519,26 @@ class TreeIdentifier:
         eta = Vt.T @ np.where(kept, d / np.where(kept, sv, 1.0), 0.0)
         variance = (Vt[kept].T ** 2) @ (sigma2 / sv[kept] ** 2)
         return S * eta, S * np.sqrt(variance), int((~kept).sum()), ssr
+
+    def _corrected(self, R: np.ndarray, S: np.ndarray):
+        """(singular values, Vᵀ, d, the residual no β explains) of the least squares in η with
+        the errors-in-variables bias taken out of its normal matrix (corrected least squares,
+        Fuller, *Measurement Error Models*, 1987, §2.2; module docstring: the check): the noise
+        in the rows adds E[ΔAᵀ ΔA] = Σ_k Σ_i σ_i² G_ikᵀ G_ik to AᵀA, G_ik the rows'
+        derivative in the noisy measurement i at sample k (exact for the rates, in which (M)
+        is linear; first order for the angles), estimated at the noise model's samples and
+        scaled to all of them. The corrected N = AᵀA − E[ΔAᵀ ΔA] replaces (R_B S)ᵀ (R_B S) =
+        V Σ² Vᵀ, d = Σ⁻¹ Vᵀ S N_Br; a direction N leaves no positive curvature in has
+        singular value 0 (held). The residual no β explains is the uncorrected fit's: the
+        noise the standard errors are made of."""
+        r = self.rank
+        N = R.T @ R - self.correction * (self.samples / max(self.noise_n, 1))
+        lam, V = np.linalg.eigh(S[:, None] * N[:r, :r] * S[None, :])
+        order = np.argsort(lam)[::-1]
+        lam, V = lam[order], V[:, order]
+        sv = np.sqrt(np.clip(lam, 0.0, None))
+        d = np.where(sv > 0, (V.T @ (S * N[:r, r])) / np.where(sv > 0, sv, 1.0), 0.0)
+        return sv, V.T, d, float(R[r, r] ** 2)
 
     def _unknowns(self, delta: np.ndarray) -> np.ndarray:
         """All parameters with β = β_nominal + δ, nearest the nominal ones (equilibrated)."""
