@@ -37,11 +37,18 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def warm_up(problem) -> None:
-    """Compile (or load) the sweep kernel for ``problem`` now, so plan timings exclude it."""
+    """Compile (or load) the sweep kernel for ``problem`` now, and what its constraints' check
+    compiles (a robot's torque kernel, :mod:`gljmpa.models.rnea_kernel`), so plan timings
+    exclude them."""
+    from gljmpa.planner.constraints import evaluate_constraints
     from gljmpa.planner.sweep import run_sweep
     from gljmpa.planner.tableau import RK4
 
-    run_sweep(problem, None, problem.lambda0, steps=1, tableau=RK4)
+    c = problem.constraints
+    constrained = c is not None and not c.empty
+    sw = run_sweep(problem, None, problem.lambda0, steps=1, tableau=RK4, record=constrained)
+    if constrained:
+        evaluate_constraints(c, problem, problem.lambda0, sw.xs, None)
 
 
 def run_plans(args: argparse.Namespace, problem, options, *, show_progress: bool):
