@@ -77,7 +77,6 @@ class Clearance:
                 joint_dofs(mj_model, base[2:])
         self.rest_dofs = np.setdiff1d(np.arange(mj_model.nv), self.lin_dofs)
         self.root = int(mj_model.body(robot.base_body).id)
-        self.rbound = mj_model.geom_rbound[self.pairs]
         self.sensors = self._distance_sensors()
         # a pair with a geom of the world (an obstacle) sees where the robot is: only then is
         # the base moved to keep the centre of mass (for the robot's own pairs it cancels)
