@@ -19,7 +19,7 @@ from gljmpa.models.limits import collision_pairs, limits_of, with_overrides
 from gljmpa.models.mjcf_example import mjcf_problem, model_path
 from gljmpa.models.paper import paper_problem
 from gljmpa.models.robot_constraints import constraints_of, robot_limits
-from gljmpa.planner.constraints import evaluate_constraints
+from gljmpa.planner.constraints import FAR, evaluate_constraints
 from gljmpa.planner.sweep import run_sweep
 from gljmpa.planner.tableau import get_tableau
 from gljmpa.validation.base_state import qpos_of_states
@@ -85,6 +85,9 @@ def test_distances_are_mujocos_own_at_the_posed_states(ssrms_case):
     problem, constraints, lam = ssrms_case
     sw = run_sweep(problem, None, lam, steps=32, tableau=get_tableau("dop853"), record=True)
     dist, _, near = constraints.distance.distances(sw.xs, None, 1.0)
+    # a check's every distance (the band FAR) comes from the model's distance sensors
+    assert constraints.distance.sensors is not None
+    every, _, _ = constraints.distance.distances(sw.xs, None, FAR)
     robot = problem.system.model
     m = robot.mujoco_model(target=problem.y_d)
     d = mujoco.MjData(m)
@@ -95,6 +98,8 @@ def test_distances_are_mujocos_own_at_the_posed_states(ssrms_case):
         d.qpos[:] = qpos_of_states(m, robot, sw.xs[k])[0]
         mujoco.mj_kinematics(m, d)
         for p, (g1, g2) in enumerate(pairs):
+            assert every[k, p] == pytest.approx(
+                mujoco.mj_geomDistance(m, d, g1, g2, FAR, fromto), abs=1e-12)
             if near[k, p]:
                 expected = mujoco.mj_geomDistance(m, d, g1, g2, 1.0, fromto)
                 assert dist[k, p] == pytest.approx(expected, abs=1e-12)
