@@ -302,8 +302,7 @@ def test_the_corrected_least_squares_learn_the_ssrms_better_than_plain_ones():
     for qpos, qvel in samples:
         ident.add(*_noisy(robot, model, qpos, qvel, 1e-4, rng))
     corrected, _ = ident.learnt_params()
-    ident.correction[:] = 0.0  # the plain least squares on the same rows
-    plain, _ = ident.learnt_params()
+    plain, _ = ident.learnt_params(corrected=False)  # the plain least squares, same rows
     errors = [_reduced_difference(p, plant_params, n, True, np.random.default_rng(2))
               for p in (corrected, plain)]
     assert errors[0] < errors[1] < 0.1 * nominal

@@ -61,7 +61,10 @@ angles, evaluated with the noise model every :data:`NOISE_EVERY` samples. On the
 with σ = 1e-4 (the base's 1e-4 rad/s against its 1e-2 rad/s is in every row) plain least
 squares learnt a model 1.4–2.8e-2 off the plant's reduced model over 30 s (4 noise draws), the
 corrected one 1.1–1.4e-2, the nominal 1.07; on SPOT, where the rows are well conditioned, both
-learn to 1e-4.
+learn to 1e-4, the corrected one 1–3 % worse (the correction's own noise), and replanning on it
+alone ended within tolerance on 93 of 105 plants where the plain one did on 101 (GLJI(AB), the
+same seeds). So both are candidates: the check below uses the one that predicts the measured
+base better (``corrected`` in :meth:`TreeIdentifier.fit`).
 
 **The check.** Before the correction, the learnt g of the SSRMS-type arm was 10 % off where
 the nominal one is 2.5 % off, with a residual that the noise explains exactly (χ = 1.0): no
@@ -259,6 +262,7 @@ class TreeIdentifier:
         # Σ over the noise model's samples of E[ΔAᵀ ΔA], ΔA the noise's part of the rows
         # [B | rhs] (the errors-in-variables correction, _estimate)
         self.correction = np.zeros((r + 1, r + 1))
+        self.corrected = False  # whether the last learnt model chosen is the corrected one
         self.last: np.ndarray | None = None  # the last sample's qpos
         self.extra_held = 0  # directions held for the learnt masses' sake (learnt_params)
         self.track: list[tuple[np.ndarray, np.ndarray]] = []  # (x, u) of every sample
@@ -474,7 +478,7 @@ class TreeIdentifier:
             self.R = scipy.linalg.qr(stacked, mode="r")[0][:self.rank + 1]
             self.pending = []
 
-    def _estimate(self, weakest: int = 0):
+    def _estimate(self, weakest: int = 0, corrected: bool = True):
         """(δ = β − β_nominal, the standard errors of β, the directions held, the residual's
         sum of squares), or None
         before :data:`MIN_SAMPLES` (module docstring: the least squares in the singular
@@ -488,7 +492,7 @@ class TreeIdentifier:
         S = self._scales()
         R = np.zeros((r + 1, r + 1))
         R[:len(self.R)] = self.R
-        if not self.correction.any():
+        if not (corrected and self.correction.any()):
             U, sv, Vt = np.linalg.svd(R[:r, :r] * S)  # in η = δ / scale: ‖R_B S η − d‖
             d = U.T @ R[:r, r]
             base_ssr = float(R[r, r] ** 2)  # what no β explains
@@ -550,10 +554,11 @@ class TreeIdentifier:
         z[self.unknown] += M.T @ np.linalg.solve(M @ M.T, delta) / self.scale
         return z
 
-    def learnt_params(self) -> tuple[np.ndarray | None, str | None]:
+    def learnt_params(self, corrected: bool = True) -> tuple[np.ndarray | None, str | None]:
         """(the reduced model's parameter vector learnt, or None and the reason; or the
-        vector and a note that a body of it is not a rigid body's)."""
-        found = self._estimate()
+        vector and a note that a body of it is not a rigid body's), by the corrected least
+        squares (with noise; ``corrected`` False: the plain ones)."""
+        found = self._estimate(corrected=corrected)
         if found is None:
             return None, f"fewer than {MIN_SAMPLES} samples"
         tree = self.robot.tree
@@ -561,7 +566,7 @@ class TreeIdentifier:
             # a body of no positive mass: a direction the noise or the simulation's error only
             # seemed to determine (the one a centre of mass at rest hides, above
             # SINGULAR_TOL); held, weakest first
-            z = self._unknowns(self._estimate(weakest)[0])
+            z = self._unknowns(self._estimate(weakest, corrected)[0])
             pi = z[:self.n_pi]
             bodies = [_body_row(pi[PER_BODY * b:PER_BODY * (b + 1)]) for b in range(len(
                 tree.body_rows))]
@@ -604,12 +609,16 @@ class TreeIdentifier:
     def learnt_system(self):
         """The reduced model with the learnt parameters (:meth:`MJCFRobot.system_with`) when
         it predicts the measured base motion better than the nominal one (module docstring:
-        the check), else the nominal system (also while nothing is learnt yet)."""
+        the check), else the nominal system (also while nothing is learnt yet). With noise,
+        the plain and the corrected least squares are both candidates, and the one that
+        predicts better is the learnt model (module docstring: errors in variables)."""
         self.marks.append(len(self.track))
-        params, _ = self.learnt_params()
-        if params is None:
+        candidates = [(self._prediction_error(params), corrected, params)
+                      for corrected in ((False, True) if self.correction.any() else (False,))
+                      for params in [self.learnt_params(corrected)[0]] if params is not None]
+        if not candidates:
             return self.system
-        learnt = self._prediction_error(params)
+        learnt, self.corrected, params = min(candidates, key=lambda c: c[0])
         nominal = self._prediction_error(np.asarray(self.system.params, dtype=float))
         self.predictions.append((learnt, nominal))
         return self.robot.system_with(params) if self._wins(learnt, nominal) else self.system
@@ -680,8 +689,8 @@ class TreeIdentifier:
         change from nominal relative to its scale, ``learnt`` and ``reason`` (why not)."""
         if self._estimate() is None:
             return None
-        params, reason = self.learnt_params()  # sets extra_held
-        delta, se, held, ssr = self._estimate(self.extra_held)
+        params, reason = self.learnt_params(self.corrected)  # sets extra_held
+        delta, se, held, ssr = self._estimate(self.extra_held, self.corrected)
         noise = self.noise_var / max(self.noise_n, 1) * self.samples
         finite = np.isfinite(self.beta_scale)
         moved = np.where(finite, np.abs(delta) / np.where(finite, self.beta_scale, 1.0), 0.0)
@@ -697,7 +706,7 @@ class TreeIdentifier:
                 "prediction_learnt": self.predictions[-1][0] if self.predictions else None,
                 "prediction_nominal": self.predictions[-1][1] if self.predictions else None,
                 "learnt_chosen": sum(self._wins(a, b) for a, b in self.predictions),
-                "asked": len(self.marks),
+                "asked": len(self.marks), "corrected": self.corrected,
                 "combinations": self.combinations(),
                 "standard_errors": [float(v) if math.isfinite(v) else None
                                     for v in se / self.scale[self.base]]}
