@@ -32,6 +32,7 @@ import numpy as np
 
 from gljmpa.planner import strict_json
 from gljmpa.planner.atomic import write_json
+from gljmpa.validation.estimators import ESTIMATORS
 
 from .arguments import (
     add_output_arguments,
@@ -44,7 +45,7 @@ from .arguments import (
 #: What a run's JSON says of its identification: model (17)'s (``moved`` per coefficient) or
 #: a tree's (``rank`` of ``parameters``, ``held`` directions, ``learnt`` and why not).
 IDENTIFICATION_KEYS = ("residual", "relative", "noise", "ratio", "moved", "moved_max", "rank",
-                       "parameters", "held", "learnt", "reason")
+                       "parameters", "held", "learnt", "reason", "estimator")
 #: The inverses executed when --inverse is not given.
 DEFAULT_INVERSES = ("GLJI_AB", "JP")
 #: Wall time of one plant's pair of runs (open loop, then replanned) of a 20 s horizon on one
@@ -105,6 +106,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="replan with the nominal model, not the momentum law learnt from the "
                         "motion (model (17)'s coefficients for the SRC; the identifiable "
                         "inertial combinations and momentum for any MJCF robot)")
+    e.add_argument("--estimator", choices=ESTIMATORS, default="plain",
+                   help="an MJCF robot's learnt model from plain least squares (default) or "
+                        "corrected ones, which subtract the measurement noise's bias: better "
+                        "where the noise biases the rows (the SSRMS-type arm), worse where it "
+                        "does not (SPOT; docs/conventions.md §17)")
     e.add_argument("--video", action="store_true",
                    help="also write execute_<inverse>.mp4 (and .gif) of the first plant: open "
                         "loop and replanned side by side, the plan as made drawn as a ghost")
@@ -155,7 +161,8 @@ def execute_options_from_args(args: argparse.Namespace):
     from gljmpa.validation.execution import ExecuteOptions
 
     return ExecuteOptions(replan_period=args.replan_period, min_horizon=args.min_horizon,
-                          identify=not args.no_identify, replan_latency=args.replan_latency)
+                          identify=not args.no_identify, replan_latency=args.replan_latency,
+                          estimator=args.estimator)
 
 
 def _latency(value: str) -> float | str:

@@ -94,6 +94,7 @@ from .base_state import (
     qpos_of_states,
 )
 from .controller import actuator_indices, motor_limits
+from .estimators import ESTIMATORS
 from .fast_replay import arm_inertia
 from .feedforward import arm_torques
 from .identification import MomentumIdentifier, supports
@@ -139,6 +140,7 @@ class ExecuteOptions:
     # (docs/conventions.md §15); 0: at once
     replan_latency: float | str = 0.0  # [s] a replan applied this long after its instant, or
     # "measured": after its own wall time (module docstring); 0: at once
+    estimator: str = "plain"  # the tree identification's least squares (ESTIMATORS)
 
     def __post_init__(self) -> None:
         for name in ("timestep", "control_period", "reference_dt", "record_interval",
@@ -166,6 +168,9 @@ class ExecuteOptions:
         if self.min_horizon is not None and not (math.isfinite(self.min_horizon)
                                                  and self.min_horizon > 0):
             raise ValueError(f"min_horizon must be > 0 s, got {self.min_horizon!r}")
+        if self.estimator not in ESTIMATORS:
+            raise ValueError(f"estimator must be one of {', '.join(ESTIMATORS)}, got "
+                             f"{self.estimator!r}")
         if isinstance(self.iterations, bool) or not isinstance(self.iterations, int) or (
                 self.iterations < 0):
             raise ValueError(f"iterations must be an integer >= 0, got {self.iterations!r}")
@@ -370,7 +375,7 @@ def _execute(problem, lam, inverse, perturbation, seed, options, closed_loop: bo
                                         rate_noise=pert.rate_noise)
     elif closed_loop and options.identify and isinstance(robot, MJCFRobot):  # any tree
         identifier = TreeIdentifier(robot, nominal, angle_noise=pert.angle_noise,
-                                    rate_noise=pert.rate_noise)
+                                    rate_noise=pert.rate_noise, estimator=options.estimator)
     identify_every = max(1, round(IDENTIFY_PERIOD / options.control_period))
     if isinstance(identifier, TreeIdentifier):  # its learnt models' kernels compiled before
         warm_up(identifier.robot.system_with(system.params), problem, lam, inverse)  # t = 0

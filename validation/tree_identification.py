@@ -61,10 +61,13 @@ angles, evaluated with the noise model every :data:`NOISE_EVERY` samples. On the
 with σ = 1e-4 (the base's 1e-4 rad/s against its 1e-2 rad/s is in every row) plain least
 squares learnt a model 1.4–2.8e-2 off the plant's reduced model over 30 s (4 noise draws), the
 corrected one 1.1–1.4e-2, the nominal 1.07; on SPOT, where the rows are well conditioned, both
-learn to 1e-4, the corrected one 1–3 % worse (the correction's own noise), and replanning on it
-alone ended within tolerance on 93 of 105 plants where the plain one did on 101 (GLJI(AB), the
-same seeds). So both are candidates: the check below uses the one that predicts the measured
-base better (``corrected`` in :meth:`TreeIdentifier.fit`).
+learn to 1e-4, the corrected one 1–3 % worse (the correction's own noise). Replanning SPOT on
+the corrected one ended within tolerance on fewer plants than on the plain one: 93 of 105
+(corrected alone) and 88 of 100 (the better-predicting of the two) against 97 of 100
+(GLJI(AB), the same seeds; paired, p = 0.04). So the estimator is the user's choice
+(``estimator``, ``gljmpa execute --estimator``): plain by default, corrected for a robot
+whose rows the noise biases (the SSRMS-type arm: 4 of 4 seeded runs within tolerance with it,
+seed 0 2.3e-3 rad off without).
 
 **The check.** Before the correction, the learnt g of the SSRMS-type arm was 10 % off where
 the nominal one is 2.5 % off, with a residual that the noise explains exactly (χ = 1.0): no
@@ -99,7 +102,10 @@ import scipy.linalg
 from gljmpa.models import floating_kinematics as fk
 from gljmpa.models.mjcf_tree import HEADER
 
-__all__ = ["IDENTIFY_PERIOD", "STRUCTURE_SAMPLES", "TRUST", "TreeIdentifier", "regressor"]
+from .estimators import ESTIMATORS
+
+__all__ = ["ESTIMATORS", "IDENTIFY_PERIOD", "STRUCTURE_SAMPLES", "TRUST", "TreeIdentifier",
+           "regressor"]
 
 #: Generic instants whose regressor decides the identifiable combinations.
 STRUCTURE_SAMPLES = 64
@@ -230,9 +236,14 @@ class TreeIdentifier:
     robot : the nominal :class:`~gljmpa.models.MJCFRobot`
     model : its compiled MuJoCo model (the nominal one the controller has)
     angle_noise, rate_noise : σ of the measured angles [rad] and rates [rad/s]
+    estimator : "plain" or "corrected" least squares for the learnt model (ESTIMATORS)
     """
 
-    def __init__(self, robot, model, *, angle_noise: float = 0.0, rate_noise: float = 0.0):
+    def __init__(self, robot, model, *, angle_noise: float = 0.0, rate_noise: float = 0.0,
+                 estimator: str = "plain"):
+        if estimator not in ESTIMATORS:
+            raise ValueError(f"unknown estimator {estimator!r}; choose one of "
+                             f"{', '.join(ESTIMATORS)}")
         self.robot, self.model = robot, model
         self.system = robot.system
         self.planar = robot.tree.kind == "planar"
@@ -262,7 +273,7 @@ class TreeIdentifier:
         # Σ over the noise model's samples of E[ΔAᵀ ΔA], ΔA the noise's part of the rows
         # [B | rhs] (the errors-in-variables correction, _estimate)
         self.correction = np.zeros((r + 1, r + 1))
-        self.corrected = False  # whether the last learnt model chosen is the corrected one
+        self.corrected = estimator == "corrected"  # the learnt model's least squares
         self.last: np.ndarray | None = None  # the last sample's qpos
         self.extra_held = 0  # directions held for the learnt masses' sake (learnt_params)
         self.track: list[tuple[np.ndarray, np.ndarray]] = []  # (x, u) of every sample
@@ -607,18 +618,15 @@ class TreeIdentifier:
         return first.sum(axis=0) / P[:, 0].sum()
 
     def learnt_system(self):
-        """The reduced model with the learnt parameters (:meth:`MJCFRobot.system_with`) when
-        it predicts the measured base motion better than the nominal one (module docstring:
-        the check), else the nominal system (also while nothing is learnt yet). With noise,
-        the plain and the corrected least squares are both candidates, and the one that
-        predicts better is the learnt model (module docstring: errors in variables)."""
+        """The reduced model with the learnt parameters (:meth:`MJCFRobot.system_with`, by
+        the identifier's estimator) when it predicts the measured base motion better than the
+        nominal one (module docstring: the check), else the nominal system (also while
+        nothing is learnt yet)."""
         self.marks.append(len(self.track))
-        candidates = [(self._prediction_error(params), corrected, params)
-                      for corrected in ((False, True) if self.correction.any() else (False,))
-                      for params in [self.learnt_params(corrected)[0]] if params is not None]
-        if not candidates:
+        params, _ = self.learnt_params(self.corrected)
+        if params is None:
             return self.system
-        learnt, self.corrected, params = min(candidates, key=lambda c: c[0])
+        learnt = self._prediction_error(params)
         nominal = self._prediction_error(np.asarray(self.system.params, dtype=float))
         self.predictions.append((learnt, nominal))
         return self.robot.system_with(params) if self._wins(learnt, nominal) else self.system
@@ -706,7 +714,8 @@ class TreeIdentifier:
                 "prediction_learnt": self.predictions[-1][0] if self.predictions else None,
                 "prediction_nominal": self.predictions[-1][1] if self.predictions else None,
                 "learnt_chosen": sum(self._wins(a, b) for a, b in self.predictions),
-                "asked": len(self.marks), "corrected": self.corrected,
+                "asked": len(self.marks),
+                "estimator": ESTIMATORS[int(self.corrected)],
                 "combinations": self.combinations(),
                 "standard_errors": [float(v) if math.isfinite(v) else None
                                     for v in se / self.scale[self.base]]}
