@@ -47,20 +47,27 @@ def _problem(name, moving):
 ROBOTS = [(name, moving) for name in ("spot", "ssrms", "src") for moving in (False, True)]
 
 
-@pytest.mark.parametrize(("name", "moving"), ROBOTS)
-def test_the_torques_are_mujocos_inverse_dynamics(name, moving):
-    problem = _problem(name, moving)
+def _along_a_motion(problem, seed):
+    """(the robot's JointTorques, states x, controls u and u' on 201 instants of a plan near
+    λ0, MuJoCo's inverse dynamics along them: the expected torques)."""
     robot = problem.system.model
-    assert bool(np.any(robot.angular_momentum_vector)) == moving
-    lam = problem.lambda0 + 0.05 * np.random.default_rng(3).standard_normal(problem.s)
+    lam = problem.lambda0 + 0.05 * np.random.default_rng(seed).standard_normal(problem.s)
     ref = reference_motion(problem, lam, problem.T / 200)
     expected = arm_torques(robot.mujoco_model(target=problem.y_d), robot, ref, np.zeros(3),
                            robot.angular_momentum_vector)
     m = problem.system.m
     u = problem.basis.controls(lam, ref.t, m)
     udot = problem.basis.control_rates(lam, ref.t, m)
-    found = JointTorques(robot, robot.mujoco_model(target=problem.y_d)).along(
-        Dual(ref.x), Dual(u), Dual(udot))
+    return (JointTorques(robot, robot.mujoco_model(target=problem.y_d)), ref.x, u, udot,
+            expected)
+
+
+@pytest.mark.parametrize(("name", "moving"), ROBOTS)
+def test_the_torques_are_mujocos_inverse_dynamics(name, moving):
+    problem = _problem(name, moving)
+    assert bool(np.any(problem.system.model.angular_momentum_vector)) == moving
+    torques, x, u, udot, expected = _along_a_motion(problem, seed=3)
+    found = torques.along(Dual(x), Dual(u), Dual(udot))
     # two O(ε)-accurate computations of the same dynamics: round-off of the largest torque
     np.testing.assert_allclose(found.v, expected, rtol=0, atol=1e-10 * np.abs(expected).max())
 
@@ -69,18 +76,9 @@ def test_the_torques_are_mujocos_inverse_dynamics(name, moving):
 def test_the_compiled_torques_at_rest_are_mujocos_inverse_dynamics(name):
     """Without gradients a robot at rest runs on the compiled kernel (rnea_kernel): the same
     torques as MuJoCo's inverse dynamics, to the round-off of the largest."""
-    problem = _problem(name, moving=False)
-    robot = problem.system.model
-    lam = problem.lambda0 + 0.05 * np.random.default_rng(7).standard_normal(problem.s)
-    ref = reference_motion(problem, lam, problem.T / 200)
-    expected = arm_torques(robot.mujoco_model(target=problem.y_d), robot, ref, np.zeros(3),
-                           robot.angular_momentum_vector)
-    m = problem.system.m
-    u = problem.basis.controls(lam, ref.t, m)
-    udot = problem.basis.control_rates(lam, ref.t, m)
-    torques = JointTorques(robot, robot.mujoco_model(target=problem.y_d))
+    torques, x, u, udot, expected = _along_a_motion(_problem(name, moving=False), seed=7)
     assert torques.at_rest
-    found, gradient = torques.torques(ref.x, None, u, None, udot, None)
+    found, gradient = torques.torques(x, None, u, None, udot, None)
     assert gradient is None
     np.testing.assert_allclose(found, expected, rtol=0, atol=1e-10 * np.abs(expected).max())
 
