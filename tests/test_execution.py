@@ -75,6 +75,11 @@ def test_control_period_must_be_whole_steps():
         ExecuteOptions(control_period=0.0015)
 
 
+def test_an_unknown_estimator_is_refused_naming_it_and_the_choices():
+    with pytest.raises(ValueError, match="unknown estimator 'ols'; choose one of plain, corrected"):
+        ExecuteOptions(estimator="ols")
+
+
 def test_the_plant_is_what_its_perturbation_says(paper):
     problem, _ = paper
     robot = problem.system.model

@@ -271,7 +271,8 @@ def test_the_noise_correction_is_the_rows_own_noise_covariance(name):
     problem, robot, model, samples, _ = _plant_motion(name, seconds=1.0)
     qpos, qvel = samples[-1]
     sigma = 1e-4
-    ident = TreeIdentifier(robot, model, angle_noise=sigma, rate_noise=sigma)
+    ident = TreeIdentifier(robot, model, angle_noise=sigma, rate_noise=sigma,
+                           estimator="corrected")
     Y = ident._rows(qpos, qvel)
     ident._noise(qpos, qvel, Y)
     expected = ident.correction
@@ -298,7 +299,8 @@ def test_the_corrected_least_squares_learn_the_ssrms_better_than_plain_ones():
     nominal = _reduced_difference(robot.system.params, plant_params, n, True,
                                   np.random.default_rng(2))
     rng = np.random.default_rng(100)
-    ident = TreeIdentifier(robot, model, angle_noise=1e-4, rate_noise=1e-4)
+    ident = TreeIdentifier(robot, model, angle_noise=1e-4, rate_noise=1e-4,
+                           estimator="corrected")
     for qpos, qvel in samples:
         ident.add(*_noisy(robot, model, qpos, qvel, 1e-4, rng))
     corrected, _ = ident.learnt_params()

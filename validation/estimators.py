@@ -4,3 +4,9 @@ noise's share of the normal matrix (:mod:`gljmpa.validation.tree_identification`
 variables)."""
 
 ESTIMATORS = ("plain", "corrected")
+
+
+def check_estimator(name: str) -> None:
+    """ValueError naming ``name`` unless it is one of ESTIMATORS."""
+    if name not in ESTIMATORS:
+        raise ValueError(f"unknown estimator {name!r}; choose one of {', '.join(ESTIMATORS)}")

@@ -94,7 +94,7 @@ from .base_state import (
     qpos_of_states,
 )
 from .controller import actuator_indices, motor_limits
-from .estimators import ESTIMATORS
+from .estimators import check_estimator
 from .fast_replay import arm_inertia
 from .feedforward import arm_torques
 from .identification import MomentumIdentifier, supports
@@ -140,7 +140,7 @@ class ExecuteOptions:
     # (docs/conventions.md §15); 0: at once
     replan_latency: float | str = 0.0  # [s] a replan applied this long after its instant, or
     # "measured": after its own wall time (module docstring); 0: at once
-    estimator: str = "plain"  # the tree identification's least squares (ESTIMATORS)
+    estimator: str = "plain"  # the tree identification's least squares (estimators.py)
 
     def __post_init__(self) -> None:
         for name in ("timestep", "control_period", "reference_dt", "record_interval",
@@ -168,9 +168,7 @@ class ExecuteOptions:
         if self.min_horizon is not None and not (math.isfinite(self.min_horizon)
                                                  and self.min_horizon > 0):
             raise ValueError(f"min_horizon must be > 0 s, got {self.min_horizon!r}")
-        if self.estimator not in ESTIMATORS:
-            raise ValueError(f"estimator must be one of {', '.join(ESTIMATORS)}, got "
-                             f"{self.estimator!r}")
+        check_estimator(self.estimator)
         if isinstance(self.iterations, bool) or not isinstance(self.iterations, int) or (
                 self.iterations < 0):
             raise ValueError(f"iterations must be an integer >= 0, got {self.iterations!r}")

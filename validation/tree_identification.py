@@ -102,7 +102,7 @@ import scipy.linalg
 from gljmpa.models import floating_kinematics as fk
 from gljmpa.models.mjcf_tree import HEADER
 
-from .estimators import ESTIMATORS
+from .estimators import ESTIMATORS, check_estimator
 
 __all__ = ["ESTIMATORS", "IDENTIFY_PERIOD", "STRUCTURE_SAMPLES", "TRUST", "TreeIdentifier",
            "regressor"]
@@ -241,9 +241,7 @@ class TreeIdentifier:
 
     def __init__(self, robot, model, *, angle_noise: float = 0.0, rate_noise: float = 0.0,
                  estimator: str = "plain"):
-        if estimator not in ESTIMATORS:
-            raise ValueError(f"unknown estimator {estimator!r}; choose one of "
-                             f"{', '.join(ESTIMATORS)}")
+        check_estimator(estimator)
         self.robot, self.model = robot, model
         self.system = robot.system
         self.planar = robot.tree.kind == "planar"
@@ -271,7 +269,8 @@ class TreeIdentifier:
         self.rows, self.samples = 0, 0
         self.noise_var, self.noise_n, self.size2 = 0.0, 0, 0.0
         # Σ over the noise model's samples of E[ΔAᵀ ΔA], ΔA the noise's part of the rows
-        # [B | rhs] (the errors-in-variables correction, _estimate)
+        # [B | rhs] (the errors-in-variables correction, _estimate; kept for the corrected
+        # estimator only)
         self.correction = np.zeros((r + 1, r + 1))
         self.corrected = estimator == "corrected"  # the learnt model's least squares
         self.last: np.ndarray | None = None  # the last sample's qpos
@@ -432,15 +431,17 @@ class TreeIdentifier:
         variance = 0.0
         correction = np.zeros_like(self.correction)
         if self.rate_noise > 0:
-            at_rest = self._equations(self._rows(qpos, np.zeros(self.model.nv)))
+            if self.corrected:
+                at_rest = self._equations(self._rows(qpos, np.zeros(self.model.nv)))
             for dof in self._rate_dofs():  # (M) is linear in the rates
                 e = np.zeros(self.model.nv)
                 e[dof] = 1.0
                 rows = self._rows(qpos, e)
                 column = self._momentum(rows)
                 variance += self.rate_noise ** 2 * float(column @ column)
-                G = self._equations(rows) - at_rest  # ∂[B | rhs]/∂ν_dof
-                correction += self.rate_noise ** 2 * (G.T @ G)
+                if self.corrected:
+                    G = self._equations(rows) - at_rest  # ∂[B | rhs]/∂ν_dof
+                    correction += self.rate_noise ** 2 * (G.T @ G)
         if self.angle_noise > 0:
             here, eps = self._momentum(Y), 1e-7
             for kind, a in self.angles:
@@ -457,8 +458,9 @@ class TreeIdentifier:
                 moved = self._rows(q, qvel)
                 d = (self._momentum(moved) - here) / eps
                 variance += self.angle_noise ** 2 * float(d @ d)
-                G = (self._equations(moved) - self._equations(Y)) / eps
-                correction += self.angle_noise ** 2 * (G.T @ G)
+                if self.corrected:
+                    G = (self._equations(moved) - self._equations(Y)) / eps
+                    correction += self.angle_noise ** 2 * (G.T @ G)
         size = 0.0  # Σ_b |the body's (P, L_O)|: the floor's scale
         for b in range(len(self.bodies)):
             cols = slice(PER_BODY * b, PER_BODY * (b + 1))
@@ -489,7 +491,7 @@ class TreeIdentifier:
             self.R = scipy.linalg.qr(stacked, mode="r")[0][:self.rank + 1]
             self.pending = []
 
-    def _estimate(self, weakest: int = 0, corrected: bool = True):
+    def _estimate(self, weakest: int = 0, corrected: bool | None = None):
         """(δ = β − β_nominal, the standard errors of β, the directions held, the residual's
         sum of squares), or None
         before :data:`MIN_SAMPLES` (module docstring: the least squares in the singular
@@ -503,6 +505,7 @@ class TreeIdentifier:
         S = self._scales()
         R = np.zeros((r + 1, r + 1))
         R[:len(self.R)] = self.R
+        corrected = self.corrected if corrected is None else corrected
         if not (corrected and self.correction.any()):
             U, sv, Vt = np.linalg.svd(R[:r, :r] * S)  # in η = δ / scale: ‖R_B S η − d‖
             d = U.T @ R[:r, r]
@@ -565,10 +568,13 @@ class TreeIdentifier:
         z[self.unknown] += M.T @ np.linalg.solve(M @ M.T, delta) / self.scale
         return z
 
-    def learnt_params(self, corrected: bool = True) -> tuple[np.ndarray | None, str | None]:
+    def learnt_params(self, corrected: bool | None = None
+                      ) -> tuple[np.ndarray | None, str | None]:
         """(the reduced model's parameter vector learnt, or None and the reason; or the
-        vector and a note that a body of it is not a rigid body's), by the corrected least
-        squares (with noise; ``corrected`` False: the plain ones)."""
+        vector and a note that a body of it is not a rigid body's), by the identifier's
+        estimator (``corrected`` True or False: the corrected or the plain least squares;
+        the corrected ones need an identifier whose estimator is ``corrected``, which alone
+        gathers the correction)."""
         found = self._estimate(corrected=corrected)
         if found is None:
             return None, f"fewer than {MIN_SAMPLES} samples"
@@ -623,7 +629,7 @@ class TreeIdentifier:
         nominal one (module docstring: the check), else the nominal system (also while
         nothing is learnt yet)."""
         self.marks.append(len(self.track))
-        params, _ = self.learnt_params(self.corrected)
+        params, _ = self.learnt_params()
         if params is None:
             return self.system
         learnt = self._prediction_error(params)
@@ -697,8 +703,8 @@ class TreeIdentifier:
         change from nominal relative to its scale, ``learnt`` and ``reason`` (why not)."""
         if self._estimate() is None:
             return None
-        params, reason = self.learnt_params(self.corrected)  # sets extra_held
-        delta, se, held, ssr = self._estimate(self.extra_held, self.corrected)
+        params, reason = self.learnt_params()  # sets extra_held
+        delta, se, held, ssr = self._estimate(self.extra_held)
         noise = self.noise_var / max(self.noise_n, 1) * self.samples
         finite = np.isfinite(self.beta_scale)
         moved = np.where(finite, np.abs(delta) / np.where(finite, self.beta_scale, 1.0), 0.0)
